@@ -1,0 +1,51 @@
+"""The ``homerisk`` command line: a thin layer over the packages' Python APIs (DESIGN §5).
+
+Each command group lives in its own module and is imported lazily, so that ``homerisk --help``
+and quick commands do not pay for torch, OpenCV or Prefect.
+"""
+from __future__ import annotations
+
+import importlib
+
+import click
+
+# command name -> "module:attribute" of a click command or group
+COMMANDS = {
+    "fetch": "flows.cli.fetch:fetch",
+    "ingest": "flows.cli.ingest:ingest",
+    "priors": "flows.cli.priors:priors",
+    "score": "flows.cli.score:score",
+    "evaluate": "flows.cli.evaluate:evaluate",
+    "report": "flows.cli.report:report",
+    "demo": "flows.cli.demo:demo",
+    "serve": "flows.cli.serve:serve",
+}
+
+
+class LazyGroup(click.Group):
+    """A group whose subcommands are imported only when used."""
+
+    def list_commands(self, ctx):
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx, name):
+        target = COMMANDS.get(name)
+        if target is None:
+            return None
+        module, attr = target.split(":")
+        try:
+            return getattr(importlib.import_module(module), attr)
+        except ModuleNotFoundError as err:  # a command whose module is not written yet
+            if err.name == module:
+                return None
+            raise
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="homerisk")
+def cli():
+    """homerisk: household risk priors from accident statistics, and scene risk estimation."""
+
+
+def main():
+    cli(prog_name="homerisk")

@@ -1,0 +1,43 @@
+"""The data home: one folder holding all state (DESIGN §3)."""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Home:
+    """Paths inside a data home; nothing is created until a writer asks for it."""
+
+    root: Path
+
+    @classmethod
+    def resolve(cls, home: str | os.PathLike | None = None) -> "Home":
+        """``--home DIR``, else ``$HOMERISK_HOME``, else ``./var``."""
+        chosen = home or os.environ.get("HOMERISK_HOME") or "var"
+        return cls(Path(chosen).expanduser().resolve())
+
+    @property
+    def warehouse(self) -> Path:
+        return self.root / "warehouse.duckdb"
+
+    @property
+    def priors(self) -> Path:
+        return self.root / "priors"
+
+    @property
+    def scores(self) -> Path:
+        return self.root / "scores"
+
+    @property
+    def reports(self) -> Path:
+        return self.root / "reports"
+
+    @property
+    def inbox(self) -> Path:
+        return self.root / "inbox"
+
+    @property
+    def prefect(self) -> Path:
+        return self.root / "prefect"

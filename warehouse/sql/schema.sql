@@ -1,0 +1,58 @@
+-- The warehouse schema (DESIGN §3). Idempotent: run on every connect.
+-- Grain of each table is stated above it.
+
+-- one row per ingested file (a batch); sha256 is unique: the same file is never loaded twice
+CREATE SEQUENCE IF NOT EXISTS batch_ids START 1;
+CREATE TABLE IF NOT EXISTS batches (
+    batch_id        INTEGER PRIMARY KEY DEFAULT nextval('batch_ids'),
+    source          VARCHAR NOT NULL,      -- e.g. 'neiss', 'nite', 'jikojoho' (the profile's source)
+    profile         VARCHAR NOT NULL,      -- profile name or path used
+    file            VARCHAR NOT NULL,      -- file name as given
+    sha256          VARCHAR NOT NULL UNIQUE,
+    bytes           BIGINT NOT NULL,
+    rows_read       BIGINT NOT NULL,
+    rows_loaded     BIGINT NOT NULL,
+    rows_rejected   BIGINT NOT NULL,
+    rows_duplicate  BIGINT NOT NULL,
+    products_without_code BIGINT NOT NULL DEFAULT 0,  -- product labels the code table lacks
+    loaded_at       TIMESTAMP NOT NULL
+);
+
+-- one row per accident report, unique per source
+CREATE TABLE IF NOT EXISTS reports (
+    source      VARCHAR NOT NULL,
+    report_id   VARCHAR NOT NULL,
+    batch_id    INTEGER NOT NULL,
+    line_no     BIGINT NOT NULL,           -- 1-based physical line of the record in its file (header = 1)
+    report_date DATE,
+    narrative   VARCHAR,                   -- the free-text columns joined with ' | '
+    PRIMARY KEY (source, report_id)
+);
+
+-- one row per (report, product position); position 1..3 for NEISS
+CREATE TABLE IF NOT EXISTS report_products (
+    source       VARCHAR NOT NULL,
+    report_id    VARCHAR NOT NULL,
+    position     SMALLINT NOT NULL,
+    product_code INTEGER,                  -- null where the source gives only a name
+    product_name VARCHAR,                  -- null where the source gives only a code
+    PRIMARY KEY (source, report_id, position)
+);
+
+-- one row per (report, accident type) that a profile rule assigned; a report may have none
+CREATE TABLE IF NOT EXISTS report_types (
+    source        VARCHAR NOT NULL,
+    report_id     VARCHAR NOT NULL,
+    accident_type VARCHAR NOT NULL,
+    rule          VARCHAR NOT NULL,        -- which rule fired first, e.g. 'diagnosis in (50,59,63)'
+    PRIMARY KEY (source, report_id, accident_type)
+);
+
+-- one row per rejected input row
+CREATE TABLE IF NOT EXISTS quarantine (
+    batch_id  INTEGER NOT NULL,
+    file      VARCHAR NOT NULL,
+    line_no   BIGINT NOT NULL,
+    raw       VARCHAR NOT NULL,
+    reason    VARCHAR NOT NULL
+);
