@@ -58,3 +58,13 @@ def nyu_frames() -> Path:
 @pytest.fixture
 def nyu_classes() -> Path:
     return shared_file("nyu", "classes")
+
+
+@pytest.fixture(scope="session")
+def prefect_harness(tmp_path_factory):
+    """ONE Prefect test server (temporary database) for the whole session; only Prefect tests use it."""
+    os.environ.setdefault("PREFECT_HOME", str(tmp_path_factory.mktemp("prefect-home")))
+    from prefect.testing.utilities import prefect_test_harness
+
+    with prefect_test_harness(server_startup_timeout=90):
+        yield

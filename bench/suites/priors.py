@@ -1,0 +1,94 @@
+"""Ingest + build priors on resampled NEISS reports: the project's DuckDB path
+(``warehouse.ingest.ingest_files`` then ``priors.build.build_priors``) against pandas doing the
+same reading, rules, vocabulary matching, counts, share filter and smoothing
+(``bench.references``), checked to give identical tables."""
+from __future__ import annotations
+
+import itertools
+import shutil
+
+from bench.references import priors_pandas, profile_pandas
+from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
+from bench.workloads import neiss
+
+K, MIN_SHARE = 1.0, 0.005
+
+
+def project_build(csv, source, workdir):
+    """Ingest the export into a fresh warehouse and publish a prior version; returns
+    ``(priors_dir, version)``."""
+    from priors.build import build_priors
+    from warehouse.ingest import ingest_files
+
+    workdir.mkdir(parents=True)
+    db, priors_dir = workdir / "warehouse.duckdb", workdir / "priors"
+    ingest_files(db, [csv], source.profile, codes=source.codes)
+    built = build_priors(db, priors_dir, k=K, min_share=MIN_SHARE)
+    return priors_dir, built["version"]
+
+
+def pandas_build(csv, profile, vocabulary, codes):
+    """The same two tables with pandas; returns ``(object_risk, pair_risk)``."""
+    export = profile_pandas.read_export(csv, profile, codes)
+    objects = profile_pandas.report_objects(export, vocabulary.rows)
+    singles = priors_pandas.object_risk(objects, export["types"], len(export["reports"]), profile.types,
+                                        k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
+    pairs = priors_pandas.pair_risk(objects, export["types"], profile.types, k=K)
+    return singles, pairs
+
+
+def prepare(size) -> Workload:
+    from priors.vocabulary import load_vocabulary
+    from warehouse.profiles import load_profile
+
+    scratch = scratch_dir("priors")
+    source = neiss.seed(scratch)
+    csv = neiss.resample(source, size.reports, scratch / "reports.csv")
+    profile, vocabulary = load_profile(source.profile), load_vocabulary()
+    codes = profile_pandas.code_table(source.codes) if source.codes else None
+    runs = itertools.count()
+
+    def project():
+        workdir = scratch / f"build-{next(runs)}"
+        try:
+            return project_build(csv, source, workdir)
+        finally:
+            shutil.rmtree(workdir, ignore_errors=True)
+
+    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes), PROJECT: project}
+    facts = {"reports": size.reports, "seed": source.origin, "profile": source.profile,
+             "csv_mb": round(csv.stat().st_size / 2**20, 1), "k": K, "min_share": MIN_SHARE}
+    workload = Workload(sides=sides, facts=facts, scratch=scratch)
+    workload.csv, workload.source, workload.profile = csv, source, profile
+    workload.vocabulary, workload.codes = vocabulary, codes
+    return workload
+
+
+def agreement(workload) -> dict:
+    """Build both ways once and compare every column of both tables."""
+    from priors.store import PriorStore
+
+    priors_dir, version = project_build(workload.csv, workload.source, workload.scratch / "check")
+    loaded = PriorStore(priors_dir).load(version)
+    singles, pairs = pandas_build(workload.csv, workload.profile, workload.vocabulary, workload.codes)
+    problems = (priors_pandas.compare(singles, loaded.object_risk, ["object", "accident_type"])
+                + priors_pandas.compare(pairs, loaded.pair_risk, ["object_a", "object_b", "accident_type"]))
+    shutil.rmtree(workload.scratch / "check", ignore_errors=True)
+    return {"identical": not problems, "problems": problems[:10],
+            "object_rows": len(singles), "pair_rows": len(pairs)}
+
+
+def run(size) -> dict:
+    workload = prepare(size)
+    try:
+        agree = agreement(workload)
+        if not agree["identical"]:
+            raise AssertionError("pandas and DuckDB priors differ: " + "; ".join(agree["problems"][:3]))
+        timing = timed(workload, size.priors_repetitions)
+    finally:
+        workload.close()
+    reports = size.reports
+    return {"facts": workload.facts, "agreement": agree, "timing": timing,
+            "reports_per_second": {s: reports / timing["median_s"][s] for s in (REFERENCE, PROJECT)},
+            "minutes_per_million_reports": {s: timing["median_s"][s] / reports * 1e6 / 60
+                                            for s in (REFERENCE, PROJECT)}}

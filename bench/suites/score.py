@@ -1,0 +1,80 @@
+"""Scoring NYU-size frames on one core: ``estimator.scoring.Scorer`` (paper mode) against the
+straightforward reference (pure-Python Algorithm 1, per-object mask loops, SciPy smoothing).
+
+Both sides do the same work per frame: 3D centroids from depth, the scene graph, propagation
+for every accident type, and each type's heatmap before and after propagation. No disk I/O.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from bench import project_prior, single_core
+from bench.references import scoring as reference
+from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
+from bench.workloads import scenes
+
+MODE = "paper"
+
+
+def project_risks(result, types) -> dict[str, list[float]]:
+    """Final per-object risks per type (paper mode) from a ``SceneResult``."""
+    from estimator.scoring import final_risks
+
+    return final_risks(result, MODE, types)
+
+
+def project_maps(result, types) -> dict[str, np.ndarray]:
+    from estimator.scoring import heatmaps_after
+
+    return heatmaps_after(result, MODE, types)
+
+
+def prepare(size) -> Workload:
+    from estimator.scoring import Scorer
+
+    scratch = scratch_dir("score")
+    prior, source = project_prior.build(scratch)
+    ref_prior = reference.ReferencePrior.from_tables(prior.object_risk, prior.pair_risk, prior.types,
+                                                     {t: prior.missing_phi(t) for t in prior.types})
+    frames = scenes.frames(size.frames, labels=project_prior.scene_labels(prior),
+                           n_objects=size.objects_per_frame)
+    scorer = Scorer(prior, modes=(MODE,))
+    sides = {
+        REFERENCE: lambda: [reference.score(f, ref_prior) for f in frames],
+        PROJECT: lambda: [scorer.score(f) for f in frames],
+    }
+    facts = {"frames": len(frames), "objects_per_frame": float(np.mean([len(f.objects) for f in frames])),
+             "frame_size": f"{frames[0].width}x{frames[0].height}", "types": list(prior.types),
+             "mode": MODE, "prior_from": source.origin}
+    workload = Workload(sides=sides, facts=facts, scratch=scratch)
+    workload.frames, workload.scorer, workload.ref_prior = frames, scorer, ref_prior
+    return workload
+
+
+def agreement(workload, frames: int = 2) -> dict:
+    """Largest differences between the two sides on the first frames (risks and maps)."""
+    worst_risk = worst_map = 0.0
+    types = workload.ref_prior.types
+    for scene in workload.frames[:frames]:
+        ref = reference.score(scene, workload.ref_prior)
+        got = workload.scorer.score(scene)
+        risks, maps = project_risks(got, types), project_maps(got, types)
+        for a in types:
+            worst_risk = max(worst_risk, float(np.max(np.abs(np.subtract(ref["final"][a], risks[a])), initial=0)))
+            worst_map = max(worst_map, float(np.max(np.abs(ref["maps_final"][a] - maps[a]), initial=0)))
+    return {"max_abs_risk_difference": worst_risk, "max_abs_heatmap_difference": worst_map}
+
+
+def run(size) -> dict:
+    before = single_core.pin_libraries()
+    workload = prepare(size)
+    try:
+        agree = agreement(workload)
+        timing = timed(workload, size.score_repetitions)
+    finally:
+        workload.close()
+        single_core.restore(before)
+    frames = workload.facts["frames"]
+    return {"facts": workload.facts, "agreement": agree, "timing": timing,
+            "frames_per_second": {side: frames / timing["median_s"][side] for side in (REFERENCE, PROJECT)},
+            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)}}

@@ -1,0 +1,74 @@
+"""Interleaved timing of two implementations: A B A B …, medians, and their ratio."""
+from __future__ import annotations
+
+import gc
+import statistics
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+
+@dataclass
+class Comparison:
+    """Wall times (seconds) of each side per repetition, in the order they ran."""
+
+    names: tuple[str, str]
+    samples: dict[str, list[float]] = field(default_factory=dict)
+
+    def median(self, name: str) -> float:
+        return statistics.median(self.samples[name])
+
+    @property
+    def ratio(self) -> float:
+        """median(reference) / median(candidate): how many times faster the candidate is."""
+        reference, candidate = self.names
+        return self.median(reference) / self.median(candidate)
+
+    def summary(self) -> dict:
+        reference, candidate = self.names
+        return {
+            "reference": reference,
+            "candidate": candidate,
+            "repetitions": len(self.samples[candidate]),
+            "median_s": {name: self.median(name) for name in self.names},
+            "samples_s": {name: list(self.samples[name]) for name in self.names},
+            "ratio": self.ratio,
+        }
+
+
+def time_once(func: Callable[[], object]) -> float:
+    """One call's wall time; garbage is collected before, and the collector kept off during it."""
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        start = time.perf_counter()
+        func()
+        return time.perf_counter() - start
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def interleave(reference: tuple[str, Callable[[], object]], candidate: tuple[str, Callable[[], object]],
+               repetitions: int, warmup: int = 1) -> Comparison:
+    """Time ``reference`` and ``candidate`` alternately, ``repetitions`` times each.
+
+    The order alternates (A B, B A, A B …) so that a drift of the machine's speed (another
+    job starting, a CPU frequency change) falls on both sides alike. ``warmup`` untimed calls of
+    each side come first (lazy imports, caches, JIT-compiled kernels).
+    """
+    if repetitions < 1:
+        raise ValueError("repetitions must be at least 1")
+    (ref_name, ref_func), (cand_name, cand_func) = reference, candidate
+    for _ in range(warmup):
+        ref_func()
+        cand_func()
+    comparison = Comparison(names=(ref_name, cand_name), samples={ref_name: [], cand_name: []})
+    for rep in range(repetitions):
+        order = [(ref_name, ref_func), (cand_name, cand_func)]
+        if rep % 2:
+            order.reverse()
+        for name, func in order:
+            comparison.samples[name].append(time_once(func))
+    return comparison

@@ -1,0 +1,1 @@
+"""Generated workloads: NYU-size frames, batches of scene graphs, resampled NEISS exports."""

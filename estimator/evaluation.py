@@ -1,0 +1,258 @@
+"""Evaluate a score run against human annotation (DESIGN §1, §7), per propagation mode.
+
+For every annotated scene of the run and every mode:
+
+- binary: the scene's score is ``max_risk`` of ``scenes.parquet`` for the human-annotated type
+  (the paper's protocol; a scene the humans found safe has no type, so it uses the highest type),
+  and for *any* type the highest over all types; a scene is predicted risky at
+  ``score >= threshold``. The same *before* propagation uses the highest ``risk_initial`` of
+  the scene's kept objects. ROC AUC sweeps the threshold.
+- type (scenes the humans found risky): the predicted type (a) by highest activation — the map
+  with the highest peak, ties broken by its mean, then by type order — and (b) by the paper's
+  rule, the type whose map centroid is closest to the human map's centroid (score ``1/d``);
+  each before propagation (``heatmaps_initial``) and after (``heatmaps``).
+- centroid distance between the human map and the annotated type's map, Euclidean in pixels and
+  squared (as the paper wrote it), and IoU of the two maps binarised at ``iou_threshold``.
+
+Writes ``evaluation.json`` and ``evaluation_scenes.parquet`` (grain: one row per mode and
+annotated scene) into the run folder.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from estimator import metrics
+from estimator.annotations import NONE, agreement, aggregate, read_annotations
+from estimator.runs import heatmap_name
+from warehouse.errors import UserError
+
+STAGES = ("before", "after")
+
+
+def evaluate_run(run_dir, annotations_path, *, threshold: float = 0.5, iou_threshold: float = 0.5) -> dict:
+    """Metrics per mode of ``run_dir`` against ``annotations_path``; also written into the run folder."""
+    run_dir = Path(run_dir)
+    if not 0.0 <= threshold <= 1.0 or not 0.0 < iou_threshold <= 1.0:
+        raise UserError(f"Thresholds must lie in [0, 1] (got threshold={threshold}, iou_threshold={iou_threshold}).")
+    run = _read_run_json(run_dir)
+    modes = list(run.get("modes") or ["primary"])
+    types = _run_types(run, run_dir, modes[0])
+    annotations = read_annotations(annotations_path, types)
+
+    primary = RunMode(run_dir, modes[0], primary=True)
+    run_scenes = set(primary.scenes["scene_id"].astype(str))
+    annotated = list(dict.fromkeys(a.scene_id for a in annotations))
+    present = [s for s in annotated if s in run_scenes]
+    missing = [s for s in annotated if s not in run_scenes]
+    if not present:
+        raise UserError(f"None of the {len(annotated)} annotated scenes of {Path(annotations_path).name} "
+                        f"are in run {run_dir.name} (its scenes are e.g. {', '.join(sorted(run_scenes)[:3]) or 'none'}).")
+    annotations = [a for a in annotations if a.scene_id in run_scenes]
+    shapes = {s: primary.shape(s) for s in present}
+    references = aggregate(annotations, types, shapes)
+
+    per_mode, rows = {}, []
+    for name in modes:
+        mode = primary if name == modes[0] else RunMode(run_dir, name, primary=False)
+        mode_rows = [_scene_row(mode, references[s], types, iou_threshold) for s in present]
+        for r in mode_rows:
+            r["mode"] = name
+        per_mode[name] = _mode_metrics(mode_rows, types, threshold, iou_threshold)
+        rows.extend(mode_rows)
+
+    first = per_mode[modes[0]]["binary"]["annotated_type"]
+    result = {
+        "run": run.get("run", run_dir.name),
+        "prior_version": run.get("prior_version"),
+        "annotations": {"path": str(Path(annotations_path).resolve()), "sha256": _sha256(annotations_path)},
+        "threshold": threshold,
+        "iou_threshold": iou_threshold,
+        "types": list(types),
+        "modes": modes,
+        "primary_mode": modes[0],
+        "scenes": len(present),
+        "missing_scenes": missing,
+        "agreement": agreement(annotations, types),
+        "reference": {"risky": sum(references[s].risk for s in present),
+                      "by_type": {t: sum(references[s].type == t for s in present) for t in [*types, NONE]}},
+        # DESIGN §5 keys: the primary mode on the paper's protocol
+        "binary_accuracy": first["accuracy"],
+        "confusion": first["confusion"],
+        "precision": first["precision"],
+        "recall": first["recall"],
+        "f1": first["f1"],
+        "roc_auc": first["roc_auc"],
+        "type_accuracy": {stage: per_mode[modes[0]]["type"]["centroid"][stage]["accuracy"] for stage in STAGES},
+        "per_mode": per_mode,
+    }
+    _write_outputs(run_dir, result, pd.DataFrame(rows, columns=SCENE_COLUMNS))
+    return result
+
+
+class RunMode:
+    """One propagation mode of a run folder (layout in docs/architecture.md)."""
+
+    def __init__(self, run_dir: Path, name: str, primary: bool):
+        self.name = name
+        self.root = run_dir if primary else run_dir / "modes" / name
+        if not self.root.is_dir():
+            raise UserError(f"Run {run_dir.name} lists mode {name!r} but has no folder {self.root}.")
+        self.scenes = _read_parquet(self.root / "scenes.parquet", run_dir)
+        self.objects = _read_parquet(self.root / "objects.parquet", run_dir)
+        initial = self.root / "heatmaps_initial"
+        self.initial_dir = initial if initial.is_dir() else run_dir / "heatmaps_initial"
+        self.final_dir = self.root / "heatmaps"
+        self.scenes["scene_id"] = self.scenes["scene_id"].astype(str)
+        self.objects["scene_id"] = self.objects["scene_id"].astype(str)
+        self._max = self.scenes.set_index(["scene_id", "accident_type"])["max_risk"].to_dict()
+        kept = self.objects[~self.objects["excluded"].astype(bool)]
+        self._initial_max = kept.groupby(["scene_id", "accident_type"])["risk_initial"].max().to_dict()
+
+    def max_risk(self, scene_id: str, kind: str, stage: str) -> float:
+        table = self._max if stage == "after" else self._initial_max
+        value = table.get((scene_id, kind), 0.0)
+        return 0.0 if value is None or (isinstance(value, float) and math.isnan(value)) else float(value)
+
+    def maps(self, scene_id: str, stage: str) -> dict[str, np.ndarray] | None:
+        path = (self.final_dir if stage == "after" else self.initial_dir) / heatmap_name(scene_id)
+        if not path.is_file():
+            return None
+        with np.load(path) as data:
+            return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+
+    def shape(self, scene_id: str) -> tuple[int, int]:
+        maps = self.maps(scene_id, "after")
+        if not maps:
+            raise UserError(f"Run folder {self.root} has no heatmap for scene {scene_id!r}.")
+        return next(iter(maps.values())).shape
+
+
+def _scene_row(mode: RunMode, ref, types, iou_threshold: float) -> dict:
+    row = {"scene_id": ref.scene_id, "annotators": ref.annotators, "risk_votes": ref.risk_votes,
+           "human_risk": ref.risk, "human_type": ref.type,
+           "human_map_mass": float(ref.heatmap.mean()) if ref.heatmap is not None else None}
+    human_c = metrics.centroid(ref.heatmap) if ref.heatmap is not None else None
+    row["human_cx"], row["human_cy"] = human_c if human_c else (None, None)
+    for stage in STAGES:
+        scores = {t: mode.max_risk(ref.scene_id, t, stage) for t in types}
+        row[f"score_any_{stage}"] = max(scores.values())
+        row[f"score_annotated_{stage}"] = scores[ref.type] if ref.type in scores else row[f"score_any_{stage}"]
+        maps = mode.maps(ref.scene_id, stage)
+        row[f"type_activation_{stage}"] = _by_activation(maps, types) if maps else None
+        row[f"type_centroid_{stage}"] = None
+        row[f"centroid_distance_{stage}"] = row[f"centroid_distance_sq_{stage}"] = row[f"iou_{stage}"] = None
+        if not maps:
+            continue
+        centroids = {t: metrics.centroid(maps[t]) for t in types if t in maps}
+        if human_c is not None:
+            d = {t: metrics.squared_distance(c, human_c) for t, c in centroids.items()}
+            d = {t: v for t, v in d.items() if v is not None}
+            if d:  # the paper's score 1/d: the closest centroid wins (a zero distance wins outright)
+                row[f"type_centroid_{stage}"] = min(d, key=lambda t: (d[t], types.index(t)))
+        if ref.type in maps and ref.heatmap is not None:
+            sq = metrics.squared_distance(centroids.get(ref.type), human_c)
+            row[f"centroid_distance_sq_{stage}"] = sq
+            row[f"centroid_distance_{stage}"] = math.sqrt(sq) if sq is not None else None
+            row[f"iou_{stage}"] = metrics.iou(maps[ref.type], ref.heatmap, iou_threshold)
+    return row
+
+
+def _by_activation(maps: dict[str, np.ndarray], types) -> str | None:
+    present = [t for t in types if t in maps]
+    if not present:
+        return None
+    key = {t: (float(maps[t].max()), float(maps[t].mean())) for t in present}
+    return max(present, key=lambda t: (key[t][0], key[t][1], -types.index(t)))
+
+
+def _mode_metrics(rows: list[dict], types, threshold: float, iou_threshold: float) -> dict:
+    truth = [r["human_risk"] for r in rows]
+    binary = {
+        "annotated_type": metrics.binary_metrics(truth, [r["score_annotated_after"] for r in rows], threshold),
+        "any_type": metrics.binary_metrics(truth, [r["score_any_after"] for r in rows], threshold),
+        "before_propagation": {
+            "annotated_type": metrics.binary_metrics(truth, [r["score_annotated_before"] for r in rows], threshold),
+            "any_type": metrics.binary_metrics(truth, [r["score_any_before"] for r in rows], threshold),
+        },
+    }
+    risky = [r for r in rows if r["human_type"] != NONE]
+    type_metrics = {}
+    for rule in ("activation", "centroid"):
+        type_metrics[rule] = {}
+        for stage in STAGES:
+            pairs = [(r["human_type"], r[f"type_{rule}_{stage}"]) for r in risky if r[f"type_{rule}_{stage}"]]
+            result = metrics.confusion([p[0] for p in pairs], [p[1] for p in pairs], types)
+            result["unassessed"] = len(risky) - len(pairs)
+            type_metrics[rule][stage] = result
+    distance = {stage: {
+        "euclidean_px": metrics.summary([r[f"centroid_distance_{stage}"] for r in risky]),
+        "squared_px": metrics.summary([r[f"centroid_distance_sq_{stage}"] for r in risky]),
+    } for stage in STAGES}
+    overlap = {"threshold": iou_threshold, **{stage: metrics.summary([r[f"iou_{stage}"] for r in risky]) for stage in STAGES}}
+    return {"binary": binary, "type": type_metrics, "centroid_distance": distance, "iou": overlap}
+
+
+SCENE_COLUMNS = [
+    "mode", "scene_id", "annotators", "risk_votes", "human_risk", "human_type", "human_map_mass", "human_cx", "human_cy",
+    *[f"{m}_{s}" for s in STAGES for m in ("score_annotated", "score_any", "type_activation", "type_centroid",
+                                             "centroid_distance", "centroid_distance_sq", "iou")],
+]
+
+
+def _read_run_json(run_dir: Path) -> dict:
+    path = run_dir / "run.json"
+    if not path.is_file():
+        raise UserError(f"{run_dir} is not a score run (it has no run.json).")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise UserError(f"{path} is not valid JSON.") from None
+
+
+def _run_types(run: dict, run_dir: Path, primary: str) -> list[str]:
+    types = (run.get("params") or {}).get("types") or run.get("types")
+    if types:
+        return list(types)
+    scenes = _read_parquet(run_dir / "scenes.parquet", run_dir)
+    return list(dict.fromkeys(scenes["accident_type"].astype(str)))
+
+
+def _read_parquet(path: Path, run_dir: Path) -> pd.DataFrame:
+    if not path.is_file():
+        raise UserError(f"Run {run_dir.name} is incomplete: {path.name} is missing from {path.parent}.")
+    return pd.read_parquet(path)
+
+
+def _sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _write_outputs(run_dir: Path, result: dict, scenes: pd.DataFrame) -> None:
+    """Write both files next to each other, each through a temporary name and a rename."""
+    tmp_json = run_dir / ".evaluation.json.tmp"
+    tmp_json.write_text(json.dumps(result, indent=2, default=_json_default), encoding="utf-8")
+    tmp_parquet = run_dir / ".evaluation_scenes.parquet.tmp"
+    scenes.to_parquet(tmp_parquet, index=False)
+    os.replace(tmp_parquet, run_dir / "evaluation_scenes.parquet")
+    os.replace(tmp_json, run_dir / "evaluation.json")
+
+
+def _json_default(value):
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value)}")

@@ -1,0 +1,142 @@
+"""Back-projection and per-object 3D centroids, vectorised over all objects of a frame.
+
+Pixel convention (LAYOUT.md, toolbox ``rgb_plane2rgb_world.m``): the toolbox uses 1-based pixel
+grids, so with 0-based numpy ``u = column``, ``v = row``:
+``X = (u + 1 - cx) * Z / fx``, ``Y = (v + 1 - cy) * Z / fy`` (image-down), ``Z = depth``.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import lru_cache
+
+import numpy as np
+
+from .scene import Intrinsics, Scene
+
+# Official NYU toolbox camera_params.m, RGB camera (LAYOUT.md).
+NYU_RGB = Intrinsics(fx=5.1885790117450188e02, fy=5.1946961112127485e02,
+                     cx=3.2558244941119034e02, cy=2.5373616633400465e02)
+NYU_SIZE = (640, 480)          # width, height of a full NYU frame
+GUPTA_CROP = (40, 45)          # x0, y0 (0-based) of the common 425x560 crop
+
+
+def cropped(intr: Intrinsics, x0: int, y0: int) -> Intrinsics:
+    """Intrinsics of a crop whose top-left pixel is (x0, y0) of the original image."""
+    return replace(intr, cx=intr.cx - x0, cy=intr.cy - y0)
+
+
+@lru_cache(maxsize=16)
+def _ray_factors(width: int, height: int, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column X/Z and per-row Y/Z factors (read-only, cached per image size and camera)."""
+    fu = ((np.arange(width, dtype=np.float64) + 1.0 - intr.cx) / intr.fx)
+    fv = ((np.arange(height, dtype=np.float64) + 1.0 - intr.cy) / intr.fy)
+    fu.flags.writeable = False
+    fv.flags.writeable = False
+    return fu, fv
+
+
+def back_project(depth_m: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """H×W depth → H×W×3 points (X right, Y down, Z forward, metres); missing depth gives NaN."""
+    h, w = depth_m.shape
+    fu, fv = _ray_factors(w, h, intr)
+    z = np.where(valid_depth(depth_m), depth_m, np.nan).astype(np.float64)
+    return np.stack([z * fu[None, :], z * fv[:, None], z], axis=-1)
+
+
+def valid_depth(depth_m: np.ndarray) -> np.ndarray:
+    """True where depth is a usable measurement (finite and > 0; 0 and NaN mean missing)."""
+    return np.isfinite(depth_m) & (depth_m > 0)
+
+
+def object_stats(instance_map: np.ndarray, n_objects: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel count (n,) and bbox (n, 4) ``x0, y0, x1, y1`` (exclusive) of objects 1..n.
+
+    One bincount over rows and one over columns; an object without pixels gets bbox -1s.
+    """
+    h, w = instance_map.shape
+    inst = instance_map.astype(np.int64, copy=False)
+    n1 = n_objects + 1
+    if inst.size and int(inst.max()) > n_objects:
+        raise ValueError(f"instance map holds {int(inst.max())} but the scene has {n_objects} objects")
+    rows = np.bincount((inst * h + np.arange(h)[:, None]).ravel(), minlength=n1 * h).reshape(n1, h)[1:]
+    cols = np.bincount((inst * w + np.arange(w)[None, :]).ravel(), minlength=n1 * w).reshape(n1, w)[1:]
+    pixels = rows.sum(axis=1)
+    bbox = np.full((n_objects, 4), -1, dtype=np.int64)
+    has = pixels > 0
+    if has.any():
+        rpres, cpres = rows[has] > 0, cols[has] > 0
+        bbox[has, 0] = cpres.argmax(axis=1)
+        bbox[has, 1] = rpres.argmax(axis=1)
+        bbox[has, 2] = w - cpres[:, ::-1].argmax(axis=1)
+        bbox[has, 3] = h - rpres[:, ::-1].argmax(axis=1)
+    return pixels, bbox
+
+
+def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr: Intrinsics | None,
+                     n_objects: int) -> tuple[np.ndarray, np.ndarray]:
+    """Robust 3D centroid of objects 1..n: per-axis median of the back-projected valid pixels.
+
+    Returns ``centroids`` (n, 3) float64 (NaN rows where an object has no valid depth) and
+    ``valid_pixels`` (n,) int64. All objects at once: the points of each object are made
+    disjoint by adding ``object * span`` to each coordinate, then one sort per axis puts every
+    object's values in order and the medians are read at the group offsets.
+    """
+    centroids = np.full((n_objects, 3), np.nan)
+    if depth_m is None or intr is None or n_objects == 0:
+        return centroids, np.zeros(n_objects, dtype=np.int64)
+    if depth_m.shape != instance_map.shape:
+        raise ValueError(f"depth {depth_m.shape} and instance map {instance_map.shape} differ in size")
+    h, w = depth_m.shape
+    keep = (depth_m > 0) & (depth_m < np.inf)   # NaN compares False: missing
+    keep &= instance_map > 0
+    obj = instance_map[keep]
+    counts = np.bincount(obj, minlength=n_objects + 1)[1:n_objects + 1]
+    if obj.size == 0:
+        return centroids, counts
+    fu, fv = _ray_factors(w, h, intr)
+    depth32 = depth_m.astype(np.float32, copy=False)
+    z = depth32[keep]
+    xs = (depth32 * fu[None, :].astype(np.float32))[keep]
+    ys = (depth32 * fv[:, None].astype(np.float32))[keep]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    has = counts > 0
+    lo = (starts + (counts - 1) // 2)[has]
+    hi = (starts + counts // 2)[has]
+    grp = (np.nonzero(has)[0] + 1).astype(np.float64)
+    for axis, values in enumerate((xs, ys, z)):
+        # groups [vmin + g*span, vmax + g*span] are disjoint, so one sort orders every object's values;
+        # float32 keys while their ulp stays <= 61 µm (key < 1024), else float64
+        span = float(values.max() - values.min()) + 1.0
+        dtype = np.float32 if (n_objects + 1) * span + abs(float(values.min())) < 1024 else np.float64
+        key = obj.astype(dtype)
+        key *= dtype(span)
+        key += values
+        key.sort()
+        centroids[has, axis] = 0.5 * (key[lo].astype(np.float64) + key[hi]) - grp * span
+    return centroids, counts
+
+
+def attach_geometry(scene: Scene) -> Scene:
+    """Fill ``pixels``, ``bbox`` (if missing), ``centroid_m`` and ``depth_valid`` of every object
+    from the scene's instance map and depth. A centroid already given (e.g. by a detector) is kept.
+    """
+    n = len(scene.objects)
+    if scene.instance_map is None or n == 0:
+        for o in scene.objects:
+            o.depth_valid = o.centroid_m is not None
+        return scene
+    pixels, bbox = object_stats(scene.instance_map, n)
+    cents, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n)
+    for i, o in enumerate(scene.objects):
+        o.pixels = int(pixels[i])
+        if o.bbox is None and pixels[i] > 0:
+            o.bbox = tuple(int(b) for b in bbox[i])
+        if o.centroid_m is not None:
+            o.depth_valid = True
+        elif np.isfinite(cents[i, 2]):
+            o.centroid_m = (float(cents[i, 0]), float(cents[i, 1]), float(cents[i, 2]))
+            o.depth_valid = True
+        else:
+            o.centroid_m = None
+            o.depth_valid = False
+    return scene

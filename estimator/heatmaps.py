@@ -1,0 +1,79 @@
+"""Risk heatmaps: paint each object's risk into its mask, smooth, normalise (DESIGN §1).
+
+Painting is one table lookup over the instance map (``lut[instance_map]``), never a loop over
+pixels or masked objects; an object without a mask is painted as its bounding box. Maps are
+smoothed with OpenCV's Gaussian (σ = 3 px, kernel size from σ) and normalised per map, either by
+their maximum (``"max"``: the paper's relative maps) or only clipped to [0, 1] (``"none"``:
+absolute maps, so one threshold means the same in every scene).
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+SIGMA = 3.0
+NORMALISATIONS = ("max", "none")
+
+Box = tuple[int, tuple[int, int, int, int]]
+
+
+def paint(instance_map: np.ndarray | None, values: np.ndarray, *, shape: tuple[int, int] | None = None,
+          boxes: Sequence[Box] = ()) -> np.ndarray:
+    """Paint ``values`` (one per object) into an H×W float32 image.
+
+    Pixels whose instance id is ``k + 1`` get ``values[k]``; background (0) and NaN values give 0.
+    ``boxes`` lists ``(k, (x0, y0, x1, y1))`` for objects painted as their box (x1/y1 exclusive,
+    clipped to the image); where a box overlaps anything the higher value wins.
+    """
+    lut = np.zeros(len(values) + 1, dtype=np.float32)
+    lut[1:] = np.nan_to_num(np.asarray(values, dtype=np.float32), nan=0.0)
+    if instance_map is not None:
+        image = np.take(lut, instance_map, mode="clip")
+    elif shape is not None:
+        image = np.zeros(shape, dtype=np.float32)
+    else:
+        raise ValueError("paint needs the image shape when there is no instance map")
+    height, width = image.shape
+    for k, (x0, y0, x1, y1) in boxes:
+        x0, x1 = max(int(x0), 0), min(int(x1), width)
+        y0, y1 = max(int(y0), 0), min(int(y1), height)
+        if x1 > x0 and y1 > y0:
+            np.maximum(image[y0:y1, x0:x1], lut[k + 1], out=image[y0:y1, x0:x1])
+    return image
+
+
+def smooth(image: np.ndarray, sigma: float = SIGMA) -> np.ndarray:
+    """OpenCV Gaussian blur, σ in pixels (one channel measured faster than three at once)."""
+    return cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, sigmaY=sigma, borderType=cv2.BORDER_REFLECT_101)
+
+
+def normalise(heat: np.ndarray, how: str) -> np.ndarray:
+    """In place: ``"max"`` divides by the map's maximum (when positive); both clip to [0, 1]."""
+    if how == "max":
+        top = float(heat.max()) if heat.size else 0.0
+        if top > 0:
+            heat *= np.float32(1.0 / top)
+    elif how != "none":
+        raise ValueError(f"unknown heatmap normalisation {how!r}; choose one of {', '.join(NORMALISATIONS)}")
+    np.clip(heat, 0.0, 1.0, out=heat)
+    return heat
+
+
+def heatmap(instance_map: np.ndarray | None, values: np.ndarray, how: str = "none", *,
+            shape: tuple[int, int] | None = None, boxes: Sequence[Box] = (), sigma: float = SIGMA) -> np.ndarray:
+    """One smoothed, normalised H×W float32 map of per-object ``values``."""
+    return normalise(smooth(paint(instance_map, values, shape=shape, boxes=boxes), sigma), how)
+
+
+def overlay(rgb: np.ndarray | None, heat: np.ndarray, alpha: float = 0.5) -> np.ndarray:
+    """A colour picture of ``heat`` (red = high, blue = low) blended over ``rgb`` (H×W×3 uint8, RGB)."""
+    scaled = np.clip(np.nan_to_num(heat), 0.0, 1.0)
+    coloured = cv2.applyColorMap((scaled * 255.0 + 0.5).astype(np.uint8), cv2.COLORMAP_JET)
+    coloured = cv2.cvtColor(coloured, cv2.COLOR_BGR2RGB)
+    if rgb is None:
+        return coloured
+    if rgb.shape[:2] != heat.shape[:2]:
+        raise ValueError(f"overlay: image {rgb.shape[:2]} and heatmap {heat.shape[:2]} differ in size")
+    return cv2.addWeighted(np.ascontiguousarray(rgb, dtype=np.uint8), 1.0 - alpha, coloured, alpha, 0.0)

@@ -1,0 +1,199 @@
+"""Score runs on disk: ``$HOME/scores/<RUN>/`` exactly as DESIGN §7 and docs/architecture.md.
+
+Layout (primary mode at the top, each other mode under ``modes/<mode>/``)::
+
+    run.json             run, prior_version, params, source, modes (primary first), scenes, created_at
+    objects.parquet      grain: one row per (scene, object, accident type); excluded objects flagged
+    scenes.parquet       grain: one row per (scene, accident type)
+    edges.parquet        grain: one row per (scene, accident type, neighbour → object) that raised risk
+    heatmaps/<scene>.npz          one float32 H×W map in [0, 1] per type (compressed), after propagation
+    heatmaps_initial/<scene>.npz  the same before propagation
+    modes/<mode>/{objects.parquet, scenes.parquet, edges.parquet, heatmaps/, heatmaps_initial/}
+
+A run is written into a staging folder and renamed into place, so a reader never sees half a run.
+"""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import uuid
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Iterable
+from urllib.parse import quote
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from estimator.scoring import SceneResult
+from warehouse.errors import UserError
+
+OBJECT_COLUMNS = [("scene_id", pa.string()), ("object_id", None), ("label", pa.string()),
+                  ("accident_type", pa.string()), ("prior", pa.float64()), ("risk_initial", pa.float64()),
+                  ("risk_final", pa.float64()), ("excluded", pa.bool_()), ("exclusion_reason", pa.string()),
+                  ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64())]
+SCENE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("max_risk", pa.float64()),
+                 ("risky", pa.bool_()), ("scene_type", pa.string()), ("iterations", pa.int64()),
+                 ("converged", pa.bool_())]
+EDGE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("from_object", None),
+                ("to_object", None), ("weight", pa.float64()), ("contribution", pa.float64())]
+_SAFE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
+
+def heatmap_name(scene_id: str) -> str:
+    """The file name of a scene's maps: ``<scene_id>.npz``, percent-encoded if the id is not a safe name."""
+    return (scene_id if _SAFE.fullmatch(scene_id) else quote(scene_id, safe="")) + ".npz"
+
+
+def mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
+    """Where a mode's tables live: the run folder for the primary mode, else ``modes/<mode>``."""
+    return Path(run_dir) if mode == primary else Path(run_dir) / "modes" / mode
+
+
+def new_run_id() -> str:
+    """``<UTC time>-<random>``: sorts by creation time, never collides."""
+    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + "-" + uuid.uuid4().hex[:6]
+
+
+class _Tables:
+    """Rows of one mode's tables, accumulated scene by scene."""
+
+    def __init__(self):
+        self.objects: list[dict] = []
+        self.scenes: list[dict] = []
+        self.edges: list[dict] = []
+
+
+def _table(rows: list[dict], columns, id_type: pa.DataType) -> pa.Table:
+    schema = pa.schema([(name, id_type if kind is None else kind) for name, kind in columns])
+    data = {name: [row[name] for row in rows] for name, _ in columns}
+    if id_type == pa.string():
+        for name, kind in columns:
+            if kind is None:
+                data[name] = [None if v is None else str(v) for v in data[name]]
+    return pa.Table.from_pydict(data, schema=schema)
+
+
+def _save_maps(path: Path, maps: dict[str, np.ndarray]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **{name: np.asarray(m, dtype=np.float32) for name, m in maps.items()})
+
+
+def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str, params: dict | None, source,
+              run_id: str | None = None) -> Path:
+    """Write scored scenes as one run under ``scores_dir`` (atomically) and return its folder.
+
+    ``results`` may be a generator: maps are written scene by scene, tables at the end.
+    ``run.json``'s ``params`` are the Scorer's parameters updated with ``params``.
+    """
+    scores_dir = Path(scores_dir)
+    run_id = run_id or new_run_id()
+    final = scores_dir / run_id
+    if final.exists():
+        raise UserError(f"The run folder {final} already exists.")
+    staging = scores_dir / f".staging-{run_id}"
+    staging.mkdir(parents=True)
+    try:
+        modes: list[str] | None = None
+        tables: dict[str, _Tables] = {}
+        scene_ids: list[str] = []
+        seen: set[str] = set()
+        all_ids_int = True
+        types: list[str] = []
+        scorer_params: dict = {}
+        for result in results:
+            if modes is None:
+                modes, types, scorer_params = list(result.modes), list(result.types), dict(result.params)
+                tables = {m: _Tables() for m in modes}
+            if list(result.modes) != modes:
+                raise UserError(f"Scene {result.scene_id} was scored with modes {list(result.modes)}, the run with {modes}.")
+            if result.scene_id in seen:
+                raise UserError(f"Scene id {result.scene_id!r} occurs twice in one run; scene ids must be unique.")
+            seen.add(result.scene_id)
+            scene_ids.append(result.scene_id)
+            all_ids_int &= all(isinstance(o.id, (int, np.integer)) and not isinstance(o.id, bool) for o in result.objects)
+            name = heatmap_name(result.scene_id)
+            for mode in modes:
+                m, where = result.modes[mode], mode_dir(staging, mode, modes[0])
+                _save_maps(where / "heatmaps" / name, m.heatmaps)
+                if m.heatmaps_initial:
+                    _save_maps(where / "heatmaps_initial" / name, m.heatmaps_initial)
+                t = tables[mode]
+                t.objects += result.object_rows(mode)
+                t.scenes += result.scene_rows(mode)
+                t.edges += result.edge_rows(mode)
+        modes = modes or list(params.get("modes", []))
+        id_type = pa.int64() if all_ids_int else pa.string()
+        n_objects = 0
+        for mode in modes:
+            t = tables.get(mode, _Tables())
+            where = mode_dir(staging, mode, modes[0])
+            where.mkdir(parents=True, exist_ok=True)
+            pq.write_table(_table(t.objects, OBJECT_COLUMNS, id_type), where / "objects.parquet")
+            pq.write_table(_table(t.scenes, SCENE_COLUMNS, id_type), where / "scenes.parquet")
+            pq.write_table(_table(t.edges, EDGE_COLUMNS, id_type), where / "edges.parquet")
+            if mode == modes[0]:
+                n_objects = len({(r["scene_id"], r["object_id"]) for r in t.objects})
+        meta = {"run": run_id, "prior_version": prior_version, "params": {**scorer_params, **(params or {})}, "source": str(source),
+                "modes": modes, "types": types, "scenes": len(scene_ids), "objects": n_objects,
+                "scene_ids": scene_ids, "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        (staging / "run.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False, default=str) + "\n",
+                                          encoding="utf-8")
+        staging.rename(final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return final
+
+
+@dataclass
+class Run:
+    """A run read back: its ``run.json`` and one mode's tables (the primary mode by default)."""
+
+    path: Path
+    meta: dict
+    mode: str
+    objects: pd.DataFrame
+    scenes: pd.DataFrame
+    edges: pd.DataFrame
+
+    @property
+    def modes(self) -> list[str]:
+        return list(self.meta["modes"])
+
+    def with_mode(self, mode: str) -> "Run":
+        """The same run, seen through another of its modes."""
+        return read_run(self.path, mode=mode)
+
+    def heatmaps(self, scene_id: str, *, initial: bool = False) -> dict[str, np.ndarray]:
+        """This mode's maps of one scene, one float32 H×W array per accident type."""
+        folder = mode_dir(self.path, self.mode, self.modes[0]) / ("heatmaps_initial" if initial else "heatmaps")
+        path = folder / heatmap_name(scene_id)
+        if not path.exists():
+            raise UserError(f"Run {self.meta['run']} has no {'initial ' if initial else ''}heatmaps for scene {scene_id!r} ({path}).")
+        with np.load(path) as data:
+            return {name: data[name] for name in data.files}
+
+
+def read_run(run_dir, mode: str | None = None) -> Run:
+    """Read a run folder written by :func:`write_run`."""
+    run_dir = Path(run_dir)
+    meta_path = run_dir / "run.json"
+    if not meta_path.is_file():
+        raise UserError(f"{run_dir} is not a score run: it has no run.json.")
+    try:
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise UserError(f"{meta_path} is not readable JSON ({err}).") from err
+    modes = meta.get("modes") or []
+    mode = mode or (modes[0] if modes else None)
+    if mode not in modes:
+        raise UserError(f"Run {meta.get('run')} has no mode {mode!r}; it has {', '.join(modes) or 'none'}.")
+    where = mode_dir(run_dir, mode, modes[0])
+    tables = {name: pq.read_table(where / f"{name}.parquet").to_pandas() for name in ("objects", "scenes", "edges")}
+    return Run(run_dir, meta, mode, tables["objects"], tables["scenes"], tables["edges"])
+

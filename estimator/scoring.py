@@ -1,0 +1,390 @@
+"""Score scenes against one prior version: graph → propagation → heatmaps → decisions.
+
+``Scorer`` is loaded once (it indexes the prior's labels into dense tables) and then scores one
+frame's arrays at a time with :meth:`Scorer.score`, without touching disk, or many frames with
+:meth:`Scorer.score_many` through the batched torch path. Nothing here writes files; see
+``estimator.runs`` for that.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Iterator, NamedTuple, Sequence
+
+import numpy as np
+
+from estimator import kernels
+from estimator.graph import Prior, SceneGraph, build_graph
+from estimator.heatmaps import heatmap
+from estimator.propagation import (DAMPED_KAPPA, MODES, PAPER_EPSILON, PAPER_MAX_ITERATIONS,
+                                   PAPER_TOLERANCE, contributions, propagate_damped)
+from estimator.scene import Scene
+from warehouse.errors import UserError
+
+# how each mode's maps are normalised: the paper's maps are relative, damped ones absolute
+MAP_NORMALISATION = {"paper": "max", "damped": "none"}
+MAP_CHOICES = ("all", "final", "none")
+BACKENDS = ("auto", "torch", "frame")
+DENSE_LABEL_LIMIT = 3000
+
+
+class Edge(NamedTuple):
+    """Neighbour ``source`` raised ``target`` by ``contribution`` (indices into ``Scene.objects``)."""
+
+    accident_type: str
+    source: int
+    target: int
+    weight: float
+    contribution: float
+
+
+@dataclass
+class ModeResult:
+    """One propagation mode's outcome for one scene; arrays are (objects × types), NaN = excluded."""
+
+    mode: str
+    risk_initial: np.ndarray
+    risk_final: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    heatmaps: dict[str, np.ndarray]
+    heatmaps_initial: dict[str, np.ndarray]
+    edges: list[Edge]
+    max_risk: dict[str, float]
+    risky: dict[str, bool]
+    scene_type: str | None
+
+
+@dataclass
+class SceneResult:
+    """Everything scored for one scene, per mode (the first mode is the primary one)."""
+
+    scene_id: str
+    width: int
+    height: int
+    types: tuple[str, ...]
+    threshold: float
+    objects: list
+    prior: np.ndarray
+    excluded: np.ndarray
+    reasons: list[str | None]
+    modes: dict[str, ModeResult]
+    meta: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)   # the Scorer's parameters (recorded in run.json)
+
+    @property
+    def primary(self) -> ModeResult:
+        return next(iter(self.modes.values()))
+
+    def _mode(self, mode: str | None) -> ModeResult:
+        if mode is None:
+            return self.primary
+        if mode not in self.modes:
+            raise UserError(f"Mode {mode!r} was not scored for scene {self.scene_id}; scored: {', '.join(self.modes)}.")
+        return self.modes[mode]
+
+    def object_rows(self, mode: str | None = None) -> list[dict]:
+        """One row per (object, type): the columns of ``objects.parquet`` (DESIGN §7)."""
+        m = self._mode(mode)
+        rows = []
+        for k, obj in enumerate(self.objects):
+            x, y, z = obj.centroid_m if obj.centroid_m is not None else (None, None, None)
+            for a, name in enumerate(self.types):
+                rows.append({
+                    "scene_id": self.scene_id, "object_id": obj.id, "label": obj.label, "accident_type": name,
+                    "prior": _num(self.prior[k, a]), "risk_initial": _num(m.risk_initial[k, a]),
+                    "risk_final": _num(m.risk_final[k, a]), "excluded": bool(self.excluded[k]),
+                    "exclusion_reason": self.reasons[k], "depth_valid": bool(obj.depth_valid),
+                    "x": x, "y": y, "z": z,
+                })
+        return rows
+
+    def scene_rows(self, mode: str | None = None) -> list[dict]:
+        """One row per type: the columns of ``scenes.parquet`` (DESIGN §7) plus the scene's type."""
+        m = self._mode(mode)
+        return [{"scene_id": self.scene_id, "accident_type": name, "max_risk": m.max_risk[name],
+                 "risky": m.risky[name], "scene_type": m.scene_type,
+                 "iterations": int(m.iterations[a]), "converged": bool(m.converged[a])}
+                for a, name in enumerate(self.types)]
+
+    def edge_rows(self, mode: str | None = None) -> list[dict]:
+        """Explanation edges: the columns of ``edges.parquet`` (docs/architecture.md)."""
+        m = self._mode(mode)
+        return [{"scene_id": self.scene_id, "accident_type": e.accident_type,
+                 "from_object": self.objects[e.source].id, "to_object": self.objects[e.target].id,
+                 "weight": e.weight, "contribution": e.contribution} for e in m.edges]
+
+    def explain(self, object_id, accident_type: str, mode: str | None = None) -> list[dict]:
+        """Which neighbours raised ``object_id``'s risk of ``accident_type``, largest first."""
+        m = self._mode(mode)
+        ids = [o.id for o in self.objects]
+        if object_id not in ids:
+            raise UserError(f"Scene {self.scene_id} has no object {object_id!r}.")
+        target = ids.index(object_id)
+        found = [e for e in m.edges if e.target == target and e.accident_type == accident_type]
+        return [{"from_object": self.objects[e.source].id, "label": self.objects[e.source].label,
+                 "weight": e.weight, "contribution": e.contribution}
+                for e in sorted(found, key=lambda e: -e.contribution)]
+
+
+def _num(value) -> float | None:
+    value = float(value)
+    return None if np.isnan(value) else value
+
+
+class LabelTables:
+    """A prior's risks and pair φ indexed by label into dense arrays, so that a frame's graph is
+    a few array lookups; it answers the same calls as the prior (``graph.Prior``)."""
+
+    def __init__(self, prior: Prior):
+        self.prior = prior
+        self.version = prior.version
+        self.types = tuple(prior.types)
+        self._excluded: dict[str, tuple[bool, str | None]] = {}
+        self._missing = np.array([prior.missing_phi(a) for a in self.types], dtype=np.float64)
+        frame = getattr(prior, "object_risk", None)
+        labels = sorted(set(frame["object"])) if frame is not None and "object" in frame else []
+        self.dense = 0 < len(labels) <= DENSE_LABEL_LIMIT
+        if self.dense:
+            self.index = {label: k for k, label in enumerate(labels)}
+            self.risk = np.asarray(prior.risk_matrix(labels), dtype=np.float64).reshape(len(labels), len(self.types))
+            self.phi = np.array(prior.phi_tensor(labels), dtype=np.float64).reshape(len(self.types), len(labels), len(labels))
+            diag = np.arange(len(labels))
+            self.phi[:, diag, diag] = self._missing[:, None]   # a pair table never holds same-label pairs
+
+    def is_excluded(self, label: str) -> tuple[bool, str | None]:
+        if label not in self._excluded:
+            excluded, reason = self.prior.is_excluded(label)
+            self._excluded[label] = (bool(excluded), reason)
+        return self._excluded[label]
+
+    def missing_phi(self, accident_type: str) -> float:
+        return float(self._missing[self.types.index(accident_type)])
+
+    def prior_risk(self, labels: Sequence[str]) -> np.ndarray:
+        """``R(o, a)`` for every label (rows of NaN for labels the prior does not know)."""
+        out = np.full((len(labels), len(self.types)), np.nan)
+        for k, label in enumerate(labels):
+            if self.dense:
+                if label in self.index:
+                    out[k] = self.risk[self.index[label]]
+            else:
+                values = [self.prior.risk(label, a) for a in self.types]
+                if all(v is not None for v in values):
+                    out[k] = values
+        return out
+
+    def risk_matrix(self, labels: Sequence[str]) -> np.ndarray:
+        if not self.dense:
+            return self.prior.risk_matrix(labels)
+        return self.risk[[self.index[label] for label in labels]]
+
+    def phi_tensor(self, labels: Sequence[str]) -> np.ndarray:
+        if not self.dense:
+            return self.prior.phi_tensor(labels)
+        idx = np.array([self.index[label] for label in labels], dtype=np.intp)
+        return self.phi[:, idx[:, None], idx[None, :]]
+
+
+@dataclass
+class _Prepared:
+    scene: Scene
+    graph: SceneGraph
+    weights: dict[str, np.ndarray]
+    prior: np.ndarray
+    excluded: np.ndarray
+    reasons: list[str | None]
+
+
+class Scorer:
+    """Score scenes against one prior version: ``Scorer(prior).score(scene) -> SceneResult``.
+
+    ``modes``: propagation modes, the first is the primary one; ``threshold``: a scene is risky
+    for a type when its map (or, without maps, its riskiest object) exceeds it; ``maps``: which
+    heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``).
+    """
+
+    def __init__(self, prior: Prior, modes: Sequence[str] = ("paper", "damped"), threshold: float = 0.5, *,
+                 maps: str = "all", epsilon: float = PAPER_EPSILON, tolerance: float = PAPER_TOLERANCE,
+                 max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA):
+        modes = tuple(dict.fromkeys(modes))
+        unknown = [m for m in modes if m not in MODES]
+        if not modes or unknown:
+            raise UserError(f"Unknown propagation mode {', '.join(unknown) or '(none given)'}; choose from {', '.join(MODES)}.")
+        if not 0.0 <= float(threshold) <= 1.0:
+            raise UserError(f"The threshold {threshold} is outside [0, 1].")
+        if maps not in MAP_CHOICES:
+            raise UserError(f"Unknown heatmap choice {maps!r}; choose from {', '.join(MAP_CHOICES)}.")
+        if kappa <= 0:
+            raise UserError(f"The damping kappa must be positive, not {kappa}.")
+        self.prior = prior
+        self.tables = LabelTables(prior)
+        self.types = self.tables.types
+        self.modes = modes
+        self.threshold = float(threshold)
+        self.maps = maps
+        self.paper_params = {"epsilon": float(epsilon), "tolerance": float(tolerance), "max_iterations": int(max_iterations)}
+        self.damped_params = {"kappa": float(kappa)}
+        self._params = self.params
+
+    @property
+    def params(self) -> dict:
+        """The parameters that determine the scores (for a run's ``run.json``)."""
+        return {"modes": list(self.modes), "threshold": self.threshold, "maps": self.maps,
+                "types": list(self.types), "paper": dict(self.paper_params), "damped": dict(self.damped_params),
+                "map_normalisation": {m: MAP_NORMALISATION[m] for m in self.modes}, "sigma_px": 3.0}
+
+    # -- one frame -------------------------------------------------------------------------
+    def score(self, scene: Scene) -> SceneResult:
+        """Score one frame's arrays (no disk I/O)."""
+        prepared = self._prepare(scene)
+        return self._finish(prepared, {m: self._propagate_frame(prepared, m) for m in self.modes})
+
+    # -- many frames -----------------------------------------------------------------------
+    def score_many(self, scenes: Iterable[Scene], *, backend: str = "auto", batch_size: int = 512,
+                   device=None) -> list[SceneResult]:
+        """Score many scenes, propagating each chunk of ``batch_size`` scenes in one batch."""
+        return list(self.iter_score_many(scenes, backend=backend, batch_size=batch_size, device=device))
+
+    def iter_score_many(self, scenes: Iterable[Scene], *, backend: str = "auto", batch_size: int = 512,
+                        device=None) -> Iterator[SceneResult]:
+        """Like :meth:`score_many`, yielding results chunk by chunk (for long runs)."""
+        if backend not in BACKENDS:
+            raise UserError(f"Unknown backend {backend!r}; choose from {', '.join(BACKENDS)}.")
+        chunk: list[_Prepared] = []
+        for scene in scenes:
+            chunk.append(self._prepare(scene))
+            if len(chunk) >= batch_size:
+                yield from self._score_chunk(chunk, backend, device)
+                chunk = []
+        if chunk:
+            yield from self._score_chunk(chunk, backend, device)
+
+    def _score_chunk(self, chunk: list[_Prepared], backend: str, device) -> Iterator[SceneResult]:
+        import torch
+
+        from estimator import batched
+
+        per_mode: dict[str, list] = {}
+        for mode in self.modes:
+            use_torch = backend == "torch" or (backend == "auto" and (mode == "damped" or torch.cuda.is_available()))
+            if not use_torch:
+                per_mode[mode] = [self._propagate_frame(p, mode) for p in chunk]
+                continue
+            batch = batched.pad([p.graph.prior_risk for p in chunk], [p.weights[mode] for p in chunk], device=device)
+            params = self.paper_params if mode == "paper" else self.damped_params
+            out = batched.propagate_batched(mode, batch, **params)
+            results = []
+            for b, p in enumerate(chunk):
+                initial, final = out.scene(b, p.graph.n)
+                results.append((initial, final, out.iterations[b].cpu().numpy(), out.converged[b].cpu().numpy()))
+            per_mode[mode] = results
+        for k, p in enumerate(chunk):
+            yield self._finish(p, {m: per_mode[m][k] for m in self.modes})
+
+    # -- steps -----------------------------------------------------------------------------
+    def _prepare(self, scene: Scene) -> _Prepared:
+        _validate(scene)
+        labels = scene.labels
+        status = [self.tables.is_excluded(label) for label in labels]
+        excluded = np.array([s[0] for s in status], dtype=bool)
+        centroids = [o.centroid_m if (o.centroid_m is not None and o.depth_valid) else None for o in scene.objects]
+        graph = build_graph(labels, centroids, self.tables, excluded)
+        weights = {m: graph.weights(m) for m in self.modes}
+        return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status])
+
+    def _propagate_frame(self, p: _Prepared, mode: str):
+        """(initial (n, T), final (n, T), iterations (T,), converged (T,)) for one scene."""
+        g, w = p.graph, p.weights[mode]
+        if mode == "paper":
+            initial, final, iterations, converged = kernels.paper_kernel(
+                np.ascontiguousarray(g.prior_risk.T), np.ascontiguousarray(w), self.paper_params["epsilon"],
+                self.paper_params["tolerance"], self.paper_params["max_iterations"])
+            return initial.T, final.T, iterations, converged
+        runs = [propagate_damped(g.prior_risk[:, a], w[a], **self.damped_params) for a in range(len(self.types))]
+        final = np.stack([r.final for r in runs], axis=1) if runs else np.zeros((g.n, 0))
+        t = len(self.types)
+        return g.prior_risk.copy(), final.reshape(g.n, t), np.ones(t, np.int64), np.ones(t, bool)
+
+    def _finish(self, p: _Prepared, propagated: dict) -> SceneResult:
+        scene, g = p.scene, p.graph
+        n_obj, t = len(scene.objects), len(self.types)
+        known = np.flatnonzero(~np.isnan(p.prior).any(axis=1)) if n_obj else np.zeros(0, np.int64)
+        boxes, painted = _boxes(scene, known)
+        has_maps = self.maps != "none" and scene.width > 0 and scene.height > 0
+        modes = {}
+        for mode in self.modes:
+            initial_n, final_n, iterations, converged = propagated[mode]
+            # excluded objects take no part in propagation and keep their prior (NaN: unknown label)
+            initial, final = p.prior.copy(), p.prior.copy()
+            initial[g.nodes], final[g.nodes] = initial_n, final_n
+            how = MAP_NORMALISATION[mode]
+            shape = (scene.height, scene.width)
+            maps, maps_initial = {}, {}
+            if has_maps:
+                for a, name in enumerate(self.types):
+                    maps[name] = heatmap(scene.instance_map, final[:, a], how, shape=shape, boxes=boxes)
+                    if self.maps == "all":
+                        maps_initial[name] = heatmap(scene.instance_map, initial[:, a], how, shape=shape, boxes=boxes)
+            max_risk = {}
+            for a, name in enumerate(self.types):
+                if has_maps and painted:
+                    max_risk[name] = float(maps[name].max())
+                else:
+                    max_risk[name] = float(np.nanmax(final[known, a])) if len(known) else 0.0
+            risky = {name: value > self.threshold for name, value in max_risk.items()}
+            scene_type = max(self.types, key=lambda name: max_risk[name]) if len(known) else None
+            edges = []
+            w = p.weights[mode]
+            for a, name in enumerate(self.types):
+                c = contributions(mode, initial_n[:, a], final_n[:, a], w[a], **(self.damped_params if mode == "damped" else {}))
+                for i, j in zip(*np.nonzero(c > 0)):
+                    edges.append(Edge(name, int(g.nodes[j]), int(g.nodes[i]), float(w[a, i, j]), float(c[i, j])))
+            modes[mode] = ModeResult(mode, initial, final, np.asarray(iterations), np.asarray(converged, dtype=bool),
+                                     maps, maps_initial, edges, max_risk, risky, scene_type)
+        return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
+                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params)
+
+
+def final_risks(result: SceneResult, mode: str, types: Sequence[str] | None = None) -> dict[str, list[float]]:
+    """Each object's final risk per type in ``mode``, as painted (unknown labels: 0)."""
+    m = result._mode(mode)
+    return {a: np.nan_to_num(m.risk_final[:, result.types.index(a)], nan=0.0).tolist() for a in (types or result.types)}
+
+
+def heatmaps_after(result: SceneResult, mode: str, types: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """The maps after propagation in ``mode``, per type."""
+    m = result._mode(mode)
+    return {a: m.heatmaps[a] for a in (types or result.types)}
+
+
+def _boxes(scene: Scene, nodes: np.ndarray) -> tuple[list, bool]:
+    """Objects (among ``nodes``, the painted ones) to paint as their bbox, and whether any gets painted."""
+    objects = scene.objects
+    unsure = [k for k in nodes if objects[k].pixels <= 0]
+    if scene.instance_map is None:
+        has_mask = set()
+    elif unsure:
+        counts = np.bincount(scene.instance_map.ravel(), minlength=len(objects) + 1)
+        has_mask = {k for k in nodes if counts[k + 1] > 0}
+    else:
+        has_mask = set(int(k) for k in nodes)
+    boxes = [(int(k), tuple(objects[k].bbox)) for k in nodes if k not in has_mask and objects[k].bbox is not None]
+    return boxes, bool(has_mask or boxes)
+
+
+def _validate(scene: Scene) -> None:
+    """One clear sentence for arrays that do not fit the scene."""
+    h, w = scene.height, scene.width
+    for name, array, tail in (("instance map", scene.instance_map, ()), ("depth map", scene.depth_m, ()),
+                              ("RGB image", scene.rgb, (3,))):
+        if array is not None and tuple(array.shape) != (h, w, *tail):
+            want = "×".join(str(v) for v in (h, w, *tail))
+            raise UserError(f"Scene {scene.scene_id}: the {name} is {'×'.join(map(str, array.shape))}, "
+                            f"but the scene is {want}.")
+    inst = scene.instance_map
+    if inst is not None:
+        if not np.issubdtype(inst.dtype, np.integer):
+            raise UserError(f"Scene {scene.scene_id}: the instance map must hold integer ids, not {inst.dtype}.")
+        if inst.size and (int(inst.max()) > len(scene.objects) or int(inst.min()) < 0):
+            raise UserError(f"Scene {scene.scene_id}: the instance map holds ids outside 0..{len(scene.objects)} "
+                            f"(one per object).")

@@ -1,0 +1,85 @@
+"""One entry point for scene inputs (DESIGN §6): ``load_scenes(source, frames=None, **options)``.
+
+The loader is picked by what ``source`` is: a ``.mat`` file → NYU labeled file; a ``.json`` file →
+scene JSON; a folder → frame folder(s); a Scene or an iterable of Scenes passes through.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from warehouse.errors import UserError
+
+from .scene import Scene
+
+_PART = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?$")
+
+
+def parse_frames(spec: str | int | Iterable[int] | None) -> list[int] | None:
+    """``"1-20,25"`` → sorted unique 1-based frame numbers; None/"" → None (all frames)."""
+    if spec is None or (isinstance(spec, str) and not spec.strip()):
+        return None
+    if isinstance(spec, int):
+        spec = [spec]
+    if not isinstance(spec, str):
+        numbers = sorted({int(n) for n in spec})
+        if numbers and numbers[0] < 1:
+            raise UserError(f"Frame numbers are 1-based; {numbers[0]} is not a frame.")
+        return numbers
+    numbers: set[int] = set()
+    for part in spec.split(","):
+        match = _PART.match(part)
+        if not match:
+            raise UserError(f"--frames {spec!r}: {part.strip()!r} is not a frame number or range like 1-20.")
+        lo = int(match.group(1))
+        hi = int(match.group(2) or lo)
+        if lo < 1 or hi < lo:
+            raise UserError(f"--frames {spec!r}: {part.strip()!r} is not a range of 1-based frame numbers.")
+        numbers.update(range(lo, hi + 1))
+    return sorted(numbers)
+
+
+def source_kind(source) -> str:
+    """``nyu_mat``, ``scene_json``, ``frames`` or ``scenes`` (already Scene objects)."""
+    if isinstance(source, Scene):
+        return "scenes"
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        if path.is_dir():
+            return "frames"
+        if not path.exists():
+            raise UserError(f"Scene source {path} does not exist.")
+        suffix = path.suffix.lower()
+        if suffix == ".mat":
+            return "nyu_mat"
+        if suffix == ".json":
+            return "scene_json"
+        raise UserError(f"Scene source {path} is neither a .mat file, a .json scene file nor a frame folder.")
+    if isinstance(source, Iterable):
+        return "scenes"
+    raise UserError(f"Scene source {source!r} is not a path or scenes.")
+
+
+def load_scenes(source, frames=None, **options) -> Iterator[Scene]:
+    """Scenes of ``source``, lazily. ``frames`` (``"1-20,25"`` or numbers) selects NYU frame numbers
+    (for a scene JSON: 1-based positions in the file). Options: ``depth="filled"|"raw"``
+    (.mat and folders), ``classes=`` (names for 894-class label PNGs), ``min_area=`` (folders)."""
+    wanted = parse_frames(frames)
+    kind = source_kind(source)
+    allowed = {"nyu_mat": {"depth"}, "frames": {"depth", "classes", "min_area"}, "scene_json": set(), "scenes": set()}[kind]
+    unknown = {k for k, v in options.items() if v is not None} - allowed
+    if unknown:
+        raise UserError(f"Option(s) {', '.join(sorted(unknown))} do not apply to a {kind.replace('_', ' ')} source.")
+    options = {k: v for k, v in options.items() if v is not None}
+    if kind == "nyu_mat":
+        from .nyu_mat import iter_labeled_mat
+        return iter_labeled_mat(source, wanted, **options)
+    if kind == "scene_json":
+        from .scene_json import iter_scene_json
+        return iter_scene_json(source, wanted)
+    if kind == "frames":
+        from .frames import iter_frame_folders
+        return iter_frame_folders(source, wanted, **options)
+    scenes = [source] if isinstance(source, Scene) else source
+    return (s for i, s in enumerate(scenes, start=1) if wanted is None or i in wanted)

@@ -1,0 +1,63 @@
+"""``homerisk demo``: the whole pipeline end to end, on generated data unless real files are given."""
+from __future__ import annotations
+
+import click
+
+from flows.cli.common import command_options, emit, show_progress
+
+SYNTHETIC_NOTE = ("Note: this demo runs on SYNTHETIC data (a generated NEISS-style export, generated scenes and "
+                  "simulated annotators); its numbers illustrate the method, not real homes.")
+
+
+def render(out: dict) -> str:
+    lines = []
+    if any(out["synthetic"].values()):
+        parts = [k for k, v in out["synthetic"].items() if v]
+        lines.append(SYNTHETIC_NOTE if len(parts) == 3 else f"Note: synthetic {', '.join(parts)} (the rest is real data).")
+    loaded = sum(b.get("rows_loaded") or 0 for b in out["batches"])
+    rejected = sum(b.get("rows_rejected") or 0 for b in out["batches"])
+    lines.append(f"ingested {len(out['batches'])} file(s): {loaded} reports loaded, {rejected} rows quarantined")
+    lines.append(f"prior version {out['version']}" + ("" if out["published"] else " (already published)"))
+    lines.append(f"scored {out['scenes']} scenes: run {out['run']}")
+    ev = out.get("evaluation")
+    if ev:
+        modes = ", ".join(f"{m} {a:.2f}" if a is not None else f"{m} n/a" for m, a in ev["per_mode"].items())
+        lines.append(f"binary accuracy against the annotations: {modes}")
+    lines.append(f"Report: {out['report']}")
+    return "\n".join(lines)
+
+
+@click.command()
+@click.option("--neiss", "neiss", multiple=True, type=click.Path(dir_okay=False),
+              help="Real NEISS export(s) instead of the generated one (repeatable).")
+@click.option("--profile", default=None, help="Ingest profile for --neiss (default neiss-decoded).")
+@click.option("--codes", type=click.Path(dir_okay=False), default=None,
+              help="The official NEISS_FMT code table, to recover product codes from decoded labels.")
+@click.option("--nyu", type=click.Path(dir_okay=False), default=None, help="An NYU labeled .mat instead of the generated scenes.")
+@click.option("--frames", type=click.Path(file_okay=False), default=None, help="A folder of NYU frame folders.")
+@click.option("--annotations", type=click.Path(dir_okay=False), default=None, help="Human annotation (JSON lines) for the scenes.")
+@command_options()
+def demo(neiss, profile, codes, nyu, frames, annotations, home, as_json):
+    """Run the whole pipeline (ingest → priors → score → evaluate → report) and say where the report is."""
+    from flows.demo import STAGES, run_demo
+
+    if show_progress(as_json):
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        with Progress(TextColumn("{task.description:<12}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=Console(stderr=True), transient=True) as bar:
+            task = bar.add_task("demo", total=len(STAGES))
+            seen = []
+
+            def stage(name):
+                if seen:
+                    bar.advance(task)
+                seen.append(name)
+                bar.update(task, description=name)
+
+            out = run_demo(home, neiss=neiss, nyu=nyu, frames=frames, annotations=annotations, profile=profile,
+                           codes=codes, stage=stage)
+    else:
+        out = run_demo(home, neiss=neiss, nyu=nyu, frames=frames, annotations=annotations, profile=profile, codes=codes)
+    emit(out, as_json, render)

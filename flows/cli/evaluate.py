@@ -1,0 +1,49 @@
+"""``homerisk evaluate --run RUN --annotations FILE``: a run's metrics against human annotation."""
+from __future__ import annotations
+
+import click
+
+from flows.cli.common import command_options, emit
+
+
+def _fmt(value) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def render(out: dict) -> str:
+    """A few lines per mode for a person at a terminal."""
+    agree = out["agreement"]
+    lines = [f"run {out['run']}: {out['scenes']} annotated scenes, {agree['annotators']} annotators, "
+             f"Fleiss' kappa risk {_fmt(agree['fleiss_kappa_risk'])}, type {_fmt(agree['fleiss_kappa_type'])}"]
+    if out["missing_scenes"]:
+        lines.append(f"  {len(out['missing_scenes'])} annotated scenes are not in the run and were left out")
+    for mode, m in out["per_mode"].items():
+        b = m["binary"]["annotated_type"]
+        c = m["type"]["centroid"]
+        lines.append(f"  [{mode}] binary accuracy {_fmt(b['accuracy'])} (threshold {b['threshold']}), "
+                     f"precision {_fmt(b['precision'])}, recall {_fmt(b['recall'])}, F1 {_fmt(b['f1'])}, "
+                     f"ROC AUC {_fmt(b['roc_auc'])}")
+        lines.append(f"  [{mode}] type accuracy (closest centroid) before {_fmt(c['before']['accuracy'])} → "
+                     f"after {_fmt(c['after']['accuracy'])}; centroid distance after "
+                     f"{_fmt(m['centroid_distance']['after']['euclidean_px']['mean'])} px; "
+                     f"IoU@{m['iou']['threshold']} after {_fmt(m['iou']['after']['mean'])}")
+    lines.append(f"written: {out['evaluation_json']}")
+    return "\n".join(lines)
+
+
+@click.command()
+@click.option("--run", "run", required=True, help="Run id under $HOME/scores, `latest`, or a run folder.")
+@click.option("--annotations", type=click.Path(dir_okay=False), required=True, help="Human annotation, JSON lines (DESIGN §7).")
+@click.option("--threshold", type=float, default=0.5, show_default=True, help="Scene decision threshold.")
+@click.option("--iou-threshold", type=float, default=0.5, show_default=True, help="Binarise both maps at this level for IoU.")
+@command_options()
+def evaluate(run, annotations, threshold, iou_threshold, home, as_json):
+    """Metrics of a score run against human annotation, per propagation mode."""
+    from estimator.evaluation import evaluate_run
+    from estimator.run_folders import resolve_run
+
+    run_dir = resolve_run(home.scores, run)
+    out = evaluate_run(run_dir, annotations, threshold=threshold, iou_threshold=iou_threshold)
+    out["evaluation_json"] = str(run_dir / "evaluation.json")
+    out["evaluation_scenes"] = str(run_dir / "evaluation_scenes.parquet")
+    emit(out, as_json, render)

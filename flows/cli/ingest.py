@@ -1,0 +1,36 @@
+"""``homerisk ingest FILE... --profile NAME|PATH [--codes FILE]``: load exports into the warehouse."""
+from __future__ import annotations
+
+import click
+
+from flows.cli.common import command_options, emit, progress
+
+
+def _human(payload: dict) -> str:
+    lines = []
+    for b in payload["batches"]:
+        if b.get("skipped"):
+            lines.append(f"skipped  {b['file']}: {b['message']}")
+            continue
+        lines.append(f"loaded   {b['file']} (batch {b['batch_id']}, profile {b['profile']}): "
+                     f"{b['rows_read']:,} read = {b['rows_loaded']:,} loaded + {b['rows_rejected']:,} rejected "
+                     f"+ {b['rows_duplicate']:,} duplicate; {b['products_without_code']:,} products without a code")
+    return "\n".join(lines)
+
+
+@click.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--profile", "profile", required=True, metavar="NAME|PATH",
+              help="Source profile: neiss, neiss-decoded, nite, jikojoho, or a .toml file.")
+@click.option("--codes", type=click.Path(dir_okay=False), default=None,
+              help="The official NEISS_FMT code table (CSV), to recover product codes from labels.")
+@command_options()
+def ingest(files, profile, codes, home, as_json):
+    """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
+    from warehouse.ingest import ingest_files
+    from warehouse.profiles import load_profile
+
+    prof = load_profile(profile)
+    with progress(as_json, f"ingest ({prof.name})", total=len(files)) as advance:
+        batches = ingest_files(home.warehouse, files, prof, codes=codes, progress=advance)
+    emit({"batches": batches}, as_json, _human)

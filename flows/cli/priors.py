@@ -1,0 +1,204 @@
+"""``homerisk priors build | list | show | diff | verify | vocabulary | evaluate`` (DESIGN §5)."""
+from __future__ import annotations
+
+import click
+
+from flows.cli.common import command_options, emit
+from warehouse.errors import UserError
+
+
+def _ints(value: str | None) -> list[int] | None:
+    if not value:
+        return None
+    try:
+        return [int(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise UserError(f"--batches takes comma-separated batch ids, not '{value}'.") from None
+
+
+def _list(value: str | None) -> list[str] | None:
+    return [v.strip() for v in value.split(",") if v.strip()] if value else None
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.4f}"
+
+
+def _table(rows: list[dict], columns: list[str]) -> str:
+    cells = [[("" if r.get(c) is None else (f"{r[c]:.4f}" if isinstance(r[c], float) else str(r[c]))) for c in columns] for r in rows]
+    widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(columns)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(columns, widths))]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in cells]
+    return "\n".join(lines)
+
+
+selection = [
+    click.option("--batches", default=None, help="Comma-separated warehouse batch ids (default: all)."),
+    click.option("--source", "sources", default=None, help="Comma-separated sources, e.g. neiss (default: all)."),
+]
+
+
+def with_selection(func):
+    for option in reversed(selection):
+        func = option(func)
+    return func
+
+
+@click.group()
+def priors():
+    """Versioned risk priors: build, inspect, compare, verify, evaluate."""
+
+
+@priors.command()
+@click.option("--k", "k", type=float, default=1.0, show_default=True, help="Laplace pseudo-count k.")
+@click.option("--min-share", type=float, default=0.005, show_default=True, help="Exclude objects below this share of all reports.")
+@click.option("--types", default="cut,fire,fall", show_default=True, help="Comma-separated accident types.")
+@click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
+@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
+@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
+@with_selection
+@command_options()
+def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, batches, sources, home, as_json):
+    """Compute and publish a prior version (nothing new is published for the same inputs)."""
+    from priors.build import build_priors
+
+    out = build_priors(home.warehouse, home.priors, k=k, min_share=min_share, types=_list(types) or [],
+                       vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
+                       batches=_ints(batches), sources=_list(sources))
+    emit(out, as_json, lambda o: f"prior version {o['version']} "
+         f"{'published' if o['published'] else 'already published (nothing new)'}: "
+         f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports")
+
+
+@priors.command(name="list")
+@command_options()
+def list_(home, as_json):
+    """Versions, newest first."""
+    from priors.store import PriorStore
+
+    versions = PriorStore(home.priors).list()
+    emit({"versions": versions}, as_json, lambda o: _table(
+        [{"version": v["version"], "created_at": v["created_at"], "reports": v["reports"],
+          "k": v["params"]["k"], "min_share": v["params"]["min_share"], "types": ",".join(v["params"]["types"]),
+          "smoothing": f"{v['params'].get('smoothing')}/{v['params'].get('pair_smoothing')}"} for v in o["versions"]],
+        ["version", "created_at", "reports", "k", "min_share", "types", "smoothing"]) if o["versions"] else "no prior version yet")
+
+
+@priors.command()
+@click.argument("version")
+@click.option("--object", "object_", default=None, help="Only this object's rows (and its pairs).")
+@command_options()
+def show(version, object_, home, as_json):
+    """One version's manifest and rows."""
+    from priors.store import PriorStore
+
+    prior = PriorStore(home.priors).load(version)
+    rows = prior.object_risk
+    pairs = prior.pair_risk
+    if object_ is not None:
+        rows = rows[rows["object"] == object_]
+        if rows.empty:
+            raise UserError(f"Object '{object_}' is not in prior version {prior.version}.")
+        pairs = pairs[(pairs["object_a"] == object_) | (pairs["object_b"] == object_)]
+    out = {"version": prior.version, "manifest": prior.manifest,
+           "rows": rows.astype(object).where(rows.notna(), None).to_dict("records")}
+    if object_ is not None:
+        out["pairs"] = pairs.to_dict("records")
+    emit(out, as_json, lambda o: f"prior version {o['version']} ({o['manifest']['reports']} reports, "
+         f"created {o['manifest']['created_at']})\n" + _table(o["rows"], ["object", "accident_type", "count", "total",
+                                                                          "share", "risk_raw", "risk", "excluded", "exclusion_reason"]))
+
+
+@priors.command()
+@click.argument("a")
+@click.argument("b")
+@command_options()
+def diff(a, b, home, as_json):
+    """What changed between two versions."""
+    from priors.store import PriorStore
+
+    out = PriorStore(home.priors).diff(a, b)
+
+    def human(o):
+        lines = [f"{o['a']} → {o['b']}: {len(o['changed'])} changed, {len(o['added'])} added, {len(o['removed'])} removed rows"]
+        lines += [f"  param {k}: {v['a']} → {v['b']}" for k, v in o["params"].items()]
+        for row in o["changed"][:40]:
+            key = "/".join(str(row[c]) for c in ("object", "object_a", "object_b", "accident_type") if c in row)
+            value = "risk" if "risk" in row["a"] else "phi"
+            lines.append(f"  {row['table']} {key}: {value} {_fmt(row['a'][value])} → {_fmt(row['b'][value])}")
+        return "\n".join(lines)
+
+    emit(out, as_json, human)
+
+
+@priors.command()
+@click.argument("version")
+@command_options()
+def verify(version, home, as_json):
+    """Re-hash the files against the manifest (exit 1 when anything differs)."""
+    from priors.store import PriorStore
+
+    out = PriorStore(home.priors).verify(version)
+    emit(out, as_json, lambda o: f"prior version {o['version']}: " + ("ok" if o["ok"] else "PROBLEMS\n  " + "\n  ".join(o["problems"])))
+    if not out["ok"]:
+        raise SystemExit(1)
+
+
+@priors.command()
+@click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
+@click.option("--classes", type=click.Path(dir_okay=False), default=None,
+              help="Scene class names, one a line (e.g. nyu894_names.txt): list those the vocabulary lacks.")
+@click.option("--top", type=int, default=20, show_default=True, help="How many unmapped products to list.")
+@with_selection
+@command_options()
+def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
+    """Coverage of the vocabulary on what is in the warehouse."""
+    from priors.coverage import vocabulary_coverage
+
+    out = vocabulary_coverage(home.warehouse, vocabulary, classes=classes, top=top, batches=_ints(batches), sources=_list(sources))
+
+    def human(o):
+        v = o["vocabulary"]
+        lines = [f"vocabulary {v['path']} ({v['objects']} objects, {v['rows']} entries, sha256 {v['sha256'][:12]})",
+                 f"{o['mapped_reports']} of {o['reports']} reports ({o['mapped_share']:.1%}) map to at least one object",
+                 "most frequent unmapped products:"]
+        lines += [f"  {p['reports']:6d}  {p['product_code'] if p['product_code'] is not None else '-':>5}  {p['product_name'] or ''}"
+                  for p in o["unmapped_products"]]
+        lines.append(f"{len(o['objects_without_reports'])} objects without a report: " + ", ".join(o["objects_without_reports"]))
+        if "classes_not_in_vocabulary" in o:
+            lines.append(f"{len(o['classes_not_in_vocabulary'])} classes not in the vocabulary")
+        return "\n".join(lines)
+
+    emit(out, as_json, human)
+
+
+@priors.command()
+@click.argument("version", required=False)
+@click.option("--folds", type=int, default=5, show_default=True, help="Cross-validation folds (by report).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the fold assignment.")
+@click.option("--k", "k", type=float, default=1.0, show_default=True, help="Laplace k (without VERSION).")
+@click.option("--types", default="cut,fire,fall", show_default=True, help="Accident types (without VERSION).")
+@click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (without VERSION).")
+@with_selection
+@command_options()
+def evaluate(version, folds, seed, k, types, vocabulary, batches, sources, home, as_json):
+    """Cross-validated prior quality: log-loss, Brier and calibration per mode and baseline."""
+    from priors.evaluate import evaluate_priors
+
+    out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
+                          types=_list(types) or [], vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources))
+
+    def human(o):
+        types_ = o["params"]["types"]
+        lines = [f"{o['folds']}-fold cross-validation (seed {o['seed']}) over {o['reports']} reports: "
+                 f"{o['cases']} (report, object) cases, {o['pair_cases']} (report, pair) cases"]
+        for title, block in (("objects", o), ("pairs", o["pairs"])):
+            lines.append(f"{title}: mode  log-loss (overall, {', '.join(types_)})  |  Brier (overall)")
+            for mode, ll in block["log_loss"].items():
+                if ll is None:
+                    continue
+                lines.append(f"  {mode:24s} {_fmt(ll['overall'])} ({', '.join(_fmt(ll[t]) for t in types_)})"
+                             f"  |  {_fmt(block['brier'][mode]['overall'])}")
+        return "\n".join(lines)
+
+    emit(out, as_json, human)

@@ -1,0 +1,33 @@
+"""``homerisk report --prior V [--run RUN]``: write the report of a prior version (and a run)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from flows.cli.common import command_options, emit
+from warehouse.errors import UserError
+
+
+@click.command()
+@click.option("--prior", "prior", default="latest", show_default=True, help="Prior version id or `latest`.")
+@click.option("--run", "run", default=None, help="A score run to include: id under $HOME/scores, `latest`, or a folder.")
+@click.option("--quality", type=click.Path(dir_okay=False), default=None,
+              help="JSON output of `homerisk priors evaluate --json` to show as prior quality.")
+@command_options()
+def report(prior, run, quality, home, as_json):
+    """Write $HOME/reports/<V>/index.html (self-contained) and index.md."""
+    from estimator.run_folders import resolve_run
+    from reports.build import write_report
+
+    run_dir = resolve_run(home.scores, run) if run else None
+    figures = None
+    if quality:
+        try:
+            figures = json.loads(Path(quality).read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+            raise UserError(f"--quality {quality} is not a readable JSON file.") from None
+    path = write_report(home.priors, prior, home.reports, run_dir=run_dir, prior_quality=figures)
+    emit({"path": str(path), "markdown": str(path.with_name("index.md")), "run": run_dir.name if run_dir else None},
+         as_json, lambda out: f"Report: {out['path']}")

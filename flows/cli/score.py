@@ -1,0 +1,82 @@
+"""``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T]``: score scenes into a run."""
+from __future__ import annotations
+
+import click
+
+from flows.cli.common import command_options, emit, progress
+from warehouse.errors import UserError
+
+
+def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
+    """``--mode damped --mode paper`` or ``--mode damped,paper``; the first is the primary mode."""
+    from estimator.propagation import MODES
+
+    modes = tuple(dict.fromkeys(m.strip() for v in values for m in v.split(",") if m.strip()))
+    unknown = [m for m in modes if m not in MODES]
+    if unknown:
+        raise UserError(f"--mode {', '.join(unknown)} is not a propagation mode; choose from {', '.join(MODES)}.")
+    return modes or ("paper", "damped")
+
+
+def _human(out: dict) -> str:
+    risky = ", ".join(f"{t} {n}" for t, n in out["risky_scenes"].items())
+    return (f"run {out['run']}: {out['scenes']} scenes, {out['objects']} objects, prior {out['prior_version']}, "
+            f"modes {', '.join(out['modes'])}\n  risky scenes ({out['modes'][0]}, threshold {out['threshold']}): "
+            f"{risky or 'none'}\n  written: {out['path']}")
+
+
+@click.command()
+@click.argument("source", type=click.Path())
+@click.option("--prior", "prior", default="latest", show_default=True, help="Prior version id or `latest`.")
+@click.option("--frames", default=None, help="1-based NYU frame numbers, e.g. 1-20 or 1,5,9 (default: all).")
+@click.option("--mode", "mode", multiple=True, metavar="MODE[,MODE]",
+              help="Propagation modes, the first is the primary one (default: paper,damped).")
+@click.option("--threshold", type=float, default=0.5, show_default=True,
+              help="A scene is risky for a type when its heatmap exceeds this.")
+@click.option("--depth", type=click.Choice(["filled", "raw"]), default=None,
+              help="Depth to take centroids from (NYU file and frame folders).")
+@click.option("--runner", default=None, metavar="threads|processes|dask[=ADDRESS]",
+              help="Score in chunks on a Prefect task runner (recorded as a flow run).")
+@click.option("--workers", type=int, default=None, help="Workers for --runner.")
+@command_options()
+def score(source, prior, frames, mode, threshold, depth, runner, workers, home, as_json):
+    """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
+    from pathlib import Path
+
+    from estimator.runs import read_run, write_run
+    from estimator.scoring import Scorer
+    from estimator.sources import load_scenes, parse_frames
+    from priors.store import PriorStore
+
+    modes = parse_modes(mode)
+    wanted = parse_frames(frames)
+    store = PriorStore(home.priors)
+    version = store.resolve(prior)
+    params = {"frames": frames, "depth": depth}
+    if runner:
+        from flows import commands
+
+        run_dir = commands.score(home, source, version, wanted, options={"modes": list(modes), "threshold": threshold},
+                                 params=params, runner=runner, workers=workers)
+    else:
+        scorer = Scorer(store.load(version), modes=modes, threshold=threshold)
+        scenes = load_scenes(source, wanted, depth=depth)
+        with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
+            def results():
+                for result in scorer.iter_score_many(scenes):
+                    advance()
+                    yield result
+
+            run_dir = write_run(home.scores, results(), prior_version=version, params=params,
+                                source=str(Path(source).resolve()))
+    run = read_run(run_dir)
+    if run.meta["scenes"] == 0:
+        import shutil
+
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
+    risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
+    out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
+           "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,
+           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}}
+    emit(out, as_json, _human)

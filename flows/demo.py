@@ -1,0 +1,122 @@
+"""The whole pipeline in one plain-Python sequence (what ``homerisk demo`` runs).
+
+Embedded default (everything generated, and said so): a synthetic NEISS-style export → ingest →
+priors → synthetic scenes written in the NYU labeled-file layout → score → annotations by
+simulated people from the scenes' ground-truth hazards → evaluate → report. With real inputs
+(``neiss``, ``nyu``, ``frames``) the same steps run on them; real scenes have no annotations, so
+evaluation runs only when an annotation file is given. Prefect-free: the flows wrap these calls.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Sequence
+
+from warehouse.errors import UserError
+from warehouse.home import Home
+
+STAGES = ("export", "ingest", "priors", "scenes", "score", "annotations", "evaluate", "report")
+DEMO_REPORTS = 3000          # synthetic NEISS reports: a few thousand, seconds to build
+DEMO_SEED = 7
+DEMO_ANNOTATORS = 5
+
+
+def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | None = None,
+             frames: str | Path | None = None, annotations: str | Path | None = None,
+             profile: str | None = None, codes: str | Path | None = None, n_reports: int = DEMO_REPORTS,
+             seed: int = DEMO_SEED, stage: Callable[[str], None] | None = None) -> dict:
+    """Run every stage into ``home``; returns ``version``, ``run``, ``report`` and what each stage did."""
+    stage = stage or (lambda name: None)
+    synthetic_neiss = not neiss
+    synthetic_scenes = nyu is None and frames is None
+    out: dict = {"synthetic": {"neiss": synthetic_neiss, "scenes": synthetic_scenes,
+                               "annotations": synthetic_scenes and annotations is None}}
+    home.root.mkdir(parents=True, exist_ok=True)
+
+    stage("export")
+    if synthetic_neiss:
+        from warehouse.synthetic import write_neiss_export
+
+        home.inbox.mkdir(parents=True, exist_ok=True)
+        export = home.inbox / f"synthetic_neiss_{n_reports}_seed{seed}.csv"
+        write_neiss_export(export, n_reports, seed, style="yearly")   # numeric codes, as CPSC publishes
+        neiss = [export]
+        profile = profile or "neiss"
+    files = [Path(f) for f in neiss]
+    for f in files:
+        if not f.is_file():
+            raise UserError(f"NEISS file {f} does not exist.")
+
+    stage("ingest")
+    from warehouse.ingest import ingest_files
+
+    batches = ingest_files(home.warehouse, files, profile or "neiss-decoded", codes=codes)
+    out["batches"] = [{k: b.get(k) for k in ("file", "rows_read", "rows_loaded", "rows_rejected", "rows_duplicate",
+                                             "skipped")} for b in batches]
+
+    stage("priors")
+    from priors.build import build_priors
+    from priors.store import PriorStore
+
+    built = build_priors(home.warehouse, home.priors)
+    version = built["version"]
+    prior = PriorStore(home.priors).load(version)
+    out.update(version=version, published=built["published"], objects=built.get("objects"), pairs=built.get("pairs"))
+
+    stage("scenes")
+    from estimator.sources import load_scenes
+
+    sources: list[Path] = []
+    if synthetic_scenes:
+        from estimator.synthetic import write_demo_mat
+
+        home.inbox.mkdir(parents=True, exist_ok=True)
+        sources.append(write_demo_mat(home.inbox / "synthetic_nyu_depth_v2_labeled.mat"))
+    else:
+        sources.extend(Path(p) for p in (nyu, frames) if p is not None)
+    scenes = [scene for source in sources for scene in load_scenes(source)]
+    if not scenes:
+        raise UserError(f"No scene was found in {', '.join(map(str, sources))}.")
+
+    stage("score")
+    from estimator.runs import write_run
+    from estimator.scoring import Scorer
+
+    scorer = Scorer(prior)
+    results = [scorer.score(scene) for scene in scenes]
+    source_text = str(sources[0]) if len(sources) == 1 else ", ".join(map(str, sources))
+    run_dir = Path(write_run(home.scores, results, prior_version=version,
+                             params={"types": list(prior.types), "demo": True,
+                                     "synthetic": synthetic_neiss or synthetic_scenes},
+                             source=source_text))
+    out.update(run=run_dir.name, run_dir=str(run_dir), scenes=len(scenes))
+
+    stage("annotations")
+    if annotations is None and synthetic_scenes:
+        annotations = _simulated_annotations(scenes, prior.types, run_dir / "annotations.jsonl", seed)
+    out["annotations"] = str(annotations) if annotations else None
+
+    stage("evaluate")
+    if annotations:
+        from estimator.evaluation import evaluate_run
+
+        ev = evaluate_run(run_dir, annotations)
+        out["evaluation"] = {"binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
+                             "per_mode": {m: v["binary"]["annotated_type"]["accuracy"] for m, v in ev["per_mode"].items()},
+                             "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"]}
+
+    stage("report")
+    from reports.build import write_report
+
+    report = write_report(home.priors, version, home.reports, run_dir=run_dir,
+                          synthetic=synthetic_neiss or synthetic_scenes)
+    out["report"] = str(report)
+    return out
+
+
+def _simulated_annotations(scenes, types, path: Path, seed: int) -> Path:
+    """Simulated annotators from the synthetic scenes' ground truth (see estimator.annotations)."""
+    from estimator.annotations import simulate_annotators, write_annotations
+    from estimator.synthetic import demo_hazards
+
+    truths = [demo_hazards(scene.scene_id) for scene in scenes]
+    return write_annotations(path, simulate_annotators(truths, types, annotators=DEMO_ANNOTATORS, seed=seed))

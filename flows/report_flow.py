@@ -1,0 +1,32 @@
+"""The ``report`` flow: write a prior version's report (optionally with a score run)."""
+from __future__ import annotations
+
+from prefect import flow, get_run_logger, task
+
+from warehouse.home import Home
+
+
+@task(name="write-report")
+def report_task(priors_dir: str, version: str, reports_dir: str, run_dir: str | None) -> str:
+    """``reports.build.write_report``; the path of ``index.html``."""
+    from reports.build import write_report
+
+    path = write_report(priors_dir, version, reports_dir, run_dir=run_dir)
+    get_run_logger().info("report for %s at %s", version, path)
+    return str(path)
+
+
+@task(name="resolve-version")
+def resolve_task(priors_dir: str, version: str) -> str:
+    from priors.store import PriorStore
+
+    return PriorStore(priors_dir).resolve(version)
+
+
+@flow(name="report")
+def report_flow(home: str, version: str = "latest", run_dir: str | None = None) -> str:
+    """Resolve ``version`` (``latest`` or an id) and write ``$HOME/reports/<V>/``."""
+    h = Home.resolve(home)
+    resolved = resolve_task(str(h.priors), version)
+    return report_task(str(h.priors), resolved, str(h.reports), run_dir)
+

@@ -1,0 +1,218 @@
+"""Prior quality: k-fold cross-validation of the priors as predictions of unseen reports.
+
+Every held-out (report, object, type) case is predicted from counts on the other folds and scored
+(log-loss, Brier, calibration) for each smoothing mode and two baselines: the raw ratio
+``count/total`` (the type's base rate where total is 0) and the base rate alone. Held-out reports
+with two or more objects also give (pair, type) cases for the pair modes.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from priors import smoothing
+from priors.build import normalise_params
+from priors.inputs import connect_warehouse, register_table, select_inputs
+from priors.queries import sql
+from priors.store import PriorStore
+from priors.vocabulary import Vocabulary, load_vocabulary
+from warehouse.errors import UserError
+
+EPS = 1e-6            # predictions are clipped to [EPS, 1-EPS] for log-loss (the raw baseline hits 0 and 1)
+BINS = 10
+OBJECT_MODES = ("laplace", "empirical-bayes", "raw", "base_rate")
+PAIR_MODES = ("laplace", "shrunk", "shrunk/empirical-bayes", "singles", "raw", "base_rate")
+
+
+def load_cases(con, types: tuple[str, ...], folds: int, seed: int):
+    """Arrays from the temp tables of select_inputs: incidence (report, object), folds, Y[report, type]."""
+    register_table(con, "type_priors", pa.table({"accident_type": list(types), "position": list(range(len(types)))}))
+    con.execute("create or replace temp table evaluation_reports as " + sql("evaluation_reports"), [str(seed), int(folds)])
+    inc = con.sql(sql("evaluation_incidence")).to_arrow_table().to_pandas()
+    typ = con.sql(sql("evaluation_types")).to_arrow_table().to_pandas()
+    n_reports = con.execute("select count(*) from evaluation_reports").fetchall()[0][0]
+    folds_of = con.sql("select report_index, fold from evaluation_reports order by report_index").to_arrow_table()
+    fold = folds_of.column("fold").to_numpy().astype(np.int64)
+    objects, obj_index = np.unique(inc["object"].to_numpy(dtype=object), return_inverse=True)
+    y = np.zeros((n_reports, len(types)), dtype=np.float64)
+    if len(typ):
+        t_index = typ["accident_type"].map({t: i for i, t in enumerate(types)}).to_numpy(dtype=np.int64)
+        y[typ["report_index"].to_numpy(dtype=np.int64), t_index] = 1.0
+    return inc["report_index"].to_numpy(dtype=np.int64), obj_index.astype(np.int64), list(objects), fold, y
+
+
+def pair_incidence(inc_report: np.ndarray, inc_object: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(report, object_a, object_b) for every two distinct objects of a report (a < b), vectorised.
+    Incidence must be sorted by report (the SQL orders it)."""
+    starts = np.flatnonzero(np.r_[True, inc_report[1:] != inc_report[:-1]])
+    sizes = np.diff(np.r_[starts, len(inc_report)])
+    reports, a_list, b_list = [], [], []
+    for size in np.unique(sizes[sizes >= 2]):
+        group_starts = starts[sizes == size]
+        ia, ib = np.triu_indices(size, k=1)
+        rows_a = (group_starts[:, None] + ia[None, :]).ravel()
+        rows_b = (group_starts[:, None] + ib[None, :]).ravel()
+        reports.append(inc_report[rows_a])
+        a_list.append(inc_object[rows_a])
+        b_list.append(inc_object[rows_b])
+    if not reports:
+        empty = np.empty(0, dtype=np.int64)
+        return empty, empty, empty
+    a, b = np.concatenate(a_list), np.concatenate(b_list)
+    return np.concatenate(reports), np.minimum(a, b), np.maximum(a, b)
+
+
+def _counts(keys: np.ndarray, y_rows: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    total = np.bincount(keys, minlength=size).astype(np.float64)
+    count = np.stack([np.bincount(keys, weights=y_rows[:, t], minlength=size) for t in range(y_rows.shape[1])], axis=1)
+    return count, total
+
+
+def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, folds: int) -> dict[str, dict]:
+    """Predictions of every held-out case per mode: ``{"objects": {mode: p[cases, T]}, "pairs": {...},
+    "y_objects": y[cases, T], "y_pairs": ..., "fitted": per fold strengths}``."""
+    n_types = y.shape[1]
+    pr, pa_, pb = pair_incidence(inc_report, inc_object)
+    pair_key = pa_ * max(n_objects, 1) + pb
+    uniq_pairs, pair_id = np.unique(pair_key, return_inverse=True) if len(pair_key) else (np.empty(0, np.int64), np.empty(0, np.int64))
+    out_obj = {m: [] for m in OBJECT_MODES}
+    out_pair = {m: [] for m in PAIR_MODES}
+    y_obj, y_pair, fitted = [], [], []
+    inc_fold, pair_fold = fold[inc_report], fold[pr]
+    for f in range(folds):
+        train, test = inc_fold != f, inc_fold == f
+        count, total = _counts(inc_object[train], y[inc_report[train]], n_objects)
+        base = np.array([smoothing.pooled_rate(count[:, t], total) for t in range(n_types)])
+        strength = np.array([smoothing.fit_strength(count[:, t], total, base[t]) for t in range(n_types)])
+        c, n = count[inc_object[test]], total[inc_object[test]][:, None]
+        lap = smoothing.smooth(c, n, 1.0 / n_types, k * n_types)
+        eb = smoothing.smooth(c, n, base[None, :], strength[None, :])
+        out_obj["laplace"].append(lap)
+        out_obj["empirical-bayes"].append(eb)
+        out_obj["raw"].append(np.where(n > 0, c / np.maximum(n, 1), base[None, :]))
+        out_obj["base_rate"].append(np.broadcast_to(base, c.shape).copy())
+        y_obj.append(y[inc_report[test]])
+        fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist()}
+        if len(pair_key):
+            ptrain, ptest = pair_fold != f, pair_fold == f
+            pcount, ptotal = _counts(pair_id[ptrain], y[pr[ptrain]], len(uniq_pairs))
+            lap_single = smoothing.smooth(count, total[:, None], 1.0 / n_types, k * n_types)
+            eb_single = smoothing.smooth(count, total[:, None], base[None, :], strength[None, :])
+            q_lap_train = (lap_single[pa_[ptrain]] + lap_single[pb[ptrain]]) / 2
+            q_eb_train = (eb_single[pa_[ptrain]] + eb_single[pb[ptrain]]) / 2
+            # strengths fitted on the training pairs (one row per distinct pair, its prior from its objects)
+            first = np.unique(pair_id[ptrain], return_index=True)
+            ids, idx = first
+            s_lap = np.array([smoothing.fit_strength(pcount[ids, t], ptotal[ids], q_lap_train[idx, t]) for t in range(n_types)])
+            s_eb = np.array([smoothing.fit_strength(pcount[ids, t], ptotal[ids], q_eb_train[idx, t]) for t in range(n_types)])
+            pc, pn = pcount[pair_id[ptest]], ptotal[pair_id[ptest]][:, None]
+            q_lap = (lap_single[pa_[ptest]] + lap_single[pb[ptest]]) / 2
+            q_eb = (eb_single[pa_[ptest]] + eb_single[pb[ptest]]) / 2
+            out_pair["laplace"].append(smoothing.smooth(pc, pn, 1.0 / n_types, k * n_types))
+            out_pair["shrunk"].append(smoothing.smooth(pc, pn, q_lap, s_lap[None, :]))
+            out_pair["shrunk/empirical-bayes"].append(smoothing.smooth(pc, pn, q_eb, s_eb[None, :]))
+            out_pair["singles"].append(q_lap)
+            out_pair["raw"].append(np.where(pn > 0, pc / np.maximum(pn, 1), base[None, :]))
+            out_pair["base_rate"].append(np.broadcast_to(base, pc.shape).copy())
+            y_pair.append(y[pr[ptest]])
+            fold_fit.update(pair_strength_shrunk=s_lap.tolist(), pair_strength_shrunk_eb=s_eb.tolist())
+        fitted.append(fold_fit)
+    stack = lambda parts, width: np.concatenate(parts) if parts else np.empty((0, width))
+    return {"objects": {m: stack(v, n_types) for m, v in out_obj.items()},
+            "pairs": {m: stack(v, n_types) for m, v in out_pair.items()},
+            "y_objects": stack(y_obj, n_types), "y_pairs": stack(y_pair, n_types), "fitted": fitted}
+
+
+def log_loss(p: np.ndarray, y: np.ndarray) -> np.ndarray:
+    p = np.clip(p, EPS, 1 - EPS)
+    return -(y * np.log(p) + (1 - y) * np.log(1 - p))
+
+
+def scores(predictions: dict[str, np.ndarray], y: np.ndarray, types: tuple[str, ...]) -> dict:
+    """Mean log-loss and Brier per mode, per type and overall (all cases × types)."""
+    out = {"log_loss": {}, "brier": {}}
+    for mode, p in predictions.items():
+        if len(y) == 0:
+            out["log_loss"][mode] = out["brier"][mode] = None
+            continue
+        ll, br = log_loss(p, y), (p - y) ** 2
+        out["log_loss"][mode] = {"overall": float(ll.mean()), **{t: float(ll[:, i].mean()) for i, t in enumerate(types)}}
+        out["brier"][mode] = {"overall": float(br.mean()), **{t: float(br[:, i].mean()) for i, t in enumerate(types)}}
+    return out
+
+
+def calibration(predictions: dict[str, np.ndarray], y: np.ndarray, bins: int = BINS) -> dict[str, list[dict]]:
+    """Per mode, equal-width bins of the predicted probability (all types pooled): cases, mean
+    prediction, observed rate; empty bins left out."""
+    out = {}
+    edges = np.linspace(0, 1, bins + 1)
+    for mode, p in predictions.items():
+        flat_p, flat_y = p.ravel(), y.ravel()
+        which = np.clip(np.digitize(flat_p, edges[1:-1]), 0, bins - 1)
+        n = np.bincount(which, minlength=bins)
+        sp = np.bincount(which, weights=flat_p, minlength=bins)
+        sy = np.bincount(which, weights=flat_y, minlength=bins)
+        out[mode] = [{"bin": [float(edges[i]), float(edges[i + 1])], "cases": int(n[i]),
+                      "mean_predicted": float(sp[i] / n[i]), "observed": float(sy[i] / n[i])}
+                     for i in range(bins) if n[i]]
+    return out
+
+
+def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None, version: str | None = None,
+                    folds: int = 5, seed: int = 0, k: float = 1.0, types: Sequence[str] = ("cut", "fire", "fall"),
+                    vocabulary: str | Path | Vocabulary | None = None,
+                    batches: Sequence[int] | None = None, sources: Sequence[str] | None = None) -> dict:
+    """Cross-validated prior quality. With ``version`` (id or ``latest``), its parameters, input
+    batches and stored vocabulary are used; otherwise the given ones over the selected batches."""
+    if not (isinstance(folds, int) and folds >= 2):
+        raise UserError(f"--folds must be an integer of at least 2, not {folds}.")
+    chosen_sha = None
+    if version is not None:
+        store = PriorStore(priors_dir)
+        version = store.resolve(version)
+        manifest = store.manifest(version)
+        k, types = manifest["params"]["k"], manifest["params"]["types"]
+        vocab_path = store.vocabulary_path(version)
+        vocabulary = load_vocabulary(vocab_path if vocab_path.exists() else None)
+        if vocabulary.sha256 != manifest["vocabulary"]["sha256"]:
+            raise UserError(f"The vocabulary of prior version {version} is not stored in {store.dir / 'vocabularies'}.")
+        chosen_sha = [i["sha256"] for i in manifest["inputs"]]
+    params = normalise_params(k, 0.0, types, "laplace", "laplace")
+    types = tuple(params["types"])
+    vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
+    con = connect_warehouse(db_path)
+    try:
+        if chosen_sha is not None:
+            rows = con.execute("select batch_id, sha256 from batches where list_contains(?, sha256)", [chosen_sha]).fetchall()
+            if len(rows) != len(set(chosen_sha)):
+                raise UserError(f"The warehouse {db_path} no longer holds every input batch of prior version {version}.")
+            batches = [r[0] for r in rows]
+        inputs = select_inputs(con, vocab, batches=batches, sources=sources)
+        inc_report, inc_object, objects, fold, y = load_cases(con, types, folds, seed)
+    finally:
+        con.close()
+    if len(inc_report) == 0:
+        raise UserError("No report of the selected inputs maps to a vocabulary object; nothing to evaluate.")
+    cv = cross_validate(inc_report, inc_object, len(objects), fold, y, k=params["k"], folds=folds)
+    obj_scores = scores(cv["objects"], cv["y_objects"], types)
+    pair_scores = scores(cv["pairs"], cv["y_pairs"], types)
+    return {
+        "version": version,
+        "folds": folds,
+        "seed": seed,
+        "params": {"k": params["k"], "types": list(types)},
+        "inputs": [b["sha256"] for b in inputs],
+        "reports": int(len(fold)),
+        "cases": int(len(cv["y_objects"])),
+        "pair_cases": int(len(cv["y_pairs"])),
+        "log_loss": obj_scores["log_loss"],
+        "brier": obj_scores["brier"],
+        "pairs": {"log_loss": pair_scores["log_loss"], "brier": pair_scores["brier"],
+                  "calibration": calibration(cv["pairs"], cv["y_pairs"])},
+        "calibration": calibration(cv["objects"], cv["y_objects"]),
+        "fitted": cv["fitted"],
+    }

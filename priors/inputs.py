@@ -1,0 +1,71 @@
+"""The build's inputs: a read-only warehouse connection, the selected batches and the temp tables
+(``selected_batches``, ``selected_reports``, ``vocabulary``, ``vocab_objects``, ``report_objects``)
+that the counting SQL reads."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import duckdb
+import pyarrow as pa
+
+from priors.queries import sql
+from priors.vocabulary import Vocabulary
+from warehouse.errors import UserError
+
+REQUIRED_TABLES = ("batches", "reports", "report_products", "report_types")
+
+
+def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
+    """Open the warehouse read-only (priors never write it); a missing or busy file is a UserError."""
+    db_path = Path(db_path)
+    if not db_path.exists():
+        raise UserError(f"No warehouse at {db_path}; load data first with 'homerisk ingest'.")
+    try:
+        con = duckdb.connect(str(db_path), read_only=True, config={"autoinstall_known_extensions": False})
+    except duckdb.IOException as err:
+        raise UserError(f"The warehouse {db_path} cannot be opened ({str(err).splitlines()[0]}); "
+                        "is an ingest still writing it?") from None
+    present = {r[0] for r in con.sql("select table_name from information_schema.tables").fetchall()}
+    missing = [t for t in REQUIRED_TABLES if t not in present]
+    if missing:
+        con.close()
+        raise UserError(f"The warehouse {db_path} lacks the table(s) {', '.join(missing)}; is it a homerisk warehouse?")
+    return con
+
+
+def select_inputs(con: duckdb.DuckDBPyConnection, vocabulary: Vocabulary, *,
+                  batches: Sequence[int] | None = None, sources: Sequence[str] | None = None) -> list[dict]:
+    """Create the temp tables for the selected batches and return those batches (DESIGN §4 ``inputs``).
+
+    ``batches``/``sources`` select a subset; None means every batch. No selected batch is a UserError.
+    """
+    batch_list = [int(b) for b in batches] if batches else None
+    source_list = [str(s) for s in sources] if sources else None
+    con.execute("create or replace temp table selected_batches as " + sql("selected_batches"), [batch_list, source_list])
+    rows = con.sql("select * from selected_batches order by batch_id").to_arrow_table().to_pylist()
+    if batch_list:
+        found = {r["batch_id"] for r in rows}
+        absent = [b for b in batch_list if b not in found]
+        if absent:
+            raise UserError(f"Batch(es) {', '.join(map(str, absent))} are not in the warehouse"
+                            + (" (or not of the chosen source)." if source_list else "."))
+    if not rows:
+        raise UserError("The warehouse has no batch" + (f" of source {', '.join(source_list)}" if source_list else "")
+                        + "; load data first with 'homerisk ingest'.")
+    con.register("vocabulary_arrow", vocabulary.table())
+    con.execute("create or replace temp table vocabulary as select * from vocabulary_arrow")
+    con.register("vocab_objects_arrow", vocabulary.objects_table())
+    con.execute("create or replace temp table vocab_objects as select * from vocab_objects_arrow")
+    con.unregister("vocabulary_arrow")
+    con.unregister("vocab_objects_arrow")
+    con.execute("create or replace temp table selected_reports as " + sql("selected_reports"))
+    con.execute("create or replace temp table report_objects as " + sql("report_objects"))
+    return rows
+
+
+def register_table(con: duckdb.DuckDBPyConnection, name: str, table: pa.Table) -> None:
+    """Materialise an Arrow table as a temp table ``name``."""
+    con.register(f"{name}_arrow", table)
+    con.execute(f"create or replace temp table {name} as select * from {name}_arrow")  # name: a fixed identifier
+    con.unregister(f"{name}_arrow")

@@ -1,0 +1,100 @@
+"""Smoothing modes: every mode is ``(count + strength·prior) / (total + strength)``.
+
+- ``laplace`` (the paper, DESIGN §1): prior = 1/N, strength = k·N, i.e. ``(count + k) / (total + k·N)``.
+- ``empirical-bayes``: prior = the type's pooled rate ``p_a = Σ count / Σ total`` over objects,
+  strength ``m_a`` fitted by maximising the beta-binomial marginal likelihood of the objects' counts.
+- pairs ``laplace``: as above over the pair's reports; pairs ``shrunk``: prior = the mean of the
+  two objects' smoothed single risks, strength fitted the same way over the pairs.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+from scipy.optimize import minimize_scalar
+from scipy.special import betaln
+
+OBJECT_MODES = ("laplace", "empirical-bayes")
+PAIR_MODES = ("laplace", "shrunk")
+STRENGTH_BOUNDS = (1e-3, 1e6)
+RATE_FLOOR = 1e-6
+
+
+def pooled_rate(count: np.ndarray, total: np.ndarray) -> float:
+    """Σ count / Σ total, kept inside (0, 1) so that a beta prior exists."""
+    n = float(np.sum(total))
+    p = float(np.sum(count)) / n if n > 0 else 0.5
+    return float(np.clip(p, RATE_FLOOR, 1 - RATE_FLOOR))
+
+
+def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float) -> float:
+    """The beta-binomial strength m maximising Σ log BB(count | total, m·prior, m·(1−prior)).
+
+    Marginal likelihood rather than cross-validation: one 1-D optimisation on sufficient
+    statistics, deterministic, fast on millions of reports, and it needs no held-out data.
+    Rows with total 0 carry no information and are ignored. Returns a value in STRENGTH_BOUNDS.
+    """
+    count = np.asarray(count, dtype=np.float64)
+    total = np.asarray(total, dtype=np.float64)
+    prior = np.clip(np.broadcast_to(np.asarray(prior, dtype=np.float64), count.shape), RATE_FLOOR, 1 - RATE_FLOOR)
+    keep = total > 0
+    c, n, q = count[keep], total[keep], prior[keep]
+    if c.size == 0:
+        return float(STRENGTH_BOUNDS[1])
+
+    def neg_loglik(log_m: float) -> float:
+        m = np.exp(log_m)
+        a, b = m * q, m * (1 - q)
+        return -float(np.sum(betaln(c + a, n - c + b) - betaln(a, b)))
+
+    lo, hi = np.log(STRENGTH_BOUNDS[0]), np.log(STRENGTH_BOUNDS[1])
+    res = minimize_scalar(neg_loglik, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})
+    return float(np.exp(res.x))
+
+
+def object_priors(types: tuple[str, ...], k: float, mode: str, counts: pa.Table | None = None) -> dict[str, dict]:
+    """Per type ``{prior_mean, strength}`` for the object table. ``counts`` (object_counts rows:
+    ``accident_type, count, total``) is needed for empirical-bayes."""
+    n_types = len(types)
+    if mode == "laplace":
+        return {t: {"prior_mean": 1.0 / n_types, "strength": k * n_types} for t in types}
+    if mode != "empirical-bayes":
+        raise ValueError(f"unknown smoothing mode {mode!r}")
+    cols = counts.select(["accident_type", "count", "total"]).to_pydict()
+    kind = np.asarray(cols["accident_type"], dtype=object)
+    c = np.asarray(cols["count"], dtype=np.float64)
+    n = np.asarray(cols["total"], dtype=np.float64)
+    out = {}
+    for t in types:
+        sel = kind == t
+        p = pooled_rate(c[sel], n[sel])
+        out[t] = {"prior_mean": p, "strength": fit_strength(c[sel], n[sel], p)}
+    return out
+
+
+def pair_priors(types: tuple[str, ...], k: float, mode: str, counts: pa.Table | None = None,
+                prior_means: np.ndarray | None = None) -> dict[str, dict]:
+    """Per type ``{prior_mean, strength, shrink_to_objects}`` for the pair table. For ``shrunk``,
+    ``counts`` (pair_counts rows) and ``prior_means`` (the mean single risk of each row's two
+    objects, same order) fit the strength; ``prior_mean`` is then the type's mean fallback."""
+    n_types = len(types)
+    if mode == "laplace":
+        return {t: {"prior_mean": 1.0 / n_types, "strength": k * n_types, "shrink_to_objects": False} for t in types}
+    if mode != "shrunk":
+        raise ValueError(f"unknown pair smoothing mode {mode!r}")
+    cols = counts.select(["accident_type", "count", "total"]).to_pydict()
+    kind = np.asarray(cols["accident_type"], dtype=object)
+    c = np.asarray(cols["count"], dtype=np.float64)
+    n = np.asarray(cols["total"], dtype=np.float64)
+    q = np.asarray(prior_means, dtype=np.float64)
+    out = {}
+    for t in types:
+        sel = kind == t
+        out[t] = {"prior_mean": None, "strength": fit_strength(c[sel], n[sel], q[sel]) if sel.any() else float(k * n_types),
+                  "shrink_to_objects": True}
+    return out
+
+
+def smooth(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float, strength: float) -> np.ndarray:
+    """``(count + strength·prior) / (total + strength)``, vectorised (the SQL formula, for evaluation)."""
+    return (np.asarray(count, dtype=np.float64) + strength * np.asarray(prior, dtype=np.float64)) / (
+        np.asarray(total, dtype=np.float64) + strength)

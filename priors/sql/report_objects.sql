@@ -1,0 +1,69 @@
+-- report_objects: which vocabulary objects each selected report involves, by product code,
+-- product-name keyword or narrative keyword (all keywords case-insensitive substrings).
+-- Grain: one row per (source, report_id, object): a report that maps twice to one object counts once.
+-- Reads the temp tables selected_reports and vocabulary (object, match, value).
+with
+
+code_terms as (            -- grain: one row per (object, product_code)
+    select distinct object, try_cast(value as integer) as product_code
+    from vocabulary
+    where match = 'product_code'
+),
+
+product_terms as (         -- grain: one row per (object, lower-case keyword)
+    select distinct object, lower(value) as term
+    from vocabulary
+    where match = 'product_keyword'
+),
+
+narrative_terms as (       -- grain: one row per (object, lower-case keyword)
+    select distinct object, lower(value) as term
+    from vocabulary
+    where match = 'narrative_keyword'
+),
+
+selected_products as (     -- grain: one row per (source, report_id, position) of a selected report
+    select p.source, p.report_id, p.product_code, p.product_name
+    from report_products as p
+    semi join selected_reports as s on p.source = s.source and p.report_id = s.report_id
+),
+
+product_names as (         -- grain: one row per distinct product name
+    select distinct product_name
+    from selected_products
+    where product_name is not null
+),
+
+name_objects as (          -- grain: one row per (product_name, object)
+    select n.product_name, t.object
+    from product_names as n
+    join product_terms as t on contains(lower(n.product_name), t.term)
+),
+
+by_code as (
+    select p.source, p.report_id, c.object
+    from selected_products as p
+    join code_terms as c on p.product_code = c.product_code
+),
+
+by_name as (
+    select p.source, p.report_id, n.object
+    from selected_products as p
+    join name_objects as n on p.product_name = n.product_name
+),
+
+by_narrative as (
+    select s.source, s.report_id, t.object
+    from selected_reports as s
+    join narrative_terms as t on contains(lower(s.narrative), t.term)
+    where s.narrative is not null
+)
+
+select distinct source, report_id, object
+from (
+    select * from by_code
+    union all
+    select * from by_name
+    union all
+    select * from by_narrative
+)

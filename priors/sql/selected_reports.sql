@@ -1,0 +1,8 @@
+-- selected_reports: every loaded report of the selected batches (the denominator `reports`).
+-- Grain: one row per (source, report_id). Reads the temp table selected_batches.
+select
+    r.source,
+    r.report_id,
+    r.narrative
+from reports as r
+semi join selected_batches as b on r.batch_id = b.batch_id

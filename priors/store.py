@@ -1,0 +1,394 @@
+"""The versioned prior store (DESIGN §3–§4) and its reader.
+
+Layout under the priors folder::
+
+    object_risk/version=<V>/data.parquet
+    pair_risk/version=<V>/data.parquet
+    manifests/<V>.json          <- written last: a version exists once its manifest does
+    vocabularies/<sha256>.csv   <- the exact vocabulary each version was built with
+    .staging/  .publish.lock    <- private to publishers
+
+Publishing writes everything into ``.staging/`` (fsynced), renames the two table folders into
+place and renames the manifest last, all under a file lock. A folder without a manifest was
+never published: the next publisher removes it. A published folder is never written again.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import shutil
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from filelock import FileLock
+
+from warehouse.errors import UserError
+
+TABLES = ("object_risk", "pair_risk")
+DATA_FILE = "data.parquet"
+METADATA_PREFIX = "homerisk."
+OBJECT_SCHEMA = pa.schema([
+    ("object", pa.string()), ("accident_type", pa.string()), ("count", pa.int64()), ("total", pa.int64()),
+    ("share", pa.float64()), ("risk_raw", pa.float64()), ("risk", pa.float64()), ("excluded", pa.bool_()),
+    ("exclusion_reason", pa.string()),
+])
+PAIR_SCHEMA = pa.schema([
+    ("object_a", pa.string()), ("object_b", pa.string()), ("accident_type", pa.string()),
+    ("count", pa.int64()), ("total", pa.int64()), ("phi", pa.float64()),
+])
+SCHEMAS = {"object_risk": OBJECT_SCHEMA, "pair_risk": PAIR_SCHEMA}
+UNKNOWN_REASON = "not in prior vocabulary"
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def table_path(priors_dir: Path, table: str, version: str) -> Path:
+    return Path(priors_dir) / table / f"version={version}" / DATA_FILE
+
+
+def manifest_path(priors_dir: Path, version: str) -> Path:
+    return Path(priors_dir) / "manifests" / f"{version}.json"
+
+
+def key_metadata(manifest: dict, table: str) -> dict[bytes, bytes]:
+    """The key facts that also go into each Parquet file's key-value metadata."""
+    facts = {
+        "version": manifest["version"],
+        "table": table,
+        "params": json.dumps(manifest["params"], sort_keys=True),
+        "smoothing": json.dumps(manifest["smoothing"], sort_keys=True),
+        "vocabulary_sha256": manifest["vocabulary"]["sha256"],
+        "inputs": json.dumps([i["sha256"] for i in manifest["inputs"]]),
+        "reports": str(manifest["reports"]),
+        "code_version": manifest["code_version"],
+    }
+    return {(METADATA_PREFIX + k).encode(): v.encode() for k, v in facts.items()}
+
+
+def read_key_metadata(path: Path) -> dict[str, str]:
+    """The ``homerisk.*`` key-value metadata of one Parquet file."""
+    meta = pq.read_schema(path).metadata or {}
+    return {k.decode()[len(METADATA_PREFIX):]: v.decode() for k, v in meta.items()
+            if k.decode().startswith(METADATA_PREFIX)}
+
+
+def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table], vocabulary_bytes: bytes) -> bool:
+    """Atomically publish one version; False (nothing written) when it is already published.
+
+    ``manifest`` lacks ``created_at`` and ``tables``; both are filled in here.
+    """
+    priors_dir = Path(priors_dir)
+    version = manifest["version"]
+    priors_dir.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(priors_dir / ".publish.lock")):
+        final_manifest = manifest_path(priors_dir, version)
+        if final_manifest.exists():
+            return False
+        staging_root = priors_dir / ".staging"
+        if staging_root.exists():           # left by killed publishers: nobody else holds the lock
+            shutil.rmtree(staging_root)
+        for table in TABLES:                 # folders of a publish that never reached its manifest
+            orphan = table_path(priors_dir, table, version).parent
+            if orphan.exists():
+                shutil.rmtree(orphan)
+        staging = staging_root / f"{version}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        manifest = dict(manifest, created_at=datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z"),
+                        tables={})
+        for table in TABLES:
+            data = tables[table].cast(SCHEMAS[table])
+            target = staging / table / DATA_FILE
+            target.parent.mkdir(parents=True)
+            data = data.replace_schema_metadata(key_metadata(manifest, table))
+            pq.write_table(data, target, compression="zstd")
+            _fsync_file(target)
+            manifest["tables"][table] = {"path": f"{table}/version={version}/{DATA_FILE}",
+                                         "sha256": sha256_file(target), "rows": data.num_rows}
+        staged_manifest = staging / "manifest.json"
+        staged_manifest.write_text(json.dumps(manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        _fsync_file(staged_manifest)
+        _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
+        for table in TABLES:
+            parent = priors_dir / table
+            parent.mkdir(exist_ok=True)
+            os.rename(staging / table, parent / f"version={version}")
+            _fsync_dir(parent)
+        final_manifest.parent.mkdir(exist_ok=True)
+        os.replace(staged_manifest, final_manifest)
+        _fsync_dir(final_manifest.parent)
+        shutil.rmtree(staging_root, ignore_errors=True)
+    return True
+
+
+def _store_vocabulary(priors_dir: Path, sha: str, content: bytes) -> None:
+    folder = priors_dir / "vocabularies"
+    folder.mkdir(exist_ok=True)
+    target = folder / f"{sha}.csv"
+    if target.exists():
+        return
+    tmp = folder / f".{sha}.{os.getpid()}.tmp"
+    tmp.write_bytes(content)
+    _fsync_file(tmp)
+    os.replace(tmp, target)
+
+
+class PriorStore:
+    """Read access to the versions in one priors folder."""
+
+    def __init__(self, priors_dir: str | Path):
+        self.dir = Path(priors_dir)
+
+    def list(self) -> list[dict]:
+        """Published versions, newest first: ``version, created_at, params, reports``."""
+        out = []
+        for path in sorted((self.dir / "manifests").glob("*.json")):
+            try:
+                m = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, json.JSONDecodeError):
+                continue
+            out.append({"version": m.get("version", path.stem), "created_at": m.get("created_at"),
+                        "params": m.get("params"), "reports": m.get("reports")})
+        out.sort(key=lambda v: (v["created_at"] or "", v["version"]), reverse=True)
+        return out
+
+    def resolve(self, version: str) -> str:
+        """A version id, or ``latest`` for the newest; an unknown one is a UserError."""
+        if version == "latest":
+            versions = self.list()
+            if not versions:
+                raise UserError(f"No prior version in {self.dir} yet; build one with 'homerisk priors build'.")
+            return versions[0]["version"]
+        if not manifest_path(self.dir, version).exists() or "/" in version or version.startswith("."):
+            raise UserError(f"No prior version '{version}' in {self.dir}; 'homerisk priors list' shows the versions.")
+        return version
+
+    def manifest(self, version: str) -> dict:
+        version = self.resolve(version)
+        try:
+            return json.loads(manifest_path(self.dir, version).read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            raise UserError(f"The manifest of prior version {version} is not valid JSON; run 'homerisk priors verify {version}'.") from None
+
+    def vocabulary_path(self, version: str) -> Path:
+        """The stored copy of the vocabulary a version was built with."""
+        sha = self.manifest(version)["vocabulary"]["sha256"]
+        return self.dir / "vocabularies" / f"{sha}.csv"
+
+    def load(self, version: str = "latest") -> "PriorVersion":
+        """Load one version's tables, checking each file's sha256 against the manifest."""
+        version = self.resolve(version)
+        manifest = self.manifest(version)
+        frames = {}
+        for table in TABLES:
+            entry = manifest["tables"][table]
+            path = self.dir / entry["path"]
+            try:
+                content = path.read_bytes()
+            except FileNotFoundError:
+                raise UserError(f"Prior version {version} lacks its file {path}.") from None
+            if hashlib.sha256(content).hexdigest() != entry["sha256"]:
+                raise UserError(f"Prior version {version}: {path} does not match its manifest's sha256; "
+                                f"run 'homerisk priors verify {version}'.")
+            frames[table] = pq.read_table(io.BytesIO(content)).to_pandas()
+        return PriorVersion(version, manifest, frames["object_risk"], frames["pair_risk"])
+
+    def verify(self, version: str) -> dict:
+        """Re-hash every file against the manifest; ``ok`` and one sentence per problem."""
+        version = self.resolve(version)
+        problems: list[str] = []
+        try:
+            manifest = json.loads(manifest_path(self.dir, version).read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            return {"version": version, "ok": False, "problems": [f"manifests/{version}.json is not valid JSON"]}
+        if manifest.get("version") != version:
+            problems.append(f"manifests/{version}.json names version {manifest.get('version')!r}")
+        for table in TABLES:
+            entry = (manifest.get("tables") or {}).get(table)
+            if not entry:
+                problems.append(f"the manifest lists no {table} table")
+                continue
+            path = self.dir / entry["path"]
+            if not path.exists():
+                problems.append(f"{entry['path']} is missing")
+                continue
+            digest = sha256_file(path)
+            if digest != entry["sha256"]:
+                problems.append(f"{entry['path']} has sha256 {digest}, the manifest says {entry['sha256']}")
+                continue
+            meta = read_key_metadata(path)
+            if meta.get("version") != version:
+                problems.append(f"{entry['path']} metadata names version {meta.get('version')!r}")
+            rows = pq.read_metadata(path).num_rows
+            if rows != entry.get("rows"):
+                problems.append(f"{entry['path']} has {rows} rows, the manifest says {entry.get('rows')}")
+            extra = sorted(p.name for p in path.parent.iterdir() if p.name != DATA_FILE)
+            if extra:
+                problems.append(f"{table}/version={version}/ holds unexpected file(s) {', '.join(extra)}")
+        vocab = self.dir / "vocabularies" / f"{manifest.get('vocabulary', {}).get('sha256')}.csv"
+        if vocab.exists() and sha256_file(vocab) != manifest["vocabulary"]["sha256"]:
+            problems.append(f"vocabularies/{vocab.name} does not match its sha256")
+        return {"version": version, "ok": not problems, "problems": problems}
+
+    def diff(self, a: str, b: str) -> dict:
+        """What changed from version ``a`` to ``b``: parameter changes and every row whose values differ."""
+        va, vb = self.load(a), self.load(b)
+        params = {key: {"a": va.manifest["params"].get(key), "b": vb.manifest["params"].get(key)}
+                  for key in sorted(set(va.manifest["params"]) | set(vb.manifest["params"]))
+                  if va.manifest["params"].get(key) != vb.manifest["params"].get(key)}
+        changed, added, removed = [], [], []
+        for table, keys, values in (("object_risk", ["object", "accident_type"], ["count", "total", "risk", "excluded"]),
+                                    ("pair_risk", ["object_a", "object_b", "accident_type"], ["count", "total", "phi"])):
+            left, right = getattr(va, table), getattr(vb, table)
+            merged = left[keys + values].merge(right[keys + values], on=keys, how="outer", suffixes=("_a", "_b"), indicator=True)
+            for row in merged[merged["_merge"] == "left_only"][keys].to_dict("records"):
+                removed.append({"table": table, **row})
+            for row in merged[merged["_merge"] == "right_only"][keys].to_dict("records"):
+                added.append({"table": table, **row})
+            both = merged[merged["_merge"] == "both"]
+            differs = np.zeros(len(both), dtype=bool)
+            for col in values:
+                x, y = both[f"{col}_a"].to_numpy(), both[f"{col}_b"].to_numpy()
+                differs |= ~np.isclose(x.astype(float), y.astype(float), rtol=0, atol=1e-12)
+            for row in both[differs].to_dict("records"):
+                changed.append({"table": table, **{k: row[k] for k in keys},
+                                "a": {c: _plain(row[f"{c}_a"]) for c in values},
+                                "b": {c: _plain(row[f"{c}_b"]) for c in values}})
+        return {"a": va.version, "b": vb.version, "params": params, "changed": changed, "added": added, "removed": removed}
+
+
+def _plain(value):
+    return value.item() if hasattr(value, "item") else value
+
+
+class PriorVersion:
+    """One loaded version: the tables plus fast, vectorised lookups for the estimator."""
+
+    def __init__(self, version: str, manifest: dict, object_risk: pd.DataFrame, pair_risk: pd.DataFrame):
+        self.version = version
+        self.manifest = manifest
+        self.object_risk = object_risk
+        self.pair_risk = pair_risk
+        self.types: tuple[str, ...] = tuple(manifest["params"]["types"])
+        self._type_index = {t: i for i, t in enumerate(self.types)}
+        objects = sorted(object_risk["object"].unique()) if len(object_risk) else []
+        self._object_index = {o: i for i, o in enumerate(objects)}
+        n, t = len(objects), len(self.types)
+        oi = object_risk["object"].map(self._object_index).to_numpy(dtype=np.int64)
+        ti = object_risk["accident_type"].map(self._type_index).to_numpy(dtype=np.int64)
+        self._risk = np.full((n, t), np.nan)
+        self._risk[oi, ti] = object_risk["risk"].to_numpy(dtype=np.float64)
+        self._excluded = np.zeros(n, dtype=bool)
+        self._reason: list[str | None] = [None] * n
+        excl = object_risk[object_risk["excluded"]]
+        for obj, reason in zip(excl["object"], excl["exclusion_reason"]):
+            i = self._object_index[obj]
+            self._excluded[i] = True
+            self._reason[i] = reason
+        smoothing = manifest.get("smoothing", {})
+        self._missing = np.array([float(smoothing.get("missing_phi", {}).get(ty, 1.0 / t)) for ty in self.types])
+        self._shrunk = smoothing.get("pairs", {}).get("mode") == "shrunk"
+        # pairs: key = index(a) * n + index(b), sorted, with a T-wide row of phi
+        if len(pair_risk):
+            ka = pair_risk["object_a"].map(self._object_index).to_numpy(dtype=np.int64)
+            kb = pair_risk["object_b"].map(self._object_index).to_numpy(dtype=np.int64)
+            keys = ka * max(n, 1) + kb
+            uniq, inverse = np.unique(keys, return_inverse=True)
+            self._pair_keys = uniq
+            self._pair_phi = np.full((len(uniq), t), np.nan)
+            self._pair_phi[inverse, pair_risk["accident_type"].map(self._type_index).to_numpy(dtype=np.int64)] = \
+                pair_risk["phi"].to_numpy(dtype=np.float64)
+        else:
+            self._pair_keys = np.empty(0, dtype=np.int64)
+            self._pair_phi = np.empty((0, t))
+
+    def _t(self, accident_type: str) -> int:
+        try:
+            return self._type_index[accident_type]
+        except KeyError:
+            raise UserError(f"Accident type '{accident_type}' is not in prior version {self.version} "
+                            f"(its types: {', '.join(self.types)}).") from None
+
+    def risk(self, label: str, accident_type: str) -> float | None:
+        """The smoothed risk R(label, type); None for a label outside the vocabulary."""
+        i = self._object_index.get(label)
+        return None if i is None else float(self._risk[i, self._t(accident_type)])
+
+    def is_excluded(self, label: str) -> tuple[bool, str | None]:
+        """Whether the share filter excludes the label, and why (unknown labels are excluded)."""
+        i = self._object_index.get(label)
+        if i is None:
+            return True, UNKNOWN_REASON
+        return bool(self._excluded[i]), self._reason[i]
+
+    def missing_phi(self, accident_type: str) -> float:
+        """φ for a pair the table lacks: k/(k·N) for laplace, the type's prior mean otherwise."""
+        return float(self._missing[self._t(accident_type)])
+
+    def phi(self, a: str, b: str, accident_type: str) -> float:
+        """φ_accrel(a, b, type), order-insensitive; a pair the table lacks gets the fallback."""
+        return float(self.phi_tensor([a, b])[self._t(accident_type), 0, 1])
+
+    def risk_matrix(self, labels) -> np.ndarray:
+        """``[n, T]`` smoothed risks; NaN rows for labels outside the vocabulary."""
+        idx = self._indices(labels)
+        out = np.full((len(idx), len(self.types)), np.nan)
+        known = idx >= 0
+        out[known] = self._risk[idx[known]]
+        return out
+
+    def phi_tensor(self, labels) -> np.ndarray:
+        """``[T, n, n]`` φ for every ordered pair of the labels (symmetric; the diagonal and same-label
+        pairs get the fallback, as do unknown labels)."""
+        idx = self._indices(labels)
+        n_obj, n, t = max(len(self._object_index), 1), len(idx), len(self.types)
+        lo = np.minimum(idx[:, None], idx[None, :])
+        hi = np.maximum(idx[:, None], idx[None, :])
+        valid = (lo >= 0) & (lo != hi)
+        keys = lo * n_obj + hi
+        out = np.empty((n, n, t))
+        if self._shrunk:   # unseen pair: the mean of the two single risks (the shrunk prior itself)
+            r = self.risk_matrix(labels)
+            fallback = (r[:, None, :] + r[None, :, :]) / 2
+            fallback = np.where(np.isnan(fallback), self._missing, fallback)
+            out[:] = fallback
+        else:
+            out[:] = self._missing
+        if len(self._pair_keys) and valid.any():
+            pos = np.searchsorted(self._pair_keys, keys[valid])
+            pos = np.minimum(pos, len(self._pair_keys) - 1)
+            found = self._pair_keys[pos] == keys[valid]
+            rows = np.nonzero(valid)
+            out[rows[0][found], rows[1][found]] = self._pair_phi[pos[found]]
+        return np.moveaxis(out, 2, 0).copy()
+
+    def _indices(self, labels) -> np.ndarray:
+        get = self._object_index.get
+        return np.fromiter((get(label, -1) for label in labels), dtype=np.int64, count=len(labels))

@@ -1,0 +1,104 @@
+"""The vocabulary: which source products make which scene object (DESIGN §7).
+
+A CSV ``object,match,value`` with ``match`` one of ``product_code`` (a source's product code),
+``product_keyword`` (a case-insensitive substring of the product name, any language) or
+``narrative_keyword`` (a case-insensitive substring of the free-text account).
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+
+from warehouse.errors import UserError
+
+DEFAULT_PATH = Path(__file__).resolve().parent / "data" / "vocabulary.csv"
+MATCH_KINDS = ("product_code", "product_keyword", "narrative_keyword")
+HEADER = ["object", "match", "value"]
+
+
+@dataclass(frozen=True)
+class Vocabulary:
+    """A validated vocabulary: its source file, the file's sha256 and its rows."""
+
+    path: Path
+    sha256: str
+    content: bytes
+    rows: tuple[tuple[str, str, str], ...]
+
+    @property
+    def objects(self) -> list[str]:
+        """The distinct object names, sorted."""
+        return sorted({r[0] for r in self.rows})
+
+    def table(self) -> pa.Table:
+        """The rows as an Arrow table ``object, match, value`` (for DuckDB)."""
+        cols = list(zip(*self.rows)) if self.rows else [(), (), ()]
+        return pa.table({name: pa.array(list(col), pa.string()) for name, col in zip(HEADER, cols)})
+
+    def objects_table(self) -> pa.Table:
+        return pa.table({"object": pa.array(self.objects, pa.string())})
+
+
+def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
+    """Read and validate a vocabulary CSV (the default one when ``path`` is None).
+
+    Raises :class:`UserError` naming the file and line for any problem.
+    """
+    path = Path(path) if path is not None else DEFAULT_PATH
+    try:
+        content = path.read_bytes()
+    except FileNotFoundError:
+        raise UserError(f"Vocabulary file {path} does not exist.") from None
+    except OSError as err:
+        raise UserError(f"Vocabulary file {path} cannot be read ({err.strerror}).") from None
+    return parse_vocabulary(content, path)
+
+
+def parse_vocabulary(content: bytes, path: Path) -> Vocabulary:
+    """Validate vocabulary bytes; ``path`` names the file in messages."""
+    try:
+        text = content.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise UserError(f"Vocabulary file {path} is not UTF-8 text.") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if header is None or [h.strip() for h in header] != HEADER:
+        raise UserError(f"Vocabulary file {path} must start with the header 'object,match,value'.")
+    rows: list[tuple[str, str, str]] = []
+    seen: dict[tuple[str, str, str], int] = {}
+    for line_no, record in enumerate(reader, start=2):
+        if not record or all(not f.strip() for f in record):
+            continue
+        if len(record) != 3:
+            raise UserError(f"Vocabulary file {path}, line {line_no}: expected 3 fields, found {len(record)}.")
+        obj, match, value = (f.strip() for f in record)
+        if not obj or not value:
+            raise UserError(f"Vocabulary file {path}, line {line_no}: object and value must not be empty.")
+        if match not in MATCH_KINDS:
+            raise UserError(f"Vocabulary file {path}, line {line_no}: match '{match}' is not one of {', '.join(MATCH_KINDS)}.")
+        if match == "product_code":
+            if not value.lstrip("-").isdigit():
+                raise UserError(f"Vocabulary file {path}, line {line_no}: product code '{value}' is not an integer.")
+            value = str(int(value))
+        key = (obj, match, value.lower() if match != "product_code" else value)
+        if key in seen:
+            raise UserError(f"Vocabulary file {path}, line {line_no} repeats line {seen[key]}.")
+        seen[key] = line_no
+        rows.append((obj, match, value))
+    if not rows:
+        raise UserError(f"Vocabulary file {path} has no entries.")
+    return Vocabulary(path=path, sha256=hashlib.sha256(content).hexdigest(), content=content, rows=tuple(rows))
+
+
+def read_class_names(path: str | Path) -> list[str]:
+    """Scene class names, one per line (e.g. NYU's ``nyu894_names.txt``); blank lines skipped."""
+    path = Path(path)
+    try:
+        return [line.strip() for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    except (OSError, UnicodeDecodeError) as err:
+        raise UserError(f"Class-name file {path} cannot be read ({err}).") from None

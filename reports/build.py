@@ -1,0 +1,122 @@
+"""Write the report of one prior version (and optionally one score run): ``<reports>/<V>/index.html``
+(self-contained, pictures as data URIs) and its Markdown twin ``index.md`` with the pictures beside it."""
+from __future__ import annotations
+
+import base64
+import math
+import os
+import shutil
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+import jinja2
+
+from reports import prior_section
+from reports.prior_section import Picture
+
+TEMPLATES = Path(__file__).with_name("templates")
+
+
+def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_quality: dict | None = None,
+                 synthetic: bool | None = None) -> Path:
+    """Render the report of ``version`` (an id or ``latest``) and return the path of ``index.html``.
+
+    ``prior_quality`` is the output of ``homerisk priors evaluate`` (else the manifest's, if any);
+    ``synthetic`` forces the synthetic-data notice (default: detected from the manifest and the run).
+    The folder is replaced as a whole, so a reader never sees half a report.
+    """
+    from priors.store import PriorStore
+
+    return render_report(PriorStore(priors_dir), version, reports_dir, run_dir=run_dir,
+                         prior_quality=prior_quality, synthetic=synthetic)
+
+
+def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=None, synthetic=None) -> Path:
+    """:func:`write_report` on any object with the ``PriorStore`` methods (``resolve``, ``load``, ``list``, ``diff``)."""
+    version = store.resolve(version)
+    prior = store.load(version)
+    manifest = prior.manifest
+    types = list(prior.types)
+    objects = prior_section.top_objects(prior.object_risk, types)
+    pairs = prior_section.top_pairs(prior.pair_risk, types)
+    pictures = prior_section.prior_pictures(objects, pairs)
+    previous = _previous_version(store, version)
+    run = None
+    if run_dir is not None:
+        from reports.run_section import run_content
+
+        run, run_pictures = run_content(Path(run_dir))
+        pictures.extend(run_pictures)
+    quality = prior_quality if prior_quality is not None else (manifest.get("evaluation") or manifest.get("quality"))
+    flagged = synthetic if synthetic is not None else (
+        prior_section.is_synthetic(manifest) or bool(run and "synthetic" in str(run.get("source", "")).lower()))
+    context = {
+        "version": version, "generated_at": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "synthetic": flagged, "types": types, "lineage": prior_section.lineage(manifest),
+        "previous": previous, "diff": prior_section.diff_rows(store.diff(previous, version)) if previous else None,
+        "objects": objects, "pairs": pairs, "excluded": prior_section.excluded(prior.object_risk),
+        "quality": prior_section.quality_rows(quality), "run": run,
+        "counts": {"objects": int(prior.object_risk["object"].nunique()),
+                   "kept": int(prior.object_risk.loc[~prior.object_risk["excluded"].astype(bool), "object"].nunique()),
+                   "pairs": int(prior.pair_risk[["object_a", "object_b"]].drop_duplicates().shape[0])},
+    }
+    return _publish(Path(reports_dir) / version, context, pictures)
+
+
+def _previous_version(store, version: str) -> str | None:
+    """The version published just before ``version`` (``store.list()`` is newest first)."""
+    ids = [v["version"] for v in store.list()]
+    if version in ids and ids.index(version) + 1 < len(ids):
+        return ids[ids.index(version) + 1]
+    return None
+
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=jinja2.select_autoescape(["html"]),
+                             trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
+    env.filters["num"] = _num
+    env.filters["cell"] = lambda v: str(_num(v)).replace("|", "\\|").replace("\n", " ")
+    return env
+
+
+def _num(value, digits: int = 3):
+    """Floats to ``digits`` decimals, missing values as an en dash; everything else unchanged."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        text = f"{value:.{digits}f}"
+        return text[1:] if text.startswith("-") and float(text) == 0 else text   # no "-0.000"
+    return value
+
+
+def _publish(target: Path, context: dict, pictures: list[Picture]) -> Path:
+    env = _environment()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        (staging / "pictures").mkdir()
+        for p in pictures:
+            (staging / "pictures" / f"{p.name}.png").write_bytes(p.data)
+        uris = {p.name: "data:image/png;base64," + base64.b64encode(p.data).decode("ascii") for p in pictures}
+        captions = {p.name: p.caption for p in pictures}
+        html = env.get_template("index.html.j2").render(**context, picture=uris, caption=captions)
+        files = {p.name: f"pictures/{p.name}.png" for p in pictures}
+        markdown = env.get_template("index.md.j2").render(**context, picture=files, caption=captions)
+        (staging / "index.html").write_text(html, encoding="utf-8")
+        (staging / "index.md").write_text(markdown, encoding="utf-8")
+        os.chmod(staging, 0o755)
+        old = None
+        if target.exists():
+            old = target.with_name(f".{target.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(target, old)
+        os.replace(staging, target)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return target / "index.html"

@@ -1,0 +1,221 @@
+"""What a report says about one score run: per scene the maps before and after propagation,
+the objects and the edges that explain them, and the evaluation against human annotation."""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from estimator.annotations import aggregate, read_annotations
+from estimator.runs import heatmap_name
+from reports import charts
+from reports.prior_section import Picture
+
+MAX_SCENES = 12
+TOP_PER_TYPE = 5
+TOP_EDGES = 8
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[:80] or "scene"
+
+
+def _maps(path: Path) -> dict[str, np.ndarray] | None:
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+
+
+def _source_spec(run: dict) -> tuple[str | None, object]:
+    source = run.get("source")
+    frames = (run.get("params") or {}).get("frames")
+    if isinstance(source, dict):
+        frames = source.get("frames", frames)
+        source = source.get("path") or source.get("source")
+    return (str(source) if source else None), frames
+
+
+def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[dict, str | None]:
+    """RGB and labelled boxes per scene: ``rgb/<scene>.png`` in the run, else the run's source reloaded."""
+    out: dict[str, tuple[np.ndarray | None, list]] = {}
+    for sid in wanted:
+        path = run_dir / "rgb" / f"{sid}.png"
+        if path.is_file():
+            bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if bgr is not None:
+                out[sid] = (cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), [])
+    missing = [s for s in wanted if s not in out]
+    source, frames = _source_spec(run)
+    if not missing or not source or not Path(source).exists():
+        return out, None if not missing else "the run's source is not available, so the maps are shown without the RGB"
+    try:  # the estimator's loaders (NYU .mat, frame folders, scene JSON)
+        from estimator.sources import load_scenes
+
+        left = set(missing)
+        for scene in load_scenes(source, frames=frames):
+            if scene.scene_id in left:
+                boxes = [(o.label, o.bbox) for o in scene.objects if o.bbox is not None]
+                out[scene.scene_id] = (scene.rgb, boxes)
+                left.discard(scene.scene_id)
+                if not left:
+                    break
+    except Exception as err:  # the report still renders; it says why the pictures lack the RGB
+        return out, f"the run's source could not be reloaded ({type(err).__name__}: {err})"
+    return out, None
+
+
+def _object_tables(objects: pd.DataFrame, edges: pd.DataFrame, types) -> dict[str, list[dict]]:
+    """Per type, the scene's riskiest kept objects with the change and the neighbour that raised it most."""
+    labels = dict(zip(objects["object_id"], objects["label"]))
+    out = {}
+    for kind in types:
+        rows = objects[(objects["accident_type"] == kind) & ~objects["excluded"].astype(bool)]
+        rows = rows.sort_values(["risk_final", "risk_initial"], ascending=False).head(TOP_PER_TYPE)
+        e = edges[edges["accident_type"] == kind] if len(edges) else edges
+        table = []
+        for r in rows.itertuples(index=False):
+            raised = e[(e["to_object"] == r.object_id) & (e["contribution"] > 0)] if len(e) else e
+            best = raised.sort_values("contribution", ascending=False).head(1) if len(raised) else None
+            table.append({
+                "label": r.label, "prior": r.prior, "initial": r.risk_initial, "final": r.risk_final,
+                "change": r.risk_final - r.risk_initial,
+                "raised_by": (f"{labels.get(best.iloc[0]['from_object'], best.iloc[0]['from_object'])} "
+                              f"(+{best.iloc[0]['contribution']:.3f})") if best is not None and len(best) else "",
+            })
+        out[kind] = table
+    return out
+
+
+def _edge_table(objects: pd.DataFrame, edges: pd.DataFrame) -> list[dict]:
+    if not len(edges):
+        return []
+    labels = dict(zip(objects["object_id"], objects["label"]))
+    top = edges.reindex(edges["contribution"].abs().sort_values(ascending=False).index).head(TOP_EDGES)
+    return [{"type": r.accident_type, "from": labels.get(r.from_object, r.from_object),
+             "to": labels.get(r.to_object, r.to_object), "weight": r.weight, "contribution": r.contribution}
+            for r in top.itertuples(index=False)]
+
+
+def _read(path: Path, columns=None) -> pd.DataFrame:
+    if path.is_file():
+        frame = pd.read_parquet(path)
+        frame["scene_id"] = frame["scene_id"].astype(str)
+        return frame
+    return pd.DataFrame(columns=columns or ["scene_id"])
+
+
+def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
+    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures."""
+    run = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    modes = list(run.get("modes") or ["primary"])
+    primary = modes[0]
+    objects = _read(run_dir / "objects.parquet")
+    edges = _read(run_dir / "edges.parquet",
+                  ["scene_id", "accident_type", "from_object", "to_object", "weight", "contribution"])
+    scenes_table = _read(run_dir / "scenes.parquet")
+    types = list((run.get("params") or {}).get("types") or dict.fromkeys(scenes_table["accident_type"]))
+    all_ids = list(dict.fromkeys(scenes_table["scene_id"]))
+
+    evaluation = _read_evaluation(run_dir)
+    refs = _human_maps(evaluation, types, all_ids, run_dir)
+    # annotated scenes first, so that the human map appears among the scenes shown
+    shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
+    images, image_note = scene_pictures_source(run, run_dir, shown)
+
+    pictures: list[Picture] = []
+    scenes = []
+    for sid in shown:
+        after = _maps(run_dir / "heatmaps" / heatmap_name(sid))
+        if not after:
+            continue
+        before = _maps(run_dir / "heatmaps_initial" / heatmap_name(sid))
+        rgb, boxes = images.get(sid, (None, []))
+        ref = refs.get(sid)
+        human_title = (f"human: {ref.type} ({ref.risk_votes}/{ref.annotators} saw a risk)" if ref else "")
+        name = f"scene_{_slug(sid)}"
+        pictures.append(Picture(name, charts.scene_grid(sid, rgb, before, after, types, primary,
+                                                        ref.heatmap if ref else None, human_title, boxes),
+                                f"Scene {sid}: heatmaps before and after propagation"))
+        o = objects[objects["scene_id"] == sid]
+        e = edges[edges["scene_id"] == sid]
+        decisions = scenes_table[scenes_table["scene_id"] == sid]
+        scenes.append({
+            "id": sid, "picture": name, "objects": _object_tables(o, e, types), "edges": _edge_table(o, e),
+            "excluded": sorted(set(o.loc[o["excluded"].astype(bool), "label"])),
+            "decisions": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky)}
+                          for r in decisions.itertuples(index=False)],
+            "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
+                      if ref else None),
+        })
+    content = {
+        "id": run.get("run", run_dir.name), "prior_version": run.get("prior_version"), "modes": modes,
+        "primary": primary, "source": run.get("source"), "params": run.get("params") or {},
+        "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
+        "scenes": scenes, "image_note": image_note, "evaluation": None,
+    }
+    if evaluation:
+        content["evaluation"], more = _evaluation_content(evaluation)
+        pictures.extend(more)
+    return content, pictures
+
+
+def _read_evaluation(run_dir: Path) -> dict | None:
+    path = run_dir / "evaluation.json"
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path) -> dict:
+    """Re-aggregate the human maps from the annotation file the evaluation used (if still there)."""
+    if not evaluation:
+        return {}
+    path = Path((evaluation.get("annotations") or {}).get("path", ""))
+    if not path.is_file():
+        return {}
+    annotations = [a for a in read_annotations(path, types) if a.scene_id in set(scene_ids)]
+    shapes = {}
+    for sid in {a.scene_id for a in annotations}:
+        maps = _maps(run_dir / "heatmaps" / heatmap_name(sid))
+        if maps:
+            shapes[sid] = next(iter(maps.values())).shape
+    return {k: v for k, v in aggregate(annotations, types, shapes).items() if v.heatmap is not None}
+
+
+def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
+    rows, pictures, curves = [], [], {}
+    for mode, m in ev["per_mode"].items():
+        b = m["binary"]["annotated_type"]
+        a = m["binary"]["any_type"]
+        t = m["type"]
+        rows.append({
+            "mode": mode, "accuracy": b["accuracy"], "precision": b["precision"], "recall": b["recall"],
+            "f1": b["f1"], "roc_auc": b["roc_auc"], "accuracy_any": a["accuracy"],
+            "accuracy_before": m["binary"]["before_propagation"]["annotated_type"]["accuracy"],
+            "type_centroid_before": t["centroid"]["before"]["accuracy"], "type_centroid_after": t["centroid"]["after"]["accuracy"],
+            "type_activation_before": t["activation"]["before"]["accuracy"], "type_activation_after": t["activation"]["after"]["accuracy"],
+            "distance_before": m["centroid_distance"]["before"]["euclidean_px"]["mean"],
+            "distance_after": m["centroid_distance"]["after"]["euclidean_px"]["mean"],
+            "distance_sq_after": m["centroid_distance"]["after"]["squared_px"]["mean"],
+            "iou_before": m["iou"]["before"]["mean"], "iou_after": m["iou"]["after"]["mean"],
+        })
+        panels = [("risky? (annotated type)", b["confusion"]["labels"], b["confusion"]["matrix"])]
+        for rule in ("centroid", "activation"):
+            for stage in ("before", "after"):
+                c = t[rule][stage]
+                panels.append((f"type by {rule}, {stage}", c["labels"], c["matrix"]))
+        pictures.append(Picture(f"confusion_{_slug(mode)}", charts.confusion_panels(panels, f"Confusion matrices — {mode}"),
+                                f"Confusion matrices, mode {mode}"))
+        if b.get("roc"):
+            curves[mode] = {"fpr": b["roc"]["fpr"], "tpr": b["roc"]["tpr"], "auc": b["roc_auc"]}
+    if curves:
+        pictures.append(Picture("roc", charts.roc_chart(curves), "ROC curves of the scene decision"))
+    content = {"rows": rows, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
+               "scenes": ev["scenes"], "agreement": ev["agreement"], "missing": len(ev.get("missing_scenes") or []),
+               "reference": ev.get("reference"),
+               "confusion_pictures": [p.name for p in pictures if p.name.startswith("confusion_")],
+               "roc_picture": "roc" if curves else None}
+    return content, pictures

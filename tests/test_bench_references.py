@@ -1,0 +1,124 @@
+"""The benchmark's references agree with the project's implementations on small inputs, so
+that every ratio the harness reports compares like with like."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.references import algorithm1, heatmap, priors_pandas
+from bench.timing import interleave
+from bench.workloads import scenes
+
+
+def _graph(rng, n):
+    w = rng.uniform(0.0, 0.8, (n, n))
+    np.fill_diagonal(w, 0.0)
+    return rng.uniform(0.0, 1.0, n), w
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 12])
+def test_pure_python_algorithm1_matches_the_project_per_scene_propagation(n):
+    from estimator.propagation import propagate_paper
+
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        risk, w = _graph(rng, n)
+        ours, sweeps = algorithm1.propagate(risk.tolist(), w.tolist(), np.zeros((n, n)).tolist())
+        theirs = propagate_paper(risk, w)
+        assert sweeps == theirs.iterations
+        np.testing.assert_allclose(ours, theirs.final, atol=1e-12)
+
+
+def test_algorithm1_hand_case_and_ties():
+    # two nodes: the low one jumps to just under the high one in one sweep (Δ is a weighted
+    # mean, ε keeps it a hair below), then the per-sweep min-max pins it back to 0 — forever
+    r, sweeps = algorithm1.propagate([0.2, 0.8], [[0, 0.5], [0.5, 0]], [[0, 0.0], [0.0, 0]])
+    assert r == pytest.approx([0.0, 1.0]) and sweeps == algorithm1.MAX_ITERATIONS
+    # equal priors: nothing is higher, nothing moves, and min-max of equal values keeps them
+    assert algorithm1.propagate([0.4, 0.4], [[0, 1], [1, 0]], [[0, 0], [0, 0]]) == ([0.4, 0.4], 1)
+    assert algorithm1.minmax([0.3, 0.3]) == [0.3, 0.3]
+
+
+def test_distance_matrix_unknown_centroid_carries_no_weight():
+    d = algorithm1.distance_matrix([(0, 0, 0), (3, 4, 0), None])
+    assert d[0][1] == 1.0 and d[0][2] == 1.0 and d[2][2] == 0.0
+    assert algorithm1.distance_matrix([(1, 1, 1), (1, 1, 1)]) == [[0.0, 0.0], [0.0, 0.0]]
+
+
+def test_batched_suite_agrees_with_per_scene_and_pure_python():
+    import torch
+
+    from bench.suites import batched
+
+    torch.set_num_threads(1)
+    batch = scenes.graphs(6, 7, 3, seed=3)
+    w = batched.weights(batch)
+    per_scene, together = batched.per_scene(batch, w), batched.batched(batch, w)
+    np.testing.assert_allclose(together, per_scene, atol=1e-9)
+    for s in range(2):
+        r, _ = algorithm1.propagate(batch["initial"][s, :, 0].tolist(), w[s, 0].tolist(),
+                                    np.zeros((7, 7)).tolist())
+        np.testing.assert_allclose(r, per_scene[s, :, 0], atol=1e-12)
+
+
+def test_reference_heatmap_paints_smooths_and_normalises():
+    inst = np.zeros((40, 50), dtype=np.int32)
+    inst[5:15, 5:15] = 1
+    inst[20:30, 30:45] = 2
+    m = heatmap.heatmap(inst, [0.25, 0.5])
+    assert m.dtype == np.float32 and m.shape == inst.shape
+    assert m.max() == pytest.approx(1.0) and m.min() >= 0.0
+    assert m[25, 37] > m[10, 10] > m[0, 49]
+    painted = heatmap.paint(inst, [0.25, 0.5])
+    assert painted[10, 10] == 0.25 and painted[25, 37] == 0.5 and painted[0, 0] == 0.0
+
+
+def test_pandas_priors_paper_worked_example():
+    # towel+stove in 10 reports, 6 of them fires; plus 90 reports of other objects
+    rows = [(f"r{i}", "towel") for i in range(10)] + [(f"r{i}", "stove") for i in range(10)]
+    rows += [(f"x{i}", "knife") for i in range(90)]
+    objects = pd.DataFrame(rows, columns=["report_id", "object"])
+    types = pd.DataFrame([(f"r{i}", "fire") for i in range(6)] + [(f"x{i}", "cut") for i in range(80)],
+                         columns=["report_id", "accident_type"])
+    pairs = priors_pandas.pair_risk(objects, types, ("cut", "fire", "fall"))
+    fire = pairs[pairs["accident_type"] == "fire"].iloc[0]
+    assert (fire["object_a"], fire["object_b"], fire["count"], fire["total"]) == ("stove", "towel", 6, 10)
+    assert fire["phi"] == pytest.approx(7 / 13)
+    singles = priors_pandas.object_risk(objects, types, 100, ("cut", "fire", "fall"), min_share=0.2,
+                                        objects=["knife", "stove", "towel", "ladder"])
+    knife = singles[(singles["object"] == "knife") & (singles["accident_type"] == "cut")].iloc[0]
+    assert knife["risk"] == pytest.approx(81 / 93) and knife["risk_raw"] == pytest.approx(80 / 90)
+    towel = singles[singles["object"] == "towel"].iloc[0]
+    assert towel["excluded"] and towel["exclusion_reason"] == "share 0.100000 below min_share 0.2"
+    ladder = singles[singles["object"] == "ladder"].iloc[0]
+    assert ladder["excluded"] and ladder["exclusion_reason"] == "no reports" and pd.isna(ladder["risk_raw"])
+    assert len(singles) == 12
+
+
+def test_compare_reports_differences_and_accepts_identical_tables():
+    a = pd.DataFrame({"k": ["x", "y"], "n": [1, 2], "v": [0.5, 0.25]})
+    assert priors_pandas.compare(a, a.iloc[::-1].copy(), ["k"]) == []
+    b = a.assign(v=[0.5, 0.26])
+    assert priors_pandas.compare(a, b, ["k"]) and "v: 1 rows differ" in priors_pandas.compare(a, b, ["k"])[0]
+
+
+def test_interleave_alternates_and_takes_medians():
+    calls = []
+    result = interleave(("ref", lambda: calls.append("A")), ("new", lambda: calls.append("B")),
+                        repetitions=4, warmup=1)
+    assert calls == ["A", "B", "A", "B", "B", "A", "A", "B", "B", "A"]
+    summary = result.summary()
+    assert summary["repetitions"] == 4 and set(summary["median_s"]) == {"ref", "new"}
+    assert summary["ratio"] == pytest.approx(result.median("ref") / result.median("new"))
+
+
+def test_reference_heatmap_matches_the_project_heatmaps():
+    from estimator.heatmaps import heatmaps
+
+    rng = np.random.default_rng(5)
+    scene = scenes.frame(rng, n_objects=9, width=120, height=90)
+    risks = rng.uniform(0, 1, (len(scene.objects), 3))
+    theirs = heatmaps(scene.instance_map, risks, ["max"] * 3)
+    for t in range(3):
+        np.testing.assert_allclose(heatmap.heatmap(scene.instance_map, risks[:, t]), theirs[t], atol=1e-5)

@@ -1,0 +1,61 @@
+"""Reports: a version alone, a version with a run and its evaluation, the Markdown twin, errors."""
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from estimator.evaluation import evaluate_run
+from evaluation_fakes import FAKE_REPORTS, publish_fake_prior, standard_case
+from reports.build import write_report
+from warehouse.errors import UserError
+
+
+def _pictures_in_md(md_path):
+    return re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md_path.read_text())
+
+
+def test_report_of_a_version_alone(tmp_path):
+    priors = tmp_path / "priors"
+    version = publish_fake_prior(priors, FAKE_REPORTS)
+    path = write_report(priors, "latest", tmp_path / "reports")
+    assert path == tmp_path / "reports" / version / "index.html"
+    html = path.read_text()
+    assert "Synthetic data." in html and "first published version" in html
+    assert html.count("data:image/png;base64,") == 2          # top objects + top pairs
+    assert "<td>knife</td>" in html and "stove + towel" in html
+    assert "pillow" in html and "min_share" in html            # excluded, with its reason
+    md = path.with_name("index.md")
+    links = _pictures_in_md(md)
+    assert links and all((path.parent / link).is_file() for link in links)
+    assert "| knife |" in md.read_text()
+
+
+def test_report_with_run_evaluation_and_diff(tmp_path):
+    priors = tmp_path / "priors"
+    first = publish_fake_prior(priors, FAKE_REPORTS, file="neiss_2019.csv", tag="a")
+    second = publish_fake_prior(priors, FAKE_REPORTS + [(["knife"], {"cut"})] * 3, file="neiss_2020.csv", tag="b")
+    run_dir, annotations = standard_case(tmp_path)
+    evaluate_run(run_dir, annotations)
+    path = write_report(priors, second, tmp_path / "reports", run_dir=run_dir,
+                        prior_quality={"log_loss": {"laplace": 0.61, "baseline": 0.69}})
+    html = path.read_text()
+    assert "Synthetic data." not in html                       # real-looking inputs, real-looking run
+    assert f"Compared with <b>{first}</b>" in html and "count 7 → 10" in html
+    assert "Scene s1" in html and "Scene s3" in html and "Evaluation against human annotation" in html
+    assert "log_loss / laplace" in html
+    # 2 prior charts + 3 scenes + 2 confusion figures (one per mode) + ROC
+    assert html.count("data:image/png;base64,") == 2 + 3 + 2 + 1
+    assert "stove (+0.200)" in html                            # the fake fire edge: stove raised the towel
+    md = path.with_name("index.md").read_text()
+    assert "## Evaluation against human annotation" in md and "| paper |" in md
+    assert all((path.parent / link).is_file() for link in _pictures_in_md(path.with_name("index.md")))
+    # rewriting replaces the folder as a whole
+    again = write_report(priors, second, tmp_path / "reports", synthetic=True)
+    assert "Synthetic data." in again.read_text() and not list((tmp_path / "reports").glob(".*"))
+
+
+def test_unknown_version_is_a_user_error(tmp_path):
+    publish_fake_prior(tmp_path / "priors", FAKE_REPORTS)
+    with pytest.raises(UserError, match="No prior version 'v404'"):
+        write_report(tmp_path / "priors", "v404", tmp_path / "reports")

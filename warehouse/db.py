@@ -1,0 +1,77 @@
+"""The warehouse database: connecting (schema applied), the writers' lock, transactions."""
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+import duckdb
+from filelock import FileLock, Timeout
+
+from warehouse.errors import UserError
+from warehouse.sqlfiles import read_sql
+
+CONFIG = {"autoinstall_known_extensions": False}
+LOCK_TIMEOUT_S = float(os.environ.get("HOMERISK_LOCK_TIMEOUT", "120"))
+
+
+def connect(path: str | os.PathLike, read_only: bool = False, *,
+            memory_limit: str | None = None) -> duckdb.DuckDBPyConnection:
+    """Open the warehouse; read-write connections create it and apply ``sql/schema.sql``.
+
+    ``memory_limit`` (e.g. ``"1GB"``) caps DuckDB's buffer memory; it spills to disk beyond it.
+    """
+    path = Path(path)
+    if read_only and not path.exists():
+        raise UserError(f"There is no warehouse at {path}; load data with `homerisk ingest` first.")
+    if not read_only:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        config = dict(CONFIG, **({"memory_limit": memory_limit} if memory_limit else {}))
+        con = duckdb.connect(str(path), read_only=read_only, config=config)
+    except duckdb.IOException as err:
+        if "lock" in str(err).lower():
+            raise UserError(f"The warehouse {path} is in use by another process; try again when it has finished.") from None
+        raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
+    except (duckdb.Error, ValueError) as err:
+        raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
+    if not read_only:
+        con.execute(read_sql("schema.sql"))
+    return con
+
+
+def lock_path(db_path: str | os.PathLike) -> Path:
+    """The writers' lock file, beside the database."""
+    db_path = Path(db_path)
+    return db_path.with_name(db_path.name + ".lock")
+
+
+@contextmanager
+def write_lock(db_path: str | os.PathLike, timeout: float | None = None) -> Iterator[None]:
+    """Hold the warehouse's writer lock; a second writer waits up to ``timeout`` seconds, then refuses."""
+    timeout = LOCK_TIMEOUT_S if timeout is None else timeout
+    path = lock_path(db_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(path))
+    try:
+        lock.acquire(timeout=timeout)
+    except Timeout:
+        raise UserError(f"Another ingest is writing to {db_path}; gave up after waiting {timeout:g} s "
+                        "(set HOMERISK_LOCK_TIMEOUT to wait longer).") from None
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+@contextmanager
+def transaction(con: duckdb.DuckDBPyConnection) -> Iterator[duckdb.DuckDBPyConnection]:
+    """One transaction: committed when the block ends, rolled back on any exception."""
+    con.execute("BEGIN TRANSACTION")
+    try:
+        yield con
+    except BaseException:
+        con.execute("ROLLBACK")
+        raise
+    con.execute("COMMIT")

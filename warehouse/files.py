@@ -1,0 +1,192 @@
+"""Reading export files in bounded memory: hashing, decoding checks, transcoding, record boundaries.
+
+DuckDB reads only UTF-8, so other encodings (cp932, latin-1, ...) are transcoded in chunks through
+Python's codecs into a temporary UTF-8 file, and ``.xlsx`` workbooks are streamed (openpyxl
+read-only) into a temporary CSV. :func:`scan_records` finds where each data record starts (a
+newline ends a record when an even number of quote characters precede it) and on which physical
+line, vectorised with NumPy, chunk by chunk.
+"""
+from __future__ import annotations
+
+import codecs
+import csv
+import datetime as dt
+import hashlib
+import io
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from warehouse.errors import UserError
+
+CHUNK = 8 << 20
+NL, CR = 10, 13
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(CHUNK), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _decode_error(path: Path, encoding: str, err: UnicodeDecodeError, offset: int, lines_before: int) -> UserError:
+    return UserError(f"File {path} is not valid {encoding} (byte {offset + err.start} on line {lines_before + 1}); "
+                     "check the profile's encoding.")
+
+
+def check_utf8(path: Path) -> None:
+    """Raise a UserError naming the first byte and line that is not UTF-8."""
+    decoder = codecs.getincrementaldecoder("utf-8")("strict")
+    offset = lines = 0
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(CHUNK), b""):
+            try:
+                decoder.decode(chunk)
+            except UnicodeDecodeError as err:
+                raise _decode_error(path, "utf-8", err, offset, lines + chunk.count(b"\n", 0, err.start)) from None
+            offset += len(chunk)
+            lines += chunk.count(b"\n")
+        try:
+            decoder.decode(b"", final=True)
+        except UnicodeDecodeError as err:
+            raise _decode_error(path, "utf-8", err, offset, lines) from None
+
+
+def transcode(path: Path, encoding: str, out: Path) -> None:
+    """Write ``path`` (in ``encoding``) to ``out`` as UTF-8, chunk by chunk; undecodable bytes are a UserError."""
+    decoder = codecs.getincrementaldecoder(encoding)("strict")
+    offset = lines = 0
+    with open(path, "rb") as src, open(out, "w", encoding="utf-8", newline="") as dst:
+        for chunk in iter(lambda: src.read(CHUNK), b""):
+            try:
+                text = decoder.decode(chunk)
+            except UnicodeDecodeError as err:
+                raise _decode_error(path, encoding, err, offset, lines + chunk.count(b"\n", 0, err.start)) from None
+            dst.write(text)
+            offset += len(chunk)
+            lines += chunk.count(b"\n")
+        try:
+            dst.write(decoder.decode(b"", final=True))
+        except UnicodeDecodeError as err:
+            raise _decode_error(path, encoding, err, offset, lines) from None
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, dt.datetime):
+        return value.date().isoformat() if value.time() == dt.time() else value.isoformat(sep=" ")
+    if isinstance(value, dt.date):
+        return value.isoformat()
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    text = str(value)
+    return text.replace("\r\n", " ").replace("\n", " ").replace("\r", " ")
+
+
+def xlsx_to_csv(path: Path, out: Path) -> None:
+    """Stream the first sheet of a workbook into a UTF-8 CSV whose line k is sheet row k.
+
+    Newlines inside cells become spaces and empty rows become blank lines, so line numbers stay
+    those of the sheet; rows shorter than the header are padded (a spreadsheet has no field count).
+    """
+    import openpyxl
+    from zipfile import BadZipFile
+
+    try:
+        workbook = openpyxl.load_workbook(path, read_only=True, data_only=True)
+    except (BadZipFile, OSError, KeyError, ValueError) as err:
+        raise UserError(f"File {path} is not a readable .xlsx workbook ({err}).") from None
+    try:
+        sheet = workbook.worksheets[0]
+        width = None
+        with open(out, "w", encoding="utf-8", newline="") as dst:
+            writer = csv.writer(dst, lineterminator="\n")
+            for row in sheet.iter_rows(values_only=True):
+                cells = [_cell(v) for v in row]
+                if width is None:
+                    while cells and cells[-1] == "":
+                        cells.pop()
+                    width = len(cells)
+                elif not any(cells):
+                    dst.write("\n")
+                    continue
+                else:
+                    while len(cells) > width and cells[-1] == "":
+                        cells.pop()
+                    cells += [""] * (width - len(cells))
+                writer.writerow(cells)
+    finally:
+        workbook.close()
+
+
+def read_header(path: Path, delimiter: str, quote: str) -> list[str]:
+    """The header fields of a UTF-8 delimited file (BOM stripped)."""
+    with open(path, "r", encoding="utf-8-sig", newline="") as fh:
+        line = fh.readline()
+    if not line.strip():
+        return []
+    options = {"delimiter": delimiter}
+    options.update({"quotechar": quote} if quote else {"quoting": csv.QUOTE_NONE})
+    return [h.strip() for h in next(csv.reader(io.StringIO(line), **options))]
+
+
+def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray], None]) -> int:
+    """Call ``sink(byte_offsets, line_numbers)`` for the non-blank data records, chunk by chunk.
+
+    The first record is the header. Returns the number of data records.
+    """
+    qbyte = quote.encode()[0] if quote else None
+    nl_seen = q_seen = 0                  # newlines / quotes in earlier chunks
+    start = 0                             # byte offset where the current record began
+    start_line = 1                        # its physical line
+    is_header = True
+    last_byte = -1                        # final byte of the previous chunk
+    total = 0
+    base = 0
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(CHUNK), b""):
+            buf = np.frombuffer(chunk, dtype=np.uint8)
+            nl = np.flatnonzero(buf == NL)
+            if qbyte is not None:
+                qpos = np.flatnonzero(buf == qbyte)
+                quotes_before = q_seen + np.searchsorted(qpos, nl)
+                term = (quotes_before & 1) == 0
+                q_seen += len(qpos)
+            else:
+                term = np.ones(len(nl), dtype=bool)
+            t_local = nl[term]
+            t_lines = nl_seen + np.flatnonzero(term) + 1          # physical line that each terminator ends
+            if len(t_local):
+                starts = np.empty(len(t_local), dtype=np.int64)
+                starts[0] = start
+                starts[1:] = base + t_local[:-1] + 1
+                lines = np.empty(len(t_local), dtype=np.int64)
+                lines[0] = start_line
+                lines[1:] = t_lines[:-1] + 1
+                ends = base + t_local
+                length = ends - starts
+                prev = np.where(t_local > 0, buf[np.maximum(t_local - 1, 0)], last_byte)
+                blank = (length == 0) | ((length == 1) & (prev == CR))
+                keep = ~blank
+                if is_header:
+                    keep[0] = False
+                    is_header = False
+                if keep.any():
+                    sink(starts[keep], lines[keep])
+                    total += int(keep.sum())
+                start = int(base + t_local[-1] + 1)
+                start_line = int(t_lines[-1] + 1)
+            nl_seen += len(nl)
+            last_byte = int(buf[-1])
+            base += len(chunk)
+    if base > start and not is_header:
+        tail_is_blank = base - start == 1 and last_byte == CR
+        if not tail_is_blank:
+            sink(np.array([start], dtype=np.int64), np.array([start_line], dtype=np.int64))
+            total += 1
+    return total
+

@@ -1,0 +1,271 @@
+"""Load export files into the warehouse: one batch (and one transaction) per file.
+
+Every data record is accounted for: ``rows_read = rows_loaded + rows_rejected + rows_duplicate``.
+DuckDB does the heavy lifting (read_csv into a staging table, checks, normalisation and the
+accident-type rules in ``sql/ingest/*.sql``); Python only hashes, transcodes and finds where
+records start, in bounded memory.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+import duckdb
+import pyarrow as pa
+
+from warehouse.db import connect, transaction, write_lock
+from warehouse.errors import UserError
+from warehouse.files import check_utf8, read_header, scan_records, sha256_file, transcode, xlsx_to_csv
+from warehouse.profiles import Profile, Rule, load_profile
+from warehouse.sqlfiles import ident, read_sql, render
+
+NEVER = r"[^\s\S]"                     # an RE2 pattern that matches nothing
+MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "1GB")
+CODE_TABLE_COLUMNS = ("Format name", "Starting value for format", "Format value label")
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A file made readable by DuckDB: UTF-8 CSV, its dialect and header."""
+
+    csv: Path
+    delimiter: str
+    quote: str
+    header: list[str]
+
+
+def ingest_files(db_path, files: Iterable, profile, *, codes=None,
+                 progress: Callable[[int], None] | None = None, lock_timeout: float | None = None) -> list[dict]:
+    """Load ``files`` with ``profile`` (a name, a path or a :class:`Profile`) into ``db_path``.
+
+    ``codes`` is the official NEISS_FMT table (CSV) used to recover product codes from labels.
+    ``progress(1)`` is called after each file. Returns one summary dict per file (see
+    docs/architecture.md). A bad file raises :class:`UserError` and leaves its batch unwritten;
+    files before it stay loaded.
+    """
+    prof = profile if isinstance(profile, Profile) else load_profile(profile)
+    paths = [Path(f) for f in files]
+    if not paths:
+        raise UserError("No file to ingest was given.")
+    for path in paths:
+        _check_readable(path)
+    codes_path = Path(codes) if codes else None
+    if codes_path is not None and not codes_path.is_file():
+        raise UserError(f"Code table {codes_path} does not exist.")
+    results = []
+    with write_lock(db_path, lock_timeout):
+        con = connect(db_path, memory_limit=MEMORY_LIMIT)
+        try:
+            _load_code_table(con, codes_path)
+            for path in paths:
+                results.append(_ingest_one(con, path, prof))
+                if progress:
+                    progress(1)
+        finally:
+            con.close()
+    return results
+
+
+def _check_readable(path: Path) -> None:
+    if not path.exists():
+        raise UserError(f"File {path} does not exist.")
+    if not path.is_file():
+        raise UserError(f"{path} is not a file.")
+    if path.stat().st_size == 0:
+        raise UserError(f"File {path} is empty.")
+
+
+def _load_code_table(con: duckdb.DuckDBPyConnection, path: Path | None) -> None:
+    if path is None:
+        con.execute(read_sql("ingest/product_codes_empty.sql"))
+        return
+    try:
+        names = [r[0] for r in con.execute("describe select * from read_csv($p, all_varchar = true, header = true)",
+                                           {"p": str(path)}).fetchall()]
+    except duckdb.Error as err:
+        raise UserError(f"Code table {path} cannot be read as CSV ({str(err).splitlines()[0]}).") from None
+    missing = [c for c in CODE_TABLE_COLUMNS if c not in names]
+    if missing:
+        raise UserError(f"Code table {path} lacks the column(s) {', '.join(missing)} of the official NEISS_FMT table.")
+    con.execute(read_sql("ingest/product_codes.sql"), {"path": str(path)})
+    if con.execute("select count(*) from product_codes").fetchone()[0] == 0:
+        raise UserError(f"Code table {path} has no PROD (product) entries.")
+
+
+def _prepare(path: Path, prof: Profile, workdir: Path) -> Prepared:
+    """Make ``path`` a UTF-8 CSV that DuckDB can read; check its encoding on the way."""
+    if path.suffix.lower() in (".xlsx", ".xlsm"):
+        out = workdir / "sheet.csv"
+        xlsx_to_csv(path, out)
+        delimiter, quote = ",", '"'
+    else:
+        delimiter, quote = prof.dialect(path)
+        if codec_name(prof.encoding) in ("utf-8", "utf-8-sig"):
+            check_utf8(path)
+            out = path
+        else:
+            out = workdir / "utf8.csv"
+            transcode(path, prof.encoding, out)
+    return Prepared(out, delimiter, quote, read_header(out, delimiter, quote))
+
+
+def codec_name(encoding: str) -> str:
+    import codecs
+
+    return codecs.lookup(encoding).name
+
+
+def _resolve_columns(path: Path, prof: Profile, header: list[str]) -> dict[str, str | None]:
+    """logical column -> header in the file (None for an absent optional column)."""
+    by_key = {h.casefold(): h for h in header}
+    resolved, missing = {}, []
+    for logical in prof.used_columns():
+        found = next((by_key[s.casefold()] for s in prof.spellings(logical) if s.casefold() in by_key), None)
+        if found is None and logical not in prof.optional:
+            missing.append(" or ".join(repr(s) for s in prof.spellings(logical)))
+        resolved[logical] = found
+    if missing:
+        shown = ", ".join(header[:12]) + (", ..." if len(header) > 12 else "")
+        raise UserError(f"File {path} lacks the column(s) {'; '.join(missing)} that profile '{prof.name}' needs "
+                        f"(its header has: {shown}).")
+    return resolved
+
+
+def _unique_header(header: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for i, name in enumerate(header):
+        name = name or f"column{i + 1}"
+        key = name.casefold()
+        if key in seen:
+            seen[key] += 1
+            name = f"{name}_{seen[key]}"
+        else:
+            seen[key] = 1
+        out.append(name)
+    return out
+
+
+def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) -> dict[str, str]:
+    """Identifier fragments for project.sql (quoted column names only, never values)."""
+    def col(logical: str | None) -> str:
+        name = cols.get(logical) if logical else None
+        return ident(name) if name else "null"
+
+    if prof.id_column and cols.get(prof.id_column):
+        id_expr = col(prof.id_column)
+    else:                                  # a stable hash of the whole row
+        fields = ", ".join(f"coalesce({ident(h)}, '')" for h in header)
+        id_expr = f"'h' || left(sha256(concat_ws(chr(31), {fields})), 32)"
+    rule_exprs = ", ".join("[" + ", ".join(col(c) for c in r.columns) + "]" for r in prof.rules)
+    return {
+        "id_expr": id_expr,
+        "date_expr": col(prof.date_column),
+        "text_exprs": ", ".join(col(c) for c in prof.text_columns),
+        "code_exprs": ", ".join(col(c) for c in prof.product_codes),
+        "name_exprs": ", ".join(col(c) for c in prof.product_names),
+        "rule_exprs": rule_exprs,
+    }
+
+
+def _profile_label(prof: Profile) -> str:
+    from warehouse.profiles import PROFILE_DIR
+
+    return prof.name if prof.path.parent == PROFILE_DIR else str(prof.path)
+
+
+def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile) -> dict:
+    sha = sha256_file(path)
+    summary = {"file": str(path), "sha256": sha, "bytes": path.stat().st_size, "source": prof.source,
+               "profile": _profile_label(prof)}
+    earlier = con.execute("select batch_id, loaded_at from batches where sha256 = $sha", {"sha": sha}).fetchone()
+    if earlier:
+        return {**summary, "rows_read": 0, "rows_loaded": 0, "rows_rejected": 0, "rows_duplicate": 0,
+                "products_without_code": 0, "skipped": True, "batch_id": earlier[0],
+                "message": f"already loaded as batch {earlier[0]} at {earlier[1]:%Y-%m-%d %H:%M:%S}; nothing loaded"}
+    with tempfile.TemporaryDirectory(prefix="homerisk-ingest-") as tmp:
+        prepared = _prepare(path, prof, Path(tmp))
+        if not prepared.header:
+            raise UserError(f"File {path} is empty (no header line).")
+        header = _unique_header(prepared.header)
+        cols = _resolve_columns(path, prof, header)
+        try:
+            counts = _load(con, path, prof, prepared, header, cols, summary)
+        finally:
+            con.execute(read_sql("ingest/drop_temp.sql"))
+    return counts
+
+
+def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
+    con.execute(read_sql("ingest/record_lines.sql"))
+    seen = [0]
+
+    def sink(offsets, lines):
+        n = len(offsets)
+        import numpy as np
+
+        chunk = pa.table({"idx": np.arange(seen[0], seen[0] + n, dtype=np.int64), "byte_pos": offsets, "line_no": lines})
+        con.register("record_chunk", chunk)
+        con.execute("insert into record_lines select * from record_chunk")
+        con.unregister("record_chunk")
+        seen[0] += n
+
+    return scan_records(prepared.csv, prepared.quote, sink)
+
+
+def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
+          cols: dict[str, str | None], summary: dict) -> dict:
+    records = _scan(con, prepared)
+    if records == 0:
+        raise UserError(f"File {path} has a header but no data rows.")
+    try:
+        con.execute(read_sql("ingest/stage.sql"), {
+            "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},
+            "delim": prepared.delimiter, "quote": prepared.quote,
+        })
+    except duckdb.Error as err:
+        raise UserError(f"File {path} cannot be read as delimited text ({str(err).splitlines()[0]}).") from None
+    for name in ("rejected_records", "good_lines"):
+        con.execute(read_sql(f"ingest/{name}.sql"))
+    con.execute(render("ingest/project.sql", **_fragments(prof, cols, header)))
+    date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
+    con.execute(read_sql("ingest/classify.sql"), {
+        "source": prof.source, "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
+        "date_required": date_required, "absent": list(prof.product_absent),
+    })
+    rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
+    with transaction(con):
+        batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
+            "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
+            "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
+            "rows_duplicate": duplicate,
+        }).fetchone()[0]
+        con.execute(read_sql("ingest/insert_reports.sql"), {"source": prof.source, "batch_id": batch_id})
+        con.execute(read_sql("ingest/insert_products.sql"), {"source": prof.source})
+        for i, rule in enumerate(prof.rules, 1):
+            _apply_rule(con, prof.source, i, rule)
+        con.execute(render("ingest/quarantine.sql", fields=", ".join(ident(h) for h in header)), {
+            "batch_id": batch_id, "file": summary["file"], "delim": prepared.delimiter, "quote": prepared.quote,
+        })
+        without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
+        con.execute("update batches set products_without_code = $n where batch_id = $b", {"n": without_code, "b": batch_id})
+    return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
+            "rows_duplicate": duplicate, "products_without_code": without_code, "skipped": False,
+            "line_numbers_exact": scanned == rows_read}
+
+
+def _apply_rule(con: duckdb.DuckDBPyConnection, source: str, i: int, rule: Rule) -> None:
+    params = {"source": source, "type": rule.type, "rule": rule.name, "i": i}
+    if rule.kind == "in":
+        con.execute(read_sql("ingest/rule_in.sql"), {**params, "values": list(rule.values)})
+    elif rule.kind == "keywords":
+        con.execute(read_sql("ingest/rule_keywords.sql"),
+                    {**params, "values": list(rule.values), "upper": not rule.case_sensitive})
+    else:
+        con.execute(read_sql("ingest/rule_pattern.sql"), {
+            **params, "pattern": rule.pattern, "unless": rule.unless or NEVER,
+            "flags": "" if rule.case_sensitive else "i",
+        })

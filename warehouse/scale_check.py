@@ -1,0 +1,64 @@
+"""Measure ingest time and peak memory on large synthetic NEISS yearly files.
+
+    python -m warehouse.scale_check [--rows 250000,1000000] [--dir /tmp/homerisk-scale]
+
+For each size it writes (once) a yearly-style export with :func:`write_neiss_export`, then ingests it
+into a fresh warehouse in a child process and prints rows, seconds and the child's peak RSS.
+Memory that does not grow with the file shows as (about) the same peak RSS for every size.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from warehouse.synthetic import write_neiss_export
+
+CHILD = """
+import json, sys
+from warehouse.ingest import ingest_files
+[batch] = ingest_files(sys.argv[1], [sys.argv[2]], "neiss")
+print(json.dumps(batch))
+"""
+
+
+def measure(rows: int, folder: Path) -> dict:
+    """Ingest a ``rows``-record file in a child process; its wall time and peak RSS."""
+    export = folder / f"neiss_synthetic_{rows}.csv"
+    if not export.exists():
+        write_neiss_export(export, n_reports=rows, seed=rows, style="yearly")
+    home = folder / f"home_{rows}"
+    shutil.rmtree(home, ignore_errors=True)
+    home.mkdir(parents=True)
+    start = time.perf_counter()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    done = subprocess.run([sys.executable, "-c", CHILD, str(home / "warehouse.duckdb"), str(export)],
+                          capture_output=True, text=True, check=True)
+    seconds = time.perf_counter() - start
+    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    batch = json.loads(done.stdout.strip().splitlines()[-1])
+    return {"rows": rows, "file_mib": round(export.stat().st_size / 2**20, 1), "seconds": round(seconds, 2),
+            "peak_rss_mib": round(max(peak_kib, before) / 1024, 1), "rows_read": batch["rows_read"],
+            "rows_loaded": batch["rows_loaded"], "rows_rejected": batch["rows_rejected"],
+            "rows_duplicate": batch["rows_duplicate"]}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rows", default="250000,1000000", help="comma-separated sizes (default 250000,1000000)")
+    parser.add_argument("--dir", default="/tmp/homerisk-scale", help="where the files and warehouses go")
+    args = parser.parse_args(argv)
+    folder = Path(args.dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    # sizes in increasing order: RUSAGE_CHILDREN keeps the largest child's peak so far
+    for rows in sorted(int(r) for r in args.rows.split(",")):
+        print(json.dumps(measure(rows, folder)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+-- rejected_records: the records that the CSV reader refused, with their physical line.
+-- Grain: one row per refused record (several reader errors on one record count once).
+create or replace temp table rejected_records as
+with
+
+reader_errors as (         -- grain: one row per reader error
+    select line_byte_position as byte_pos, error_type, error_message, csv_line
+    from csv_rejects
+),
+
+located as (               -- grain: one row per reader error, with the record it falls in
+    select r.idx, r.line_no, e.error_type, e.error_message, e.csv_line
+    from reader_errors as e
+    asof join record_lines as r on e.byte_pos >= r.byte_pos
+)
+
+select
+    idx,
+    any_value(line_no) as line_no,
+    ltrim(any_value(csv_line), chr(10) || chr(13)) as raw,
+    case any_value(error_type)
+        when 'MISSING COLUMNS' then 'wrong number of fields (' || lower(any_value(error_message)) || ')'
+        when 'TOO MANY COLUMNS' then 'wrong number of fields (' || lower(any_value(error_message)) || ')'
+        when 'UNQUOTED VALUE' then 'broken quoting (' || lower(any_value(error_message)) || ')'
+        else lower(any_value(error_type)::varchar) || ' (' || any_value(error_message) || ')'
+    end as reason
+from located
+group by idx
