@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 ROWS = (  # headline key, suite, what the row measures, unit of the medians
     ("score_speedup_vs_reference", "score", "Scoring one NYU-size frame (640×480, ~25 objects, 3 types: "
-     "centroids, graph, propagation, 6 heatmaps), one core", "ms per frame"),
+     "centroids, graph, propagation, 3 heatmaps), one core", "ms per frame"),
     ("batched_propagation_speedup", "batched", "Propagation of 50-object scene graphs, 3 types, batched torch vs "
      "a per-scene loop, one core", "s per batch"),
     ("priors_speedup_vs_pandas", "priors", "Ingest + build priors (single and pair counts, share filter, "

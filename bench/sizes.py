@@ -20,10 +20,10 @@ class Size:
 
 
 SIZES = {
-    "smoke": Size("smoke", frames=2, objects_per_frame=8, score_repetitions=2, scenes=20, objects_per_scene=10,
-                  batched_repetitions=2, reports=2_000, priors_repetitions=2, memory=False, write_results=False),
+    "smoke": Size("smoke", frames=2, objects_per_frame=8, score_repetitions=1, scenes=8, objects_per_scene=8,
+                  batched_repetitions=1, reports=2_000, priors_repetitions=1, memory=False, write_results=False),
     "quick": Size("quick", frames=20, objects_per_frame=25, score_repetitions=5, scenes=200, objects_per_scene=50,
                   batched_repetitions=3, reports=100_000, priors_repetitions=3, memory=True, write_results=False),
     "full": Size("full", frames=100, objects_per_frame=25, score_repetitions=7, scenes=1_000, objects_per_scene=50,
-                 batched_repetitions=5, reports=1_000_000, priors_repetitions=3, memory=True, write_results=True),
+                 batched_repetitions=3, reports=1_000_000, priors_repetitions=3, memory=True, write_results=True),
 }

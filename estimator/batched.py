@@ -148,6 +148,10 @@ def propagate_damped_batched(batch: Batch, *, kappa: float = DAMPED_KAPPA) -> Ba
 
 def propagate_batched(mode: str, batch: Batch, **params) -> BatchedPropagation:
     """Dispatch on ``mode``."""
+    b, t, n = batch.risk.shape
+    if n == 0 or b * t == 0:   # nothing to propagate
+        flag = torch.ones((b, t), dtype=torch.bool, device=batch.risk.device)
+        return BatchedPropagation(batch.risk.clone(), batch.risk.clone(), torch.zeros((b, t), dtype=torch.int64), flag)
     if mode == "paper":
         return propagate_paper_batched(batch, **params)
     if mode == "damped":

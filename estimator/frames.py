@@ -97,7 +97,9 @@ def _find(folder: Path, sidecar: dict, key: str, test) -> Path | None:
 
 
 def read_png(path: Path, *, color: bool = False) -> np.ndarray:
-    """A PNG as stored (8/16-bit; colour as RGB); one sentence if unreadable."""
+    """A PNG as stored (8/16-bit; colour as RGB); one sentence if missing or unreadable."""
+    if not path.is_file():
+        raise UserError(f"Image {path} does not exist.")
     img = cv2.imread(str(path), cv2.IMREAD_COLOR_RGB if color else cv2.IMREAD_UNCHANGED)
     if img is None:
         raise UserError(f"{path} is not a readable image.")
@@ -233,16 +235,14 @@ def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA
         r = np.nonzero(rows[c])[0]
         q = np.nonzero(cols[c])[0]
         y0, y1, x0, x1 = r[0], r[-1] + 1, q[0], q[-1] + 1
-        mask = (ids[y0:y1, x0:x1] == c).astype(np.uint8)
+        mask = (ids[y0:y1, x0:x1] == c).view(np.uint8)
         n, cc, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
         keep = np.nonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area)[0] + 1
         if keep.size == 0:
             continue
-        remap = np.zeros(n, dtype=np.int32)
+        remap = np.zeros(n, dtype=np.int32)   # background and specks → 0
         remap[keep] = np.arange(len(class_ids) + 1, len(class_ids) + 1 + keep.size, dtype=np.int32)
-        view = instance_map[y0:y1, x0:x1]
-        sel = mask.astype(bool)
-        view[sel] = remap[cc[sel]]
+        instance_map[y0:y1, x0:x1] += remap[cc]   # classes are disjoint, so this only fills class c
         for k in keep:
             sx, sy, sw, sh = stats[k, :4]
             bboxes.append((int(x0 + sx), int(y0 + sy), int(x0 + sx + sw), int(y0 + sy + sh)))

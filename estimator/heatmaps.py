@@ -19,33 +19,56 @@ NORMALISATIONS = ("max", "none")
 Box = tuple[int, tuple[int, int, int, int]]
 
 
-def paint(instance_map: np.ndarray | None, values: np.ndarray, *, shape: tuple[int, int] | None = None,
-          boxes: Sequence[Box] = ()) -> np.ndarray:
-    """Paint ``values`` (one per object) into an H×W float32 image.
+class Canvas:
+    """One scene's painting surface: the instance map prepared once, then any number of maps.
 
-    Pixels whose instance id is ``k + 1`` get ``values[k]``; background (0) and NaN values give 0.
-    ``boxes`` lists ``(k, (x0, y0, x1, y1))`` for objects painted as their box (x1/y1 exclusive,
-    clipped to the image); where a box overlaps anything the higher value wins.
+    With fewer than 256 objects the lookup is OpenCV's ``LUT`` over an 8-bit copy of the instance
+    map (measured 3× faster than ``numpy.take``), else ``numpy.take``. ``boxes`` lists
+    ``(k, (x0, y0, x1, y1))`` for objects painted as their box (x1/y1 exclusive, clipped to the
+    image); where a box overlaps anything the higher value wins.
     """
-    lut = np.zeros(len(values) + 1, dtype=np.float32)
-    lut[1:] = np.nan_to_num(np.asarray(values, dtype=np.float32), nan=0.0)
-    if instance_map is not None:
-        image = np.take(lut, instance_map, mode="clip")
-    elif shape is not None:
-        image = np.zeros(shape, dtype=np.float32)
-    else:
-        raise ValueError("paint needs the image shape when there is no instance map")
-    height, width = image.shape
-    for k, (x0, y0, x1, y1) in boxes:
-        x0, x1 = max(int(x0), 0), min(int(x1), width)
-        y0, y1 = max(int(y0), 0), min(int(y1), height)
-        if x1 > x0 and y1 > y0:
-            np.maximum(image[y0:y1, x0:x1], lut[k + 1], out=image[y0:y1, x0:x1])
-    return image
+
+    def __init__(self, instance_map: np.ndarray | None, objects: int, *, shape: tuple[int, int] | None = None,
+                 boxes: Sequence[Box] = ()):
+        if instance_map is None and shape is None:
+            raise ValueError("a canvas needs the image shape when there is no instance map")
+        self.instance_map = instance_map
+        self.shape = tuple(instance_map.shape) if instance_map is not None else tuple(shape)
+        self.objects = objects
+        self.boxes = list(boxes)
+        self._small = instance_map.astype(np.uint8) if instance_map is not None and objects < 256 else None
+
+    def paint(self, values) -> np.ndarray:
+        """``values[k]`` (one per object) on the pixels of object ``k``; background and NaN give 0."""
+        lut = np.zeros(256 if self._small is not None else self.objects + 1, dtype=np.float32)
+        lut[1:self.objects + 1] = np.nan_to_num(np.asarray(values, dtype=np.float32), nan=0.0)
+        if self._small is not None:
+            image = cv2.LUT(self._small, lut)
+        elif self.instance_map is not None:
+            image = np.take(lut, self.instance_map)
+        else:
+            image = np.zeros(self.shape, dtype=np.float32)
+        height, width = image.shape
+        for k, (x0, y0, x1, y1) in self.boxes:
+            x0, x1 = max(int(x0), 0), min(int(x1), width)
+            y0, y1 = max(int(y0), 0), min(int(y1), height)
+            if x1 > x0 and y1 > y0:
+                np.maximum(image[y0:y1, x0:x1], lut[k + 1], out=image[y0:y1, x0:x1])
+        return image
+
+    def heatmap(self, values, how: str = "none", sigma: float = SIGMA) -> np.ndarray:
+        """One smoothed, normalised H×W float32 map of per-object ``values``."""
+        return normalise(smooth(self.paint(values), sigma), how)
+
+
+def paint(instance_map: np.ndarray | None, values, *, shape: tuple[int, int] | None = None,
+          boxes: Sequence[Box] = ()) -> np.ndarray:
+    """Paint ``values`` (one per object) into an H×W float32 image (see :class:`Canvas`)."""
+    return Canvas(instance_map, len(values), shape=shape, boxes=boxes).paint(values)
 
 
 def smooth(image: np.ndarray, sigma: float = SIGMA) -> np.ndarray:
-    """OpenCV Gaussian blur, σ in pixels (one channel measured faster than three at once)."""
+    """OpenCV Gaussian blur, σ in pixels (one channel at a time measured faster than three)."""
     return cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, sigmaY=sigma, borderType=cv2.BORDER_REFLECT_101)
 
 
@@ -61,10 +84,10 @@ def normalise(heat: np.ndarray, how: str) -> np.ndarray:
     return heat
 
 
-def heatmap(instance_map: np.ndarray | None, values: np.ndarray, how: str = "none", *,
+def heatmap(instance_map: np.ndarray | None, values, how: str = "none", *,
             shape: tuple[int, int] | None = None, boxes: Sequence[Box] = (), sigma: float = SIGMA) -> np.ndarray:
     """One smoothed, normalised H×W float32 map of per-object ``values``."""
-    return normalise(smooth(paint(instance_map, values, shape=shape, boxes=boxes), sigma), how)
+    return Canvas(instance_map, len(values), shape=shape, boxes=boxes).heatmap(values, how, sigma)
 
 
 def overlay(rgb: np.ndarray | None, heat: np.ndarray, alpha: float = 0.5) -> np.ndarray:

@@ -43,7 +43,7 @@ OPTIONAL = {
 }
 CELLS_PER_FRAME = ("scenes", "sceneTypes", "rawDepthFilenames", "rawRgbFilenames")
 LAYOUT_KEYS = ("#refs#", "#subsystem#", "accelData", "depths", "images", "instances", "labels", "names",
-               "namesToIds", "rawDepthFilenames", "rawRgbFilenames", "sceneTypes", "scenes")
+               "namesToIds", "rawDepthFilenames", "rawDepths", "rawRgbFilenames", "sceneTypes", "scenes")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -69,7 +69,7 @@ def _refuse(path: Path, problem: str) -> UserError:
 
 def _decode_char(ds: h5py.Dataset) -> str:
     data = np.asarray(ds[()])
-    if data.dtype != np.uint16 or ds.attrs.get("MATLAB_class") != b"char":
+    if ds.attrs.get("MATLAB_empty") or data.dtype != np.uint16:
         return ""  # MATLAB writes empty strings as uint64 [0 0] with MATLAB_empty
     return "".join(map(chr, data.ravel(order="F")))
 

@@ -8,13 +8,13 @@ frame's arrays at a time with :meth:`Scorer.score`, without touching disk, or ma
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator, NamedTuple, Sequence
+from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
 from estimator import kernels
 from estimator.graph import Prior, SceneGraph, build_graph
-from estimator.heatmaps import heatmap
+from estimator.heatmaps import Canvas
 from estimator.propagation import (DAMPED_KAPPA, MODES, PAPER_EPSILON, PAPER_MAX_ITERATIONS,
                                    PAPER_TOLERANCE, contributions, propagate_damped)
 from estimator.scene import Scene
@@ -27,14 +27,31 @@ BACKENDS = ("auto", "torch", "frame")
 DENSE_LABEL_LIMIT = 3000
 
 
-class Edge(NamedTuple):
-    """Neighbour ``source`` raised ``target`` by ``contribution`` (indices into ``Scene.objects``)."""
+@dataclass
+class Edges:
+    """Explanation edges of one scene and mode, as parallel arrays: neighbour ``source[k]`` raised
+    ``target[k]`` (indices into ``Scene.objects``) for type ``types[type_index[k]]`` by
+    ``contribution[k]``, over an edge of weight ``weight[k]``."""
 
-    accident_type: str
-    source: int
-    target: int
-    weight: float
-    contribution: float
+    type_index: np.ndarray
+    source: np.ndarray
+    target: np.ndarray
+    weight: np.ndarray
+    contribution: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "Edges":
+        return cls(*(np.zeros(0, np.int64) for _ in range(3)), np.zeros(0), np.zeros(0))
+
+    @classmethod
+    def concat(cls, parts: list["Edges"]) -> "Edges":
+        if not parts:
+            return cls.empty()
+        return cls(*(np.concatenate([getattr(p, f) for p in parts])
+                     for f in ("type_index", "source", "target", "weight", "contribution")))
+
+    def __len__(self) -> int:
+        return len(self.source)
 
 
 @dataclass
@@ -48,7 +65,7 @@ class ModeResult:
     converged: np.ndarray
     heatmaps: dict[str, np.ndarray]
     heatmaps_initial: dict[str, np.ndarray]
-    edges: list[Edge]
+    edges: Edges
     max_risk: dict[str, float]
     risky: dict[str, bool]
     scene_type: str | None
@@ -108,22 +125,25 @@ class SceneResult:
 
     def edge_rows(self, mode: str | None = None) -> list[dict]:
         """Explanation edges: the columns of ``edges.parquet`` (docs/architecture.md)."""
-        m = self._mode(mode)
-        return [{"scene_id": self.scene_id, "accident_type": e.accident_type,
-                 "from_object": self.objects[e.source].id, "to_object": self.objects[e.target].id,
-                 "weight": e.weight, "contribution": e.contribution} for e in m.edges]
+        e = self._mode(mode).edges
+        ids = [o.id for o in self.objects]
+        return [{"scene_id": self.scene_id, "accident_type": self.types[t], "from_object": ids[s],
+                 "to_object": ids[d], "weight": w, "contribution": c}
+                for t, s, d, w, c in zip(e.type_index.tolist(), e.source.tolist(), e.target.tolist(),
+                                         e.weight.tolist(), e.contribution.tolist())]
 
     def explain(self, object_id, accident_type: str, mode: str | None = None) -> list[dict]:
         """Which neighbours raised ``object_id``'s risk of ``accident_type``, largest first."""
-        m = self._mode(mode)
+        e = self._mode(mode).edges
         ids = [o.id for o in self.objects]
         if object_id not in ids:
             raise UserError(f"Scene {self.scene_id} has no object {object_id!r}.")
-        target = ids.index(object_id)
-        found = [e for e in m.edges if e.target == target and e.accident_type == accident_type]
-        return [{"from_object": self.objects[e.source].id, "label": self.objects[e.source].label,
-                 "weight": e.weight, "contribution": e.contribution}
-                for e in sorted(found, key=lambda e: -e.contribution)]
+        if accident_type not in self.types:
+            raise UserError(f"Accident type {accident_type!r} was not scored; scored: {', '.join(self.types)}.")
+        hits = np.flatnonzero((e.target == ids.index(object_id)) & (e.type_index == self.types.index(accident_type)))
+        hits = hits[np.argsort(-e.contribution[hits], kind="stable")]
+        return [{"from_object": ids[e.source[k]], "label": self.objects[e.source[k]].label,
+                 "weight": float(e.weight[k]), "contribution": float(e.contribution[k])} for k in hits]
 
 
 def _num(value) -> float | None:
@@ -147,9 +167,8 @@ class LabelTables:
         if self.dense:
             self.index = {label: k for k, label in enumerate(labels)}
             self.risk = np.asarray(prior.risk_matrix(labels), dtype=np.float64).reshape(len(labels), len(self.types))
-            self.phi = np.array(prior.phi_tensor(labels), dtype=np.float64).reshape(len(self.types), len(labels), len(labels))
-            diag = np.arange(len(labels))
-            self.phi[:, diag, diag] = self._missing[:, None]   # a pair table never holds same-label pairs
+            # the diagonal holds the version's φ for a same-label pair (the pair table never does)
+            self.phi = np.asarray(prior.phi_tensor(labels), dtype=np.float64).reshape(len(self.types), len(labels), len(labels))
 
     def is_excluded(self, label: str) -> tuple[bool, str | None]:
         if label not in self._excluded:
@@ -311,6 +330,7 @@ class Scorer:
         known = np.flatnonzero(~np.isnan(p.prior).any(axis=1)) if n_obj else np.zeros(0, np.int64)
         boxes, painted = _boxes(scene, known)
         has_maps = self.maps != "none" and scene.width > 0 and scene.height > 0
+        canvas = Canvas(scene.instance_map, n_obj, shape=(scene.height, scene.width), boxes=boxes) if has_maps else None
         modes = {}
         for mode in self.modes:
             initial_n, final_n, iterations, converged = propagated[mode]
@@ -318,13 +338,12 @@ class Scorer:
             initial, final = p.prior.copy(), p.prior.copy()
             initial[g.nodes], final[g.nodes] = initial_n, final_n
             how = MAP_NORMALISATION[mode]
-            shape = (scene.height, scene.width)
             maps, maps_initial = {}, {}
-            if has_maps:
+            if canvas is not None:
                 for a, name in enumerate(self.types):
-                    maps[name] = heatmap(scene.instance_map, final[:, a], how, shape=shape, boxes=boxes)
+                    maps[name] = canvas.heatmap(final[:, a], how)
                     if self.maps == "all":
-                        maps_initial[name] = heatmap(scene.instance_map, initial[:, a], how, shape=shape, boxes=boxes)
+                        maps_initial[name] = canvas.heatmap(initial[:, a], how)
             max_risk = {}
             for a, name in enumerate(self.types):
                 if has_maps and painted:
@@ -333,12 +352,13 @@ class Scorer:
                     max_risk[name] = float(np.nanmax(final[known, a])) if len(known) else 0.0
             risky = {name: value > self.threshold for name, value in max_risk.items()}
             scene_type = max(self.types, key=lambda name: max_risk[name]) if len(known) else None
-            edges = []
+            parts = []
             w = p.weights[mode]
-            for a, name in enumerate(self.types):
+            for a in range(t):
                 c = contributions(mode, initial_n[:, a], final_n[:, a], w[a], **(self.damped_params if mode == "damped" else {}))
-                for i, j in zip(*np.nonzero(c > 0)):
-                    edges.append(Edge(name, int(g.nodes[j]), int(g.nodes[i]), float(w[a, i, j]), float(c[i, j])))
+                i, j = np.nonzero(c > 0)
+                parts.append(Edges(np.full(len(i), a, np.int64), g.nodes[j], g.nodes[i], w[a, i, j], c[i, j]))
+            edges = Edges.concat(parts)
             modes[mode] = ModeResult(mode, initial, final, np.asarray(iterations), np.asarray(converged, dtype=bool),
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),

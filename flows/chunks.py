@@ -47,13 +47,24 @@ def freeze(options: dict) -> tuple:
     return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
 
 
-def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: dict) -> str:
+def scorer_for(priors_dir, version: str, options: dict):
+    """The :class:`estimator.scoring.Scorer` of a prior version, built once per process."""
+    return _scorer(str(priors_dir), version, freeze(options))
+
+
+def score_scenes(scorer, scenes: Iterable, batch: dict | None) -> list:
+    """``batch=None``: ``scorer.score`` scene by scene; else ``scorer.iter_score_many(scenes, **batch)``."""
+    if batch is None:
+        return [scorer.score(scene) for scene in scenes]
+    return list(scorer.iter_score_many(scenes, **batch))
+
+
+def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: dict, batch: dict | None = None) -> str:
     """Score one staged chunk; write ``….out.pkl`` (the list of results), drop the input, return its path."""
     chunk_path = Path(chunk_path)
-    scorer = _scorer(str(priors_dir), version, freeze(options))
     with open(chunk_path, "rb") as handle:
         scenes = pickle.load(handle)
-    results = [scorer.score(scene) for scene in scenes]
+    results = score_scenes(scorer_for(priors_dir, version, options), scenes, batch)
     out = chunk_path.with_name(chunk_path.name.replace(".in.pkl", ".out.pkl"))
     tmp = out.with_suffix(".tmp")
     with open(tmp, "wb") as handle:
@@ -70,11 +81,3 @@ def collect(result_paths: Iterable[str | Path]) -> list:
         with open(path, "rb") as handle:
             results.extend(pickle.load(handle))
     return results
-
-
-def score_serial(source: str, frames, priors_dir: str, version: str, options: dict) -> list:
-    """The default runner's work in one process: every scene, in order."""
-    from estimator.sources import load_scenes
-
-    scorer = _scorer(str(priors_dir), version, freeze(options))
-    return [scorer.score(scene) for scene in load_scenes(source, frames)]

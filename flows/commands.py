@@ -19,8 +19,11 @@ def _prepare(home: Home) -> None:
     runtime.warm_up(home)  # configure + start Prefect's temporary server in the background
 
 
-def ingest(home: Home, files, profile, *, progress=None, **options) -> list[dict]:
-    """``warehouse.ingest.ingest_files`` through the ``ingest`` flow; the batches."""
+def ingest(home: Home, files, profile: str, *, progress=None, **options) -> list[dict]:
+    """``warehouse.ingest.ingest_files`` through the ``ingest`` flow; the batches.
+
+    ``profile`` is a profile name or a ``.toml`` path (a parameter of the recorded run, so not an object).
+    """
     _prepare(home)
     from flows.ingest_flow import ingest_flow
 
@@ -40,19 +43,24 @@ def build_priors(home: Home, **params) -> dict:
     return runtime.run_flow(home, build_priors_flow, home=str(home.root), params=params)
 
 
-def report(home: Home, version: str = "latest", run_dir=None) -> Path:
-    """``reports.build.write_report`` through ``report``; the path of ``index.html``."""
+def report(home: Home, version: str = "latest", run_dir=None, **options) -> Path:
+    """``reports.build.write_report`` through ``report`` (``options``: its other keywords); ``index.html``."""
     _prepare(home)
     from flows.report_flow import report_flow
 
     return Path(runtime.run_flow(home, report_flow, home=str(home.root), version=version,
-                                 run_dir=str(run_dir) if run_dir else None))
+                                 run_dir=str(run_dir) if run_dir else None, options=options))
 
 
 def score(home: Home, source, prior: str = "latest", frames=None, *, options: dict | None = None,
-          params: dict | None = None, runner: str | RunnerSpec | None = None, workers: int | None = None,
-          chunk_size: int | None = None) -> Path:
-    """Score ``source`` through ``score`` on the chosen runner (see :mod:`flows.runners`); the run folder."""
+          source_options: dict | None = None, batch: dict | None = None, params: dict | None = None,
+          runner: str | RunnerSpec | None = None, workers: int | None = None, chunk_size: int | None = None) -> Path:
+    """Score ``source`` through ``score`` on the chosen runner (see :mod:`flows.runners`); the run folder.
+
+    ``options``: ``Scorer`` keywords; ``source_options``: ``load_scenes`` keywords; ``batch``: None to
+    score scene by scene, else ``Scorer.iter_score_many`` keywords; ``params``: the run's parameters
+    (default: ``Scorer.params``).
+    """
     spec = runner if isinstance(runner, RunnerSpec) else parse_runner(runner, workers)
     if chunk_size is not None and chunk_size < 1:
         raise UserError(f"--chunk-size {chunk_size} must be at least 1.")
@@ -62,8 +70,8 @@ def score(home: Home, source, prior: str = "latest", frames=None, *, options: di
 
     chosen = score_flow.with_options(task_runner=task_runner(spec)) if spec.chunked else score_flow
     return Path(runtime.run_flow(home, chosen, home=str(home.root), source=str(source), prior=prior, frames=frames,
-                                 options=options or {}, params=params or {}, runner=spec.label(),
-                                 chunk_size=chunk_size or DEFAULT_CHUNK))
+                                 source_options=source_options or {}, options=options or {}, batch=batch,
+                                 params=params, runner=spec.label(), chunk_size=chunk_size or DEFAULT_CHUNK))
 
 
 def fetch(home: Home, sources, into=None) -> list[dict]:

@@ -7,11 +7,11 @@ from warehouse.home import Home
 
 
 @task(name="write-report")
-def report_task(priors_dir: str, version: str, reports_dir: str, run_dir: str | None) -> str:
-    """``reports.build.write_report``; the path of ``index.html``."""
+def report_task(priors_dir: str, version: str, reports_dir: str, run_dir: str | None, options: dict | None = None) -> str:
+    """``reports.build.write_report`` (``options``: its other keywords); the path of ``index.html``."""
     from reports.build import write_report
 
-    path = write_report(priors_dir, version, reports_dir, run_dir=run_dir)
+    path = write_report(priors_dir, version, reports_dir, run_dir=run_dir, **(options or {}))
     get_run_logger().info("report for %s at %s", version, path)
     return str(path)
 
@@ -24,9 +24,9 @@ def resolve_task(priors_dir: str, version: str) -> str:
 
 
 @flow(name="report")
-def report_flow(home: str, version: str = "latest", run_dir: str | None = None) -> str:
+def report_flow(home: str, version: str = "latest", run_dir: str | None = None, options: dict | None = None) -> str:
     """Resolve ``version`` (``latest`` or an id) and write ``$HOME/reports/<V>/``."""
     h = Home.resolve(home)
     resolved = resolve_task(str(h.priors), version)
-    return report_task(str(h.priors), resolved, str(h.reports), run_dir)
+    return report_task(str(h.priors), resolved, str(h.reports), run_dir, options)
 

@@ -87,6 +87,24 @@ def wait_ready() -> None:
         _warm.join()
     if _warm_error:
         raise _warm_error[0]
+    _share_api_url()
+
+
+def _share_api_url() -> None:
+    """Export the API URL in use, so that worker processes (process pool, local Dask cluster) report
+    to the same server instead of each starting a temporary one of their own."""
+    if os.environ.get("PREFECT_API_URL"):
+        return
+    from prefect.settings import PREFECT_API_URL
+
+    url = PREFECT_API_URL.value()
+    if not url:
+        from prefect.server.api.server import SubprocessASGIServer
+
+        server = SubprocessASGIServer()
+        url = server.api_url if server.running and server.port else None
+    if url:
+        os.environ["PREFECT_API_URL"] = url
 
 
 def run_flow(home: Home, flow: Callable[..., Any], /, **parameters: Any) -> Any:

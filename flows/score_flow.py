@@ -1,7 +1,8 @@
 """The ``score`` flow: score a scene source against a prior version and write a run (DESIGN §7).
 
-Default runner: one task scores every scene in order. ``--runner threads|processes|dask[=ADDRESS]``:
-one task per chunk of scenes (see :mod:`flows.chunks`), results identical to the default.
+Default runner: one task loads, scores and writes in order. ``--runner threads|processes|dask[=ADDRESS]``:
+the flow streams the scenes once into chunk files, one task scores each chunk (see
+:mod:`flows.chunks`), and the run is written from the results in scene order — the same run.
 """
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import shutil
 import uuid
 
 from prefect import flow, get_run_logger, task
+from prefect.futures import wait
 
 from flows import chunks
 from warehouse.home import Home
@@ -23,59 +25,77 @@ def resolve_task(priors_dir: str, version: str) -> str:
     return PriorStore(priors_dir).resolve(version)
 
 
+def _params(priors_dir: str, version: str, options: dict, params: dict | None) -> dict:
+    return params if params is not None else chunks.scorer_for(priors_dir, version, options).params
+
+
 @task(name="score-scenes")
-def score_all_task(source: str, frames, priors_dir: str, version: str, options: dict, scores_dir: str,
-                   params: dict) -> str:
+def score_all_task(source: str, frames, source_options: dict, priors_dir: str, version: str, options: dict,
+                   batch: dict | None, scores_dir: str, params: dict | None) -> str:
     """The default runner: load, score and write the run in one task; the run folder."""
     from estimator.runs import write_run
+    from estimator.sources import load_scenes
 
-    results = chunks.score_serial(source, frames, priors_dir, version, options)
-    return str(write_run(scores_dir, results, prior_version=version, params=params, source=source))
+    scorer = chunks.scorer_for(priors_dir, version, options)
+    results = chunks.score_scenes(scorer, load_scenes(source, frames, **source_options), batch)
+    return str(write_run(scores_dir, results, prior_version=version, source=source,
+                         params=_params(priors_dir, version, options, params)))
 
 
 @task(name="score-chunk")
-def score_chunk_task(chunk_path: str, priors_dir: str, version: str, options: dict) -> str:
+def score_chunk_task(chunk_path: str, priors_dir: str, version: str, options: dict, batch: dict | None) -> str:
     """Score one staged chunk of scenes; the path of its results."""
-    return chunks.score_chunk(chunk_path, priors_dir, version, options)
+    return chunks.score_chunk(chunk_path, priors_dir, version, options, batch)
 
 
 @task(name="write-run")
-def write_run_task(result_paths: list[str], scores_dir: str, version: str, params: dict, source: str) -> str:
+def write_run_task(result_paths: list[str], scores_dir: str, priors_dir: str, version: str, options: dict,
+                   params: dict | None, source: str) -> str:
     """Assemble the chunks' results in scene order and write the run folder."""
     from estimator.runs import write_run
 
-    return str(write_run(scores_dir, chunks.collect(result_paths), prior_version=version, params=params, source=source))
+    return str(write_run(scores_dir, chunks.collect(result_paths), prior_version=version, source=source,
+                         params=_params(priors_dir, version, options, params)))
 
 
 @task(name="publish-run-artifacts")
 def run_artifacts_task(run_dir: str) -> None:
+    """A Markdown summary of the run and a table of risky scenes per type."""
     from flows.artifacts import publish_run
 
     publish_run(run_dir)
 
 
 @flow(name="score")
-def score_flow(home: str, source: str, prior: str = "latest", frames=None,
-               options: dict | None = None, params: dict | None = None, runner: str = "default",
-               chunk_size: int = DEFAULT_CHUNK) -> str:
-    """Score ``source`` with prior ``prior``; returns the run folder. The task runner is the caller's."""
+def score_flow(home: str, source: str, prior: str = "latest", frames=None, source_options: dict | None = None,
+               options: dict | None = None, batch: dict | None = None, params: dict | None = None,
+               runner: str = "default", chunk_size: int = DEFAULT_CHUNK) -> str:
+    """Score ``source`` with prior ``prior``; returns the run folder. The caller picks the task runner.
+
+    ``options``: ``Scorer`` keywords; ``source_options``: ``load_scenes`` keywords; ``batch``: None to
+    score scene by scene, else ``iter_score_many`` keywords; ``params``: the run's (default: the scorer's).
+    """
     from estimator.sources import load_scenes
 
     logger = get_run_logger()
     h = Home.resolve(home)
-    options, params = options or {}, params or {}
+    options, source_options = options or {}, source_options or {}
     version = resolve_task(str(h.priors), prior)
     if runner == "default":  # RunnerSpec.label() of the serial default
-        run_dir = score_all_task(source, frames, str(h.priors), version, options, str(h.scores), params)
+        run_dir = score_all_task(source, frames, source_options, str(h.priors), version, options, batch,
+                                 str(h.scores), params)
     else:
-        staging = h.scores / f".staging-{uuid.uuid4().hex[:12]}"
+        staging = h.scores / f".chunks-{uuid.uuid4().hex[:12]}"
+        futures = []
         try:
-            futures = [score_chunk_task.submit(str(path), str(h.priors), version, options)
-                       for path in chunks.stage_chunks(load_scenes(source, frames), staging, chunk_size)]
+            scenes = load_scenes(source, frames, **source_options)
+            for path in chunks.stage_chunks(scenes, staging, chunk_size):  # scoring starts as chunks appear
+                futures.append(score_chunk_task.submit(str(path), str(h.priors), version, options, batch))
             logger.info("scoring %d chunk(s) of up to %d scenes with the %s runner", len(futures), chunk_size, runner)
-            run_dir = write_run_task([f.result() for f in futures], str(h.scores), version, params, source)
+            run_dir = write_run_task([f.result() for f in futures], str(h.scores), str(h.priors), version,
+                                     options, params, source)
         finally:
+            wait(futures)  # a failed chunk fails the flow only after the others have stopped
             shutil.rmtree(staging, ignore_errors=True)
     run_artifacts_task(run_dir)
     return run_dir
-

@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 
 from priors import smoothing
@@ -32,17 +31,17 @@ def load_cases(con, types: tuple[str, ...], folds: int, seed: int):
     """Arrays from the temp tables of select_inputs: incidence (report, object), folds, Y[report, type]."""
     register_table(con, "type_priors", pa.table({"accident_type": list(types), "position": list(range(len(types)))}))
     con.execute("create or replace temp table evaluation_reports as " + sql("evaluation_reports"), [str(seed), int(folds)])
-    inc = con.sql(sql("evaluation_incidence")).to_arrow_table().to_pandas()
-    typ = con.sql(sql("evaluation_types")).to_arrow_table().to_pandas()
-    n_reports = con.execute("select count(*) from evaluation_reports").fetchall()[0][0]
-    folds_of = con.sql("select report_index, fold from evaluation_reports order by report_index").to_arrow_table()
+    con.execute("create or replace temp table evaluation_incidence as " + sql("evaluation_incidence"))
+    inc = con.sql("select report_index, object_index from evaluation_incidence order by report_index, object_index").to_arrow_table()
+    objects = [r[0] for r in con.sql("select distinct object from evaluation_incidence order by object").fetchall()]
+    typ = con.sql(sql("evaluation_types")).to_arrow_table()
+    folds_of = con.sql("select fold from evaluation_reports order by report_index").to_arrow_table()
     fold = folds_of.column("fold").to_numpy().astype(np.int64)
-    objects, obj_index = np.unique(inc["object"].to_numpy(dtype=object), return_inverse=True)
-    y = np.zeros((n_reports, len(types)), dtype=np.float64)
-    if len(typ):
-        t_index = typ["accident_type"].map({t: i for i, t in enumerate(types)}).to_numpy(dtype=np.int64)
-        y[typ["report_index"].to_numpy(dtype=np.int64), t_index] = 1.0
-    return inc["report_index"].to_numpy(dtype=np.int64), obj_index.astype(np.int64), list(objects), fold, y
+    y = np.zeros((len(fold), len(types)), dtype=np.float64)
+    if typ.num_rows:
+        y[typ.column("report_index").to_numpy(), typ.column("type_index").to_numpy()] = 1.0
+    return (inc.column("report_index").to_numpy().astype(np.int64), inc.column("object_index").to_numpy().astype(np.int64),
+            objects, fold, y)
 
 
 def pair_incidence(inc_report: np.ndarray, inc_object: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ Layout under the priors folder::
 
 Publishing writes everything into ``.staging/`` (fsynced), renames the two table folders into
 place and renames the manifest last, all under a file lock. A folder without a manifest was
-never published: the next publisher removes it. A published folder is never written again.
+never published: the next publisher (holding the lock) removes it. A published folder is never written again.
 """
 from __future__ import annotations
 
@@ -116,10 +116,10 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
         staging_root = priors_dir / ".staging"
         if staging_root.exists():           # left by killed publishers: nobody else holds the lock
             shutil.rmtree(staging_root)
-        for table in TABLES:                 # folders of a publish that never reached its manifest
-            orphan = table_path(priors_dir, table, version).parent
-            if orphan.exists():
-                shutil.rmtree(orphan)
+        for table in TABLES:                 # folders of publishes that never reached their manifest
+            for folder in (priors_dir / table).glob("version=*"):
+                if not manifest_path(priors_dir, folder.name.split("=", 1)[1]).exists():
+                    shutil.rmtree(folder)
         staging = staging_root / f"{version}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         manifest = dict(manifest, created_at=datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z"),
                         tables={})

@@ -99,11 +99,11 @@ def _publish(target: Path, context: dict, pictures: list[Picture]) -> Path:
     try:
         (staging / "pictures").mkdir()
         for p in pictures:
-            (staging / "pictures" / f"{p.name}.png").write_bytes(p.data)
-        uris = {p.name: "data:image/png;base64," + base64.b64encode(p.data).decode("ascii") for p in pictures}
+            (staging / "pictures" / p.file_name).write_bytes(p.data)
+        uris = {p.name: f"data:image/{p.kind};base64," + base64.b64encode(p.data).decode("ascii") for p in pictures}
         captions = {p.name: p.caption for p in pictures}
         html = env.get_template("index.html.j2").render(**context, picture=uris, caption=captions)
-        files = {p.name: f"pictures/{p.name}.png" for p in pictures}
+        files = {p.name: f"pictures/{p.file_name}" for p in pictures}
         markdown = env.get_template("index.md.j2").render(**context, picture=files, caption=captions)
         (staging / "index.html").write_text(html, encoding="utf-8")
         (staging / "index.md").write_text(markdown, encoding="utf-8")

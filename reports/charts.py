@@ -4,6 +4,7 @@ from __future__ import annotations
 import io
 from typing import Sequence
 
+import cv2
 import matplotlib
 
 matplotlib.use("Agg")
@@ -11,7 +12,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 TYPE_COLOURS = {"cut": "#4c72b0", "fire": "#dd5533", "fall": "#55a868"}
-HEAT = plt.get_cmap("jet")       # red = high, blue = low (DESIGN §1)
 DPI = 96
 
 
@@ -21,7 +21,7 @@ def _colour(kind: str, i: int) -> str:
 
 def _png(fig) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=DPI)
     plt.close(fig)
     return buf.getvalue()
 
@@ -50,63 +50,118 @@ def bar_panels(panels: dict[str, list[tuple[str, float]]], xlabel: str, title: s
     return _png(fig)
 
 
+PANEL = (320, 240)          # width, height of one scene panel (half the NYU frame)
+TITLE_PX = 24
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def _jet(heat: np.ndarray) -> np.ndarray:
+    """[0,1] → RGB uint8 in OpenCV's jet (red = high, blue = low)."""
+    grey = np.clip(np.nan_to_num(heat), 0.0, 1.0)
+    return cv2.cvtColor(cv2.applyColorMap((grey * 255).astype(np.uint8), cv2.COLORMAP_JET), cv2.COLOR_BGR2RGB)
+
+
 def overlay(rgb: np.ndarray | None, heat: np.ndarray, alpha: float = 0.55) -> np.ndarray:
-    """The heatmap in jet colours blended over the RGB picture (over black when there is none)."""
-    colours = HEAT(np.clip(heat, 0.0, 1.0))[..., :3]
+    """The heatmap in jet colours blended over the RGB picture (the colours alone when there is none)."""
+    colours = _jet(heat)
     if rgb is None or rgb.shape[:2] != heat.shape:
         return colours
-    base = rgb.astype(np.float32) / 255.0
-    return (1 - alpha) * base + alpha * colours
+    return cv2.addWeighted(rgb.astype(np.uint8), 1 - alpha, colours, alpha, 0.0)
+
+
+def _panel(image: np.ndarray | None, title: str, note: str = "") -> np.ndarray:
+    """One titled tile of the scene grid (RGB uint8)."""
+    w, h = PANEL
+    tile = np.full((h + TITLE_PX, w, 3), 255, np.uint8)
+    if image is not None:
+        tile[TITLE_PX:] = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+    else:
+        tile[TITLE_PX:] = 238
+        cv2.putText(tile, note or "no map", (12, TITLE_PX + h // 2), FONT, 0.5, (120, 120, 120), 1, cv2.LINE_AA)
+    cv2.putText(tile, title[:44], (6, 17), FONT, 0.48, (29, 35, 48), 1, cv2.LINE_AA)
+    return tile
+
+
+def _labels(image: np.ndarray, boxes, scale: tuple[float, float]) -> np.ndarray:
+    out = image.copy()
+    for label, (x0, y0, x1, y1) in boxes:
+        cx, cy = int((x0 + x1) / 2 * scale[0]), int((y0 + y1) / 2 * scale[1])
+        (tw, th), _ = cv2.getTextSize(label, FONT, 0.38, 1)
+        cv2.rectangle(out, (cx - tw // 2 - 2, cy - th - 3), (cx + tw // 2 + 2, cy + 3), (0, 0, 0), -1)
+        cv2.putText(out, label, (cx - tw // 2, cy), FONT, 0.38, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def _legend(width: int) -> np.ndarray:
+    bar = np.full((30, width, 3), 255, np.uint8)
+    ramp = _jet(np.tile(np.linspace(0, 1, 200, dtype=np.float32), (10, 1)))
+    bar[10:20, 70:270] = ramp
+    cv2.putText(bar, "low risk", (4, 19), FONT, 0.4, (60, 60, 60), 1, cv2.LINE_AA)
+    cv2.putText(bar, "high risk", (276, 19), FONT, 0.4, (60, 60, 60), 1, cv2.LINE_AA)
+    return bar
 
 
 def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarray] | None,
-               after: dict[str, np.ndarray], types: Sequence[str], mode: str,
+               afters: dict[str, dict[str, np.ndarray] | None], types: Sequence[str],
                human: np.ndarray | None = None, human_title: str = "", boxes: Sequence[tuple] = ()) -> bytes:
-    """Left column: the RGB (with object labels) over the human map; then per type, before over after."""
-    cols = 1 + len(types)
-    fig, axes = plt.subplots(2, cols, figsize=(2.9 * cols, 4.6), squeeze=False)
-    shape = next(iter(after.values())).shape
-    top = axes[0][0]
-    top.imshow(rgb if rgb is not None else np.zeros((*shape, 3), np.uint8))
-    top.set_title(f"{scene_id}" if rgb is not None else f"{scene_id} (no RGB)", fontsize=9)
-    for label, (x0, y0, x1, y1) in boxes:
-        top.text((x0 + x1) / 2, (y0 + y1) / 2, label, fontsize=6, ha="center", va="center", color="white",
-                 bbox={"facecolor": "black", "alpha": 0.55, "pad": 1, "edgecolor": "none"})
-    if human is not None:
-        axes[1][0].imshow(overlay(rgb, human))
-        axes[1][0].set_title(human_title or "human map", fontsize=9)
+    """A JPEG. Left column: the RGB (with object labels) over the human map; then per type a column with
+    the map before propagation on top and, below it, the map after propagation in each mode.
+
+    Composed with OpenCV (a few ms a scene, against ~1 s with matplotlib) at half resolution."""
+    primary = next(m for m in afters.values() if m)
+    shape = next(iter(primary.values())).shape
+    base = rgb if rgb is not None and rgb.shape[:2] == shape else None
+    small = None if base is None else cv2.resize(base, PANEL, interpolation=cv2.INTER_AREA)
+    scale = (PANEL[0] / shape[1], PANEL[1] / shape[0])
+    if small is not None:
+        first = _panel(_labels(small, boxes, scale), f"{scene_id}: RGB")
     else:
-        axes[1][0].text(0.5, 0.5, "no annotation", ha="center", va="center", color="grey", fontsize=9)
-    for j, kind in enumerate(types, start=1):
-        for i, (stage, maps) in enumerate((("before", before), (f"after ({mode})", after))):
-            ax = axes[i][j]
+        first = _panel(None, f"{scene_id}", "no RGB available")
+    second = (_panel(overlay(small, cv2.resize(human, PANEL, interpolation=cv2.INTER_AREA)), human_title or "human map")
+              if human is not None else _panel(None, "human map", "no annotation"))
+    blank = np.full_like(first, 255)
+    columns = [np.vstack([first, second] + [blank] * (len(afters) - 1))]
+    for kind in types:
+        cells = []
+        for stage, maps in (("before", before), *((f"after ({mode})", maps) for mode, maps in afters.items())):
             if maps and kind in maps:
-                ax.imshow(overlay(rgb, maps[kind]))
-                ax.set_title(f"{kind} — {stage}", fontsize=9)
+                heat = cv2.resize(maps[kind].astype(np.float32), PANEL, interpolation=cv2.INTER_AREA)
+                cells.append(_panel(overlay(small, heat), f"{kind} - {stage}"))
             else:
-                ax.text(0.5, 0.5, f"{kind} — {stage}: no map", ha="center", va="center", color="grey", fontsize=8)
-    for ax in axes.flat:
-        ax.set_xticks([]); ax.set_yticks([])
-    fig.tight_layout()
-    return _png(fig)
+                cells.append(_panel(None, f"{kind} - {stage}", "no map"))
+        columns.append(np.vstack(cells))
+    gap = np.full((columns[0].shape[0], 6, 3), 255, np.uint8)
+    grid = np.hstack([c for col in columns for c in (col, gap)][:-1])
+    grid = np.vstack([grid, _legend(grid.shape[1])])
+    # a photo: JPEG is ~5× smaller than PNG here and keeps the self-contained HTML light
+    ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    return jpeg.tobytes()
 
 
-def confusion_panels(panels: list[tuple[str, list[str], list[list[int]]]], title: str,
+def confusion_panels(rows: dict[str, list[tuple[str, list[str], list[list[int]]]]],
                      row_label: str = "human", col_label: str = "predicted") -> bytes:
-    """Confusion matrices side by side: ``(title, labels, matrix)`` each, counts written in the cells."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(2.9 * len(panels), 3.0), squeeze=False)
-    for ax, (name, labels, matrix) in zip(axes[0], panels):
-        m = np.asarray(matrix, dtype=float)
-        ax.imshow(m, cmap="Blues", vmin=0, vmax=max(m.max(), 1))
-        for (i, j), v in np.ndenumerate(m):
-            ax.text(j, i, int(v), ha="center", va="center", fontsize=9,
-                    color="white" if v > 0.6 * max(m.max(), 1) else "black")
-        ax.set_xticks(range(len(labels)), labels, fontsize=7)
-        ax.set_yticks(range(len(labels)), labels, fontsize=7)
-        ax.set_xlabel(col_label, fontsize=8); ax.set_ylabel(row_label, fontsize=8)
-        ax.set_title(name, fontsize=9)
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+    """Confusion matrices, one row of panels per mode: ``rows[mode] = [(title, labels, matrix), ...]``."""
+    modes = list(rows)
+    cols = max(len(v) for v in rows.values())
+    fig, axes = plt.subplots(len(modes), cols, figsize=(2.6 * cols, 2.75 * len(modes)), squeeze=False)
+    for r, mode in enumerate(modes):
+        for c in range(cols):
+            ax = axes[r][c]
+            if c >= len(rows[mode]):
+                ax.axis("off")
+                continue
+            name, labels, matrix = rows[mode][c]
+            m = np.asarray(matrix, dtype=float)
+            top = max(m.max(), 1)
+            ax.imshow(m, cmap="Blues", vmin=0, vmax=top)
+            for (i, j), v in np.ndenumerate(m):
+                ax.text(j, i, int(v), ha="center", va="center", fontsize=9, color="white" if v > 0.6 * top else "black")
+            ax.set_xticks(range(len(labels)), labels, fontsize=7)
+            ax.set_yticks(range(len(labels)), labels, fontsize=7)
+            ax.set_xlabel(col_label, fontsize=7, labelpad=1)
+            ax.set_ylabel(f"{mode}\n{row_label}" if c == 0 else row_label, fontsize=8 if c == 0 else 7)
+            ax.set_title(name, fontsize=8.5)
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.93, bottom=0.08, wspace=0.45, hspace=0.45)
     return _png(fig)
 
 

@@ -20,6 +20,11 @@ class Picture:
     name: str
     data: bytes
     caption: str
+    kind: str = "png"          # file extension and image/<kind> MIME type ("png" or "jpeg")
+
+    @property
+    def file_name(self) -> str:
+        return f"{self.name}.{'jpg' if self.kind == 'jpeg' else self.kind}"
 
 
 def is_synthetic(manifest: dict) -> bool:

@@ -31,6 +31,10 @@ def _maps(path: Path) -> dict[str, np.ndarray] | None:
         return {k: data[k].astype(np.float32, copy=False) for k in data.files}
 
 
+def _mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
+    return run_dir if mode == primary else run_dir / "modes" / mode
+
+
 def _source_spec(run: dict) -> tuple[str | None, object]:
     source = run.get("source")
     frames = (run.get("params") or {}).get("frames")
@@ -69,23 +73,33 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[
     return out, None
 
 
-def _object_tables(objects: pd.DataFrame, edges: pd.DataFrame, types) -> dict[str, list[dict]]:
-    """Per type, the scene's riskiest kept objects with the change and the neighbour that raised it most."""
-    labels = dict(zip(objects["object_id"], objects["label"]))
+def _names(objects: pd.DataFrame) -> dict:
+    """object id → label, with ``#id`` added where a label occurs more than once in the scene."""
+    first = objects.drop_duplicates("object_id")
+    repeated = first["label"].value_counts()
+    return {oid: (f"{label} #{oid}" if repeated[label] > 1 else label)
+            for oid, label in zip(first["object_id"], first["label"])}
+
+
+def _object_tables(objects: pd.DataFrame, edges: pd.DataFrame, types, others: dict[str, dict]) -> dict[str, list[dict]]:
+    """Per type, the scene's riskiest kept objects (primary mode) with their risk after propagation
+    in every mode and the neighbour that raised them most; ``others[mode][(object_id, type)]`` = final risk."""
+    names = _names(objects)
     out = {}
     for kind in types:
         rows = objects[(objects["accident_type"] == kind) & ~objects["excluded"].astype(bool)]
         rows = rows.sort_values(["risk_final", "risk_initial"], ascending=False).head(TOP_PER_TYPE)
-        e = edges[edges["accident_type"] == kind] if len(edges) else edges
+        e = edges[(edges["accident_type"] == kind) & (edges["contribution"] > 0)] if len(edges) else edges
         table = []
         for r in rows.itertuples(index=False):
-            raised = e[(e["to_object"] == r.object_id) & (e["contribution"] > 0)] if len(e) else e
-            best = raised.sort_values("contribution", ascending=False).head(1) if len(raised) else None
+            raised = e[e["to_object"] == r.object_id] if len(e) else e
+            best = raised.loc[raised["contribution"].idxmax()] if len(raised) else None
             table.append({
-                "label": r.label, "prior": r.prior, "initial": r.risk_initial, "final": r.risk_final,
-                "change": r.risk_final - r.risk_initial,
-                "raised_by": (f"{labels.get(best.iloc[0]['from_object'], best.iloc[0]['from_object'])} "
-                              f"(+{best.iloc[0]['contribution']:.3f})") if best is not None and len(best) else "",
+                "label": names.get(r.object_id, r.label), "prior": r.prior, "initial": r.risk_initial,
+                "final": r.risk_final, "change": (r.risk_final or 0.0) - (r.risk_initial or 0.0),
+                "others": {m: v.get((r.object_id, kind)) for m, v in others.items()},
+                "raised_by": (f"{names.get(best['from_object'], best['from_object'])} (+{best['contribution']:.3f})"
+                              if best is not None else ""),
             })
         out[kind] = table
     return out
@@ -94,7 +108,7 @@ def _object_tables(objects: pd.DataFrame, edges: pd.DataFrame, types) -> dict[st
 def _edge_table(objects: pd.DataFrame, edges: pd.DataFrame) -> list[dict]:
     if not len(edges):
         return []
-    labels = dict(zip(objects["object_id"], objects["label"]))
+    labels = _names(objects)
     top = edges.reindex(edges["contribution"].abs().sort_values(ascending=False).index).head(TOP_EDGES)
     return [{"type": r.accident_type, "from": labels.get(r.from_object, r.from_object),
              "to": labels.get(r.to_object, r.to_object), "weight": r.weight, "contribution": r.contribution}
@@ -127,28 +141,37 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
     images, image_note = scene_pictures_source(run, run_dir, shown)
 
+    other_objects = {m: _read(_mode_dir(run_dir, m, primary) / "objects.parquet") for m in modes[1:]}
+    other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}
     pictures: list[Picture] = []
     scenes = []
     for sid in shown:
-        after = _maps(run_dir / "heatmaps" / heatmap_name(sid))
-        if not after:
+        afters = {mode: _maps(_mode_dir(run_dir, mode, primary) / "heatmaps" / heatmap_name(sid)) for mode in modes}
+        if not afters[primary]:
             continue
         before = _maps(run_dir / "heatmaps_initial" / heatmap_name(sid))
+        o = objects[objects["scene_id"] == sid]
+        dropped = set(o.loc[o["excluded"].astype(bool), "label"])
         rgb, boxes = images.get(sid, (None, []))
+        boxes = [(label, box) for label, box in boxes if label not in dropped]   # name the kept objects only
         ref = refs.get(sid)
         human_title = (f"human: {ref.type} ({ref.risk_votes}/{ref.annotators} saw a risk)" if ref else "")
         name = f"scene_{_slug(sid)}"
-        pictures.append(Picture(name, charts.scene_grid(sid, rgb, before, after, types, primary,
+        pictures.append(Picture(name, charts.scene_grid(sid, rgb, before, afters, types,
                                                         ref.heatmap if ref else None, human_title, boxes),
-                                f"Scene {sid}: heatmaps before and after propagation"))
-        o = objects[objects["scene_id"] == sid]
+                                f"Scene {sid}: heatmaps before and after propagation", kind="jpeg"))
         e = edges[edges["scene_id"] == sid]
-        decisions = scenes_table[scenes_table["scene_id"] == sid]
+        others = {}
+        for m, frame in other_objects.items():
+            mine = frame[frame["scene_id"] == sid] if len(frame) else frame
+            others[m] = dict(zip(zip(mine["object_id"], mine["accident_type"]), mine["risk_final"])) if len(mine) else {}
+        decisions = {m: table[table["scene_id"] == sid] if len(table) else table
+                     for m, table in {primary: scenes_table, **other_scenes}.items()}
         scenes.append({
-            "id": sid, "picture": name, "objects": _object_tables(o, e, types), "edges": _edge_table(o, e),
-            "excluded": sorted(set(o.loc[o["excluded"].astype(bool), "label"])),
-            "decisions": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky)}
-                          for r in decisions.itertuples(index=False)],
+            "id": sid, "picture": name, "objects": _object_tables(o, e, types, others), "edges": _edge_table(o, e),
+            "excluded": sorted(dropped),
+            "decisions": [{"mode": m, "cells": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky)}
+                                                for r in d.itertuples(index=False)]} for m, d in decisions.items()],
             "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
                       if ref else None),
         })
@@ -186,7 +209,7 @@ def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: P
 
 
 def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
-    rows, pictures, curves = [], [], {}
+    rows, pictures, curves, panels_by_mode = [], [], {}, {}
     for mode, m in ev["per_mode"].items():
         b = m["binary"]["annotated_type"]
         a = m["binary"]["any_type"]
@@ -207,15 +230,16 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
             for stage in ("before", "after"):
                 c = t[rule][stage]
                 panels.append((f"type by {rule}, {stage}", c["labels"], c["matrix"]))
-        pictures.append(Picture(f"confusion_{_slug(mode)}", charts.confusion_panels(panels, f"Confusion matrices — {mode}"),
-                                f"Confusion matrices, mode {mode}"))
+        panels_by_mode[mode] = panels
         if b.get("roc"):
             curves[mode] = {"fpr": b["roc"]["fpr"], "tpr": b["roc"]["tpr"], "auc": b["roc_auc"]}
+    pictures.append(Picture("confusion", charts.confusion_panels(panels_by_mode),
+                            "Confusion matrices, one row per mode"))
     if curves:
         pictures.append(Picture("roc", charts.roc_chart(curves), "ROC curves of the scene decision"))
     content = {"rows": rows, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
                "scenes": ev["scenes"], "agreement": ev["agreement"], "missing": len(ev.get("missing_scenes") or []),
                "reference": ev.get("reference"),
-               "confusion_pictures": [p.name for p in pictures if p.name.startswith("confusion_")],
+               "confusion_pictures": ["confusion"],
                "roc_picture": "roc" if curves else None}
     return content, pictures

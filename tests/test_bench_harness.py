@@ -43,7 +43,8 @@ def test_smoke_json_has_every_headline_key(smoke):
 
 def test_smoke_sides_agree(smoke):
     suites = smoke["suites"]
-    assert suites["score"]["agreement"]["max_abs_risk_difference"] < 1e-6
+    assert suites["score"]["agreement"]["max_abs_centroid_difference_m"] < 2e-4
+    assert suites["score"]["agreement"]["max_abs_risk_difference"] < 1e-9
     assert suites["score"]["agreement"]["max_abs_heatmap_difference"] < 1e-4
     assert suites["batched"]["agreement"]["max_abs_difference_batched_vs_per_scene"] < 1e-6
     assert suites["batched"]["agreement"]["max_abs_difference_per_scene_vs_pure_python"] < 1e-9

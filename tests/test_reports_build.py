@@ -44,8 +44,8 @@ def test_report_with_run_evaluation_and_diff(tmp_path):
     assert f"Compared with <b>{first}</b>" in html and "count 7 → 10" in html
     assert "Scene s1" in html and "Scene s3" in html and "Evaluation against human annotation" in html
     assert "log_loss / laplace" in html
-    # 2 prior charts + 3 scenes + 2 confusion figures (one per mode) + ROC
-    assert html.count("data:image/png;base64,") == 2 + 3 + 2 + 1
+    # PNG: 2 prior charts + the confusion figure + ROC; JPEG: the 3 scenes
+    assert html.count("data:image/png;base64,") == 2 + 1 + 1 and html.count("data:image/jpeg;base64,") == 3
     assert "stove (+0.200)" in html                            # the fake fire edge: stove raised the towel
     md = path.with_name("index.md").read_text()
     assert "## Evaluation against human annotation" in md and "| paper |" in md

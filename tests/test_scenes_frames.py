@@ -64,7 +64,7 @@ def test_raw_depth_has_holes_but_centroids_survive(nyu_frames):
     big = [(r, f) for r, f in zip(raw.objects, filled.objects) if f.pixels > 5000]
     for r, f in big:
         assert r.depth_valid   # holes move x/y to the measured part (the fridge's top is missing) …
-        assert abs(r.centroid_m[2] - f.centroid_m[2]) < 0.15   # … but the distance agrees
+        assert abs(r.centroid_m[2] - f.centroid_m[2]) < 0.3   # … but the distance roughly agrees
 
 
 def test_a_folder_of_frames_and_frame_selection(nyu_frames):

@@ -103,7 +103,7 @@ def test_floor_of_real_frame_1_is_a_plane(nyu_frames):
     labels = cv2.imread(str(nyu_frames / "0001" / "label40.png"), cv2.IMREAD_UNCHANGED)[..., 0]
     pts = back_project(depth.astype(np.float32), NYU_RGB)[labels == 2]
     centre = pts.mean(axis=0)
-    normal = np.linalg.svd(pts - centre)[2][2]
+    normal = np.linalg.svd(pts - centre, full_matrices=False)[2][2]
     normal *= np.sign(normal[1])
     residual = np.median(np.abs((pts - centre) @ normal))
     assert residual < 0.02

@@ -190,3 +190,24 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
             total += 1
     return total
 
+
+
+def read_records(path: Path, offsets, quote: str) -> list[str]:
+    """The raw text of the records starting at ``offsets`` (without their line ending)."""
+    import mmap
+
+    qbyte = quote.encode() if quote else None
+    out = []
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        for start in offsets:
+            end = start
+            while True:
+                nl = mm.find(b"\n", end)
+                if nl < 0:
+                    nl = len(mm)
+                    break
+                if qbyte is None or mm[start:nl].count(qbyte) % 2 == 0:
+                    break
+                end = nl + 1
+            out.append(mm[start:nl].rstrip(b"\r").decode("utf-8", errors="replace"))
+    return out

@@ -18,7 +18,7 @@ import pyarrow as pa
 
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
-from warehouse.files import check_utf8, read_header, scan_records, sha256_file, transcode, xlsx_to_csv
+from warehouse.files import check_utf8, read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
 from warehouse.profiles import Profile, Rule, load_profile
 from warehouse.sqlfiles import ident, read_sql, render
 
@@ -149,8 +149,17 @@ def _unique_header(header: list[str]) -> list[str]:
     return out
 
 
+def _fields(prof: Profile) -> list[str]:
+    """The logical columns kept for each record, in order (positions in ``fields`` are 1-based)."""
+    return prof.used_columns()
+
+
+def _positions(fields: list[str], names) -> list[int]:
+    return [fields.index(n) + 1 if n else 0 for n in names]
+
+
 def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) -> dict[str, str]:
-    """Identifier fragments for project.sql (quoted column names only, never values)."""
+    """Identifier fragments for stage.sql (quoted column names only, never values)."""
     def col(logical: str | None) -> str:
         name = cols.get(logical) if logical else None
         return ident(name) if name else "null"
@@ -160,14 +169,10 @@ def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) ->
     else:                                  # a stable hash of the whole row
         fields = ", ".join(f"coalesce({ident(h)}, '')" for h in header)
         id_expr = f"'h' || left(sha256(concat_ws(chr(31), {fields})), 32)"
-    rule_exprs = ", ".join("[" + ", ".join(col(c) for c in r.columns) + "]" for r in prof.rules)
     return {
         "id_expr": id_expr,
         "date_expr": col(prof.date_column),
-        "text_exprs": ", ".join(col(c) for c in prof.text_columns),
-        "code_exprs": ", ".join(col(c) for c in prof.product_codes),
-        "name_exprs": ", ".join(col(c) for c in prof.product_names),
-        "rule_exprs": rule_exprs,
+        "field_exprs": ", ".join(col(c) for c in _fields(prof)),
     }
 
 
@@ -222,7 +227,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     if records == 0:
         raise UserError(f"File {path} has a header but no data rows.")
     try:
-        con.execute(read_sql("ingest/stage.sql"), {
+        con.execute(render("ingest/stage.sql", **_fragments(prof, cols, header)), {
             "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},
             "delim": prepared.delimiter, "quote": prepared.quote,
         })
@@ -230,26 +235,28 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         raise UserError(f"File {path} cannot be read as delimited text ({str(err).splitlines()[0]}).") from None
     for name in ("rejected_records", "good_lines"):
         con.execute(read_sql(f"ingest/{name}.sql"))
-    con.execute(render("ingest/project.sql", **_fragments(prof, cols, header)))
     date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
+    fields = _fields(prof)
     con.execute(read_sql("ingest/classify.sql"), {
         "source": prof.source, "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
         "date_required": date_required, "absent": list(prof.product_absent),
+        "code_idx": _positions(fields, prof.product_codes), "name_idx": _positions(fields, prof.product_names),
     })
+    con.execute("drop table rec")
     rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
+    _rule_hits(con, prof, fields)
+    _checked_raw(con, prepared)
     with transaction(con):
         batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
             "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate,
         }).fetchone()[0]
-        con.execute(read_sql("ingest/insert_reports.sql"), {"source": prof.source, "batch_id": batch_id})
+        con.execute(read_sql("ingest/insert_reports.sql"), {
+            "source": prof.source, "batch_id": batch_id, "text_idx": _positions(fields, prof.text_columns)})
         con.execute(read_sql("ingest/insert_products.sql"), {"source": prof.source})
-        for i, rule in enumerate(prof.rules, 1):
-            _apply_rule(con, prof.source, i, rule)
-        con.execute(render("ingest/quarantine.sql", fields=", ".join(ident(h) for h in header)), {
-            "batch_id": batch_id, "file": summary["file"], "delim": prepared.delimiter, "quote": prepared.quote,
-        })
+        con.execute(read_sql("ingest/insert_types.sql"), {"source": prof.source})
+        con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
         without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
         con.execute("update batches set products_without_code = $n where batch_id = $b", {"n": without_code, "b": batch_id})
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
@@ -257,15 +264,34 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
             "line_numbers_exact": scanned == rows_read}
 
 
-def _apply_rule(con: duckdb.DuckDBPyConnection, source: str, i: int, rule: Rule) -> None:
-    params = {"source": source, "type": rule.type, "rule": rule.name, "i": i}
+def _checked_raw(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> None:
+    """checked_raw(rec, raw): the raw text of the records that the checks refused, read from the file."""
+    rows = con.execute("select rec, byte_pos from classified where status = 'rejected' and byte_pos is not null "
+                       "order by rec").fetchall()
+    raws = read_records(prepared.csv, [r[1] for r in rows], prepared.quote)
+    con.register("checked_raw_rows", pa.table({"rec": pa.array([r[0] for r in rows], pa.int64()),
+                                               "raw": pa.array(raws, pa.string())}))
+    con.execute("create or replace temp table checked_raw as select * from checked_raw_rows")
+    con.unregister("checked_raw_rows")
+
+
+def _rule_hits(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str]) -> None:
+    """rule_hits (which rule fires for which new report) and rules, rule by rule."""
+    con.execute(read_sql("ingest/rule_hits.sql"))
+    con.execute(read_sql("ingest/rules.sql"))
+    for i, rule in enumerate(prof.rules, 1):
+        con.execute("insert into rules values ($i, $type, $rule)", {"i": i, "type": rule.type, "rule": rule.name})
+        _apply_rule(con, i, rule, _positions(fields, rule.columns))
+
+
+def _apply_rule(con: duckdb.DuckDBPyConnection, i: int, rule: Rule, idx: list[int]) -> None:
     if rule.kind == "in":
-        con.execute(read_sql("ingest/rule_in.sql"), {**params, "values": list(rule.values)})
+        con.execute(read_sql("ingest/rule_in.sql"), {"i": i, "idx": idx, "values": list(rule.values)})
     elif rule.kind == "keywords":
         con.execute(read_sql("ingest/rule_keywords.sql"),
-                    {**params, "values": list(rule.values), "upper": not rule.case_sensitive})
+                    {"i": i, "idx": idx, "values": list(rule.values), "upper": not rule.case_sensitive})
     else:
         con.execute(read_sql("ingest/rule_pattern.sql"), {
-            **params, "pattern": rule.pattern, "unless": rule.unless or NEVER,
+            "i": i, "idx": idx, "pattern": rule.pattern, "unless": rule.unless or NEVER,
             "flags": "" if rule.case_sensitive else "i",
         })

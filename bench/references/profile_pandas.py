@@ -98,13 +98,15 @@ def _types(frame, ids, narrative, profile) -> pd.DataFrame:
                 for word in rule.values:
                     hit |= text.str.contains(word, regex=False).to_numpy()
             else:
-                flags = 0 if rule.case_sensitive else re.IGNORECASE
+                # pattern strings (not compiled objects), so pandas hands them to Arrow's RE2,
+                # the engine DuckDB uses too; "(?i)" is the case-insensitive flag in both
+                inline = "" if rule.case_sensitive else "(?i)"
                 text = values
                 if rule.unless:
-                    text = text.str.replace(re.compile(rule.unless, flags), " ", regex=True)
+                    text = text.str.replace(inline + rule.unless, " ", regex=True)
                 with warnings.catch_warnings():  # the profiles' patterns have groups; only a match counts
                     warnings.simplefilter("ignore", UserWarning)
-                    hit = text.str.contains(re.compile(rule.pattern, flags), regex=True).to_numpy()
+                    hit = text.str.contains(inline + rule.pattern, regex=True).to_numpy(dtype=bool)
             fired[rule.type] |= hit
     rows = [pd.DataFrame({"report_id": ids.to_numpy()[hit], "accident_type": t}) for t, hit in fired.items()]
     return pd.concat(rows, ignore_index=True)

@@ -60,8 +60,9 @@ def centroid(scene, index: int) -> tuple[float, float, float] | None:
     return float(np.median(x)), float(np.median(y)), float(np.median(z))
 
 
-def score(scene, prior: ReferencePrior, sigma: float = heatmap.SIGMA_PX) -> dict:
-    """Initial and final risk of every object per type, and the maps before and after.
+def score(scene, prior: ReferencePrior, sigma: float = heatmap.SIGMA_PX, maps: str = "final") -> dict:
+    """Initial and final risk of every object per type, and each type's map after propagation
+    (``maps="all"``: also before).
 
     Excluded and unknown objects keep their prior (0 when unknown) and take no part in
     propagation; a node without a centroid takes part with no weight on its edges.
@@ -80,7 +81,8 @@ def score(scene, prior: ReferencePrior, sigma: float = heatmap.SIGMA_PX) -> dict
             final[i] = propagated[position]
         result["initial"][a], result["final"][a], result["sweeps"][a] = initial, final, sweeps
         if scene.instance_map is not None:
-            result["maps_initial"][a] = heatmap.heatmap(scene.instance_map, initial, sigma)
+            if maps == "all":
+                result["maps_initial"][a] = heatmap.heatmap(scene.instance_map, initial, sigma)
             result["maps_final"][a] = heatmap.heatmap(scene.instance_map, final, sigma)
     return result
 

@@ -2,9 +2,12 @@
 straightforward reference (pure-Python Algorithm 1, per-object mask loops, SciPy smoothing).
 
 Both sides do the same work per frame: 3D centroids from depth, the scene graph, propagation
-for every accident type, and each type's heatmap before and after propagation. No disk I/O.
+for every accident type, and each type's heatmap after propagation (three maps, as a robot
+needs them; ``Scorer(maps="final")``). No disk I/O.
 """
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 
@@ -14,6 +17,7 @@ from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
 from bench.workloads import scenes
 
 MODE = "paper"
+MAPS = "final"
 
 
 def project_risks(result, types) -> dict[str, list[float]]:
@@ -29,6 +33,16 @@ def project_maps(result, types) -> dict[str, np.ndarray]:
     return heatmaps_after(result, MODE, types)
 
 
+def project_score(scorer, scene):
+    """What a robot runs per frame: centroids from the depth (``attach_geometry``), then score.
+    A frame arrives without centroids, so any left from an earlier repetition are dropped."""
+    from estimator.geometry import attach_geometry
+
+    for obj in scene.objects:
+        obj.centroid_m = None
+    return scorer.score(attach_geometry(scene))
+
+
 def prepare(size) -> Workload:
     from estimator.scoring import Scorer
 
@@ -38,31 +52,44 @@ def prepare(size) -> Workload:
                                                      {t: prior.missing_phi(t) for t in prior.types})
     frames = scenes.frames(size.frames, labels=project_prior.scene_labels(prior),
                            n_objects=size.objects_per_frame)
-    scorer = Scorer(prior, modes=(MODE,))
+    mine = copy.deepcopy(frames)      # each side its own objects: the project's side fills centroids in
+    scorer = Scorer(prior, modes=(MODE,), maps=MAPS)
     sides = {
-        REFERENCE: lambda: [reference.score(f, ref_prior) for f in frames],
-        PROJECT: lambda: [scorer.score(f) for f in frames],
+        REFERENCE: lambda: [reference.score(f, ref_prior, maps=MAPS) for f in frames],
+        PROJECT: lambda: [project_score(scorer, f) for f in mine],
     }
     facts = {"frames": len(frames), "objects_per_frame": float(np.mean([len(f.objects) for f in frames])),
              "frame_size": f"{frames[0].width}x{frames[0].height}", "types": list(prior.types),
-             "mode": MODE, "prior_from": source.origin}
+             "mode": MODE, "maps": MAPS, "prior_from": source.origin}
     workload = Workload(sides=sides, facts=facts, scratch=scratch)
-    workload.frames, workload.scorer, workload.ref_prior = frames, scorer, ref_prior
+    workload.frames, workload.mine, workload.scorer, workload.ref_prior = frames, mine, scorer, ref_prior
     return workload
 
 
 def agreement(workload, frames: int = 2) -> dict:
-    """Largest differences between the two sides on the first frames (risks and maps)."""
-    worst_risk = worst_map = 0.0
+    """Largest differences between the two sides on the first frames.
+
+    Centroids are compared on their own (the project's are float32-keyed medians, exact to
+    about 0.1 mm); risks and maps are compared with the reference fed the project's centroids,
+    since paper-mode propagation (100 oscillating sweeps) amplifies a 0.1 mm difference.
+    """
+    worst_centroid = worst_risk = worst_map = 0.0
     types = workload.ref_prior.types
-    for scene in workload.frames[:frames]:
-        ref = reference.score(scene, workload.ref_prior)
-        got = workload.scorer.score(scene)
+    for scene, own in zip(workload.frames[:frames], workload.mine[:frames]):
+        got = project_score(workload.scorer, own)
+        same = copy.deepcopy(scene)
+        for k, (mine, theirs) in enumerate(zip(same.objects, own.objects)):
+            ours = reference.centroid(scene, k)
+            if ours is not None and theirs.centroid_m is not None:
+                worst_centroid = max(worst_centroid, float(np.max(np.abs(np.subtract(ours, theirs.centroid_m)))))
+            mine.centroid_m = theirs.centroid_m
+        ref = reference.score(same, workload.ref_prior, maps=MAPS)
         risks, maps = project_risks(got, types), project_maps(got, types)
         for a in types:
             worst_risk = max(worst_risk, float(np.max(np.abs(np.subtract(ref["final"][a], risks[a])), initial=0)))
             worst_map = max(worst_map, float(np.max(np.abs(ref["maps_final"][a] - maps[a]), initial=0)))
-    return {"max_abs_risk_difference": worst_risk, "max_abs_heatmap_difference": worst_map}
+    return {"max_abs_centroid_difference_m": worst_centroid, "max_abs_risk_difference": worst_risk,
+            "max_abs_heatmap_difference": worst_map}
 
 
 def run(size) -> dict:

@@ -63,18 +63,16 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, home, 
         scenes = load_scenes(source, wanted, depth=depth)
         with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
             def results():
-                for result in scorer.iter_score_many(scenes):
+                count = 0
+                for count, result in enumerate(scorer.iter_score_many(scenes), start=1):
                     advance()
                     yield result
+                if count == 0:   # refused before anything is published
+                    raise UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
 
             run_dir = write_run(home.scores, results(), prior_version=version, params=params,
                                 source=str(Path(source).resolve()))
     run = read_run(run_dir)
-    if run.meta["scenes"] == 0:
-        import shutil
-
-        shutil.rmtree(run_dir, ignore_errors=True)
-        raise UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
     risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
            "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,

@@ -9,5 +9,5 @@ select
     source,
     report_id,
     (row_number() over (order by source, report_id) - 1)::bigint as report_index,
-    (md5_number($1 || ':' || source || ':' || report_id) % $2)::integer as fold
+    (md5_number(cast($1 as varchar) || ':' || source || ':' || report_id) % cast($2 as uhugeint))::integer as fold
 from mapped

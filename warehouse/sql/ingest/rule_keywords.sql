@@ -1,15 +1,15 @@
--- report_types from a "keywords" rule: a rule column contains one of $values (upper-cased
+-- rule_hits from a "keywords" rule ($i, over the fields at positions $idx): a rule column contains one of $values (both upper-cased
 -- unless the rule is case-sensitive: $upper).
--- Grain: one row per (source, report_id, accident_type); an earlier rule for the type wins.
-insert or ignore into report_types (source, report_id, accident_type, rule)
+-- Grain: one row per new report the rule fires for.
+insert into rule_hits
 with
 
 texts as (                 -- grain: one row per new report
-    select report_id, array_to_string(rule_inputs[$i], chr(10)) as txt
+    select report_id, array_to_string(list_select(fields, $idx), chr(10)) as txt
     from classified
     where status = 'new'
 )
 
-select $source, report_id, $type, $rule
+select report_id, $i
 from texts
 where list_bool_or(list_transform($values, lambda k: contains(case when $upper then upper(txt) else txt end, k)))

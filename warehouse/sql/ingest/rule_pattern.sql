@@ -1,15 +1,15 @@
--- report_types from a "pattern" rule: the rule columns match $pattern once the spans matching
+-- rule_hits from a "pattern" rule ($i, over the fields at positions $idx): the rule columns match $pattern once the spans matching
 -- $unless are removed ($flags: RE2 options, 'i' for case-insensitive).
--- Grain: one row per (source, report_id, accident_type); an earlier rule for the type wins.
-insert or ignore into report_types (source, report_id, accident_type, rule)
+-- Grain: one row per new report the rule fires for.
+insert into rule_hits
 with
 
 texts as (                 -- grain: one row per new report
-    select report_id, array_to_string(rule_inputs[$i], chr(10)) as txt
+    select report_id, array_to_string(list_select(fields, $idx), chr(10)) as txt
     from classified
     where status = 'new'
 )
 
-select $source, report_id, $type, $rule
+select report_id, $i
 from texts
 where regexp_matches(regexp_replace(txt, $unless, ' ', 'g' || $flags), $pattern, $flags)

@@ -1,9 +1,14 @@
--- stage: the file's records as DuckDB's CSV reader accepts them, every field VARCHAR.
--- Grain: one row per well-formed data record, in file order (rowid = its index among them).
--- Records with the wrong number of fields or broken quoting go to the reject table csv_rejects.
+-- rec: the profile's view of each record that DuckDB's CSV reader accepts (every field read as
+-- VARCHAR, only the columns the profile uses kept). Records with the wrong number of fields or
+-- broken quoting go to the reject table csv_rejects instead.
+-- Grain: one row per accepted data record, in file order (rowid = its index among them).
+-- Brace placeholders: expressions over quoted column names only; values are bound:
 -- $path, $columns (header -> 'VARCHAR'), $delim, $quote.
-create or replace temp table stage as
-select *
+create or replace temp table rec as
+select
+    {id_expr}::varchar                       as raw_id,
+    {date_expr}::varchar                     as raw_date,
+    [{field_exprs}]::varchar[]               as fields      -- the profile's columns, by position
 from read_csv(
     $path,
     columns = $columns,

@@ -1,0 +1,62 @@
+"""Times the scene loaders (docs/scenes.md, "Speed"): ``python -m estimator.scene_timing [FRAME_DIR]``.
+
+Uses the real NYU frame #1 when ``../shared/data`` is beside the project, else demo scene 0001.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import synthetic
+from .frames import components_per_class, load_frame_folder
+from .geometry import attach_geometry, object_centroids
+from .nyu_mat import NyuLabeledFile, objects_from_maps
+
+REAL_FRAME = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "nyu" / "frames" / "0001"
+
+
+def median_ms(func, repeat: int = 50) -> float:
+    func()
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return 1000.0 * float(np.median(times))
+
+
+def main(argv: list[str]) -> None:
+    rows: list[tuple[str, float]] = []
+    frame_dir = Path(argv[0]) if argv else REAL_FRAME
+    if frame_dir.is_dir():
+        scene = load_frame_folder(frame_dir)
+        from .frames import LABEL_FILES, read_label_png
+        label_path = next(frame_dir / n for n, _ in LABEL_FILES if (frame_dir / n).is_file())
+        labels = read_label_png(label_path)
+        what = f"{frame_dir.name} ({scene.width}x{scene.height}, {len(scene.objects)} objects)"
+        rows.append((f"components per class, {what}", median_ms(lambda: components_per_class(labels))))
+        rows.append(("centroids of all objects", median_ms(
+            lambda: object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, len(scene.objects)))))
+        rows.append(("load_frame_folder incl. 3 PNG decodes", median_ms(lambda: load_frame_folder(frame_dir), 20)))
+    frame = synthetic.demo_frames()[0]
+    demo = synthetic.demo_scenes()[0]
+    rows.append((f"objects from label+instance maps, demo 0001 ({len(demo.objects)} objects)",
+                 median_ms(lambda: objects_from_maps(frame.labels, frame.instances))))
+    rows.append(("attach_geometry (stats + centroids), demo 0001", median_ms(lambda: attach_geometry(demo))))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = synthetic.write_demo_mat(Path(tmp) / "demo.mat")
+        with NyuLabeledFile(path) as f:
+            rows.append(("NYU .mat frame: read (gzip) + objects + geometry", median_ms(lambda: f.frame(1), 20)))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"median of repeated calls; load average {load:.2f} on {os.cpu_count()} cores")
+    for name, ms in rows:
+        print(f"{ms:8.2f} ms  {name}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

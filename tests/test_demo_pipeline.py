@@ -1,0 +1,56 @@
+"""``homerisk demo`` end to end in a temp home: generated data (always) and the real samples
+(when ../shared/data exists)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+from click.testing import CliRunner
+
+from flows.cli import cli
+from flows.cli.demo import render
+
+
+def _run(args):
+    result = CliRunner().invoke(cli, ["demo", *args, "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def test_demo_on_generated_data(home):
+    out = _run(["--home", str(home)])
+    assert set(out) >= {"version", "run", "report"} and all(out["synthetic"].values())
+    batch = out["batches"][0]
+    assert batch["rows_read"] == batch["rows_loaded"] + batch["rows_rejected"] + batch["rows_duplicate"]
+    assert batch["rows_rejected"] > 0                       # the export's malformed rows end in quarantine
+    run_dir = home / "scores" / out["run"]
+    assert (run_dir / "annotations.jsonl").is_file() and (run_dir / "evaluation.json").is_file()
+    scenes = pd.read_parquet(run_dir / "evaluation_scenes.parquet")
+    assert set(scenes["mode"]) == {"paper", "damped"} and scenes["scene_id"].nunique() == out["scenes"] == 6
+    assert 0.0 <= out["evaluation"]["binary_accuracy"] <= 1.0
+    report = Path(out["report"])
+    assert report == home / "reports" / out["version"] / "index.html"
+    html = report.read_text()
+    assert "Synthetic data." in html and "Evaluation against human annotation" in html
+    assert html.count("data:image/png;base64,") == 2 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6
+    assert "towel" in html and "stove" in html
+    text = render(out)
+    assert text.startswith("Note: this demo runs on SYNTHETIC data")
+    assert text.splitlines()[-1] == f"Report: {report}"
+
+
+def test_demo_on_real_samples(home, neiss_1000, neiss_100, neiss_codes, nyu_frames):
+    out = _run(["--home", str(home), "--neiss", str(neiss_1000), "--neiss", str(neiss_100),
+                "--codes", str(neiss_codes), "--frames", str(nyu_frames)])
+    assert out["synthetic"] == {"neiss": False, "scenes": False, "annotations": False}
+    assert sum(b["rows_loaded"] for b in out["batches"]) == 1100 and out["scenes"] == 2
+    assert out.get("evaluation") is None                    # real frames come without annotations
+    html = Path(out["report"]).read_text()
+    assert "Synthetic data." not in html and "Scene 0001" in html and "Scene 1407" in html
+    assert "shown without the RGB" not in html and "could not be reloaded" not in html
+
+
+def test_demo_refuses_a_missing_file(home):
+    result = CliRunner().invoke(cli, ["demo", "--home", str(home), "--neiss", str(home / "absent.csv")])
+    assert result.exit_code == 1 and "absent.csv" in result.stderr and "Traceback" not in result.output

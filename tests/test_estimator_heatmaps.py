@@ -1,0 +1,82 @@
+"""Heatmaps: lookup painting, boxes, OpenCV smoothing, normalisation, overlays."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.ndimage import gaussian_filter
+
+from estimator.heatmaps import heatmap, normalise, overlay, paint
+
+
+def instance_map(rng, h=40, w=50, n=6):
+    inst = np.zeros((h, w), np.int32)
+    for k in range(n):
+        y, x = rng.integers(0, h - 8), rng.integers(0, w - 8)
+        inst[y:y + 8, x:x + 8] = k + 1
+    return inst
+
+
+def test_paint_is_the_per_object_loop():
+    rng = np.random.default_rng(0)
+    inst = instance_map(rng)
+    values = rng.random(6)
+    expected = np.zeros(inst.shape)
+    for k, v in enumerate(values):
+        expected[inst == k + 1] = v
+    np.testing.assert_allclose(paint(inst, values), expected, atol=1e-7)
+    assert paint(inst, values).dtype == np.float32
+
+
+def test_nan_values_paint_nothing_and_boxes_paint_objects_without_masks():
+    inst = np.zeros((10, 10), np.int32)
+    inst[0:2, 0:2] = 1
+    img = paint(inst, [np.nan, 0.7], boxes=[(1, (5, 6, 20, 8))])
+    assert img[0, 0] == 0 and img[6, 5] == pytest.approx(0.7) and img[7, 9] == pytest.approx(0.7)
+    assert img[5, 5] == 0 and img[8, 5] == 0
+    only_boxes = paint(None, [0.2, 0.9], shape=(6, 6), boxes=[(0, (0, 0, 4, 4)), (1, (2, 2, 6, 6))])
+    assert only_boxes[1, 1] == pytest.approx(0.2) and only_boxes[3, 3] == pytest.approx(0.9)
+
+
+def test_smoothing_is_a_sigma_3_gaussian_and_maps_stay_in_unit_interval():
+    rng = np.random.default_rng(1)
+    inst = instance_map(rng, 60, 80, 8)
+    values = rng.random(8)
+    ours = heatmap(inst, values, "none")
+    ref = gaussian_filter(paint(inst, values).astype(np.float64), sigma=3.0, mode="mirror", truncate=4.0)
+    assert np.max(np.abs(ours - ref)) < 1e-5
+    assert ours.dtype == np.float32 and ours.min() >= 0 and ours.max() <= 1
+    rel = heatmap(inst, values, "max")
+    assert rel.max() == pytest.approx(1.0) and np.max(np.abs(rel - ref / ref.max())) < 1e-5
+
+
+def test_normalise_keeps_zero_maps_and_refuses_unknown_choices():
+    z = np.zeros((3, 3), np.float32)
+    assert normalise(z, "max").max() == 0
+    with pytest.raises(ValueError):
+        normalise(z, "minmax")
+
+
+def test_overlay_is_red_where_high_and_blue_where_low():
+    heat = np.zeros((4, 8), np.float32)
+    heat[:, 4:] = 1.0
+    pic = overlay(None, heat)
+    assert pic.shape == (4, 8, 3) and pic.dtype == np.uint8
+    low, high = pic[0, 0].astype(int), pic[0, 7].astype(int)
+    assert low[2] > low[0] and high[0] > high[2]         # RGB order: blue low, red high
+    rgb = np.full((4, 8, 3), 200, np.uint8)
+    blended = overlay(rgb, heat, alpha=0.5)
+    assert blended.shape == rgb.shape and not np.array_equal(blended, pic)
+    with pytest.raises(ValueError):
+        overlay(np.zeros((3, 3, 3), np.uint8), heat)
+
+
+def test_canvas_lookup_paths_agree():
+    rng = np.random.default_rng(5)
+    small = instance_map(rng, 30, 30, 6)
+    values = rng.random(300)
+    many = small.copy()
+    many[0, :3] = [298, 299, 300]                           # more than 255 objects: numpy.take path
+    np.testing.assert_array_equal(paint(small, values[:6]), paint(small.astype(np.int64), values[:6]))
+    img = paint(many, values)
+    assert img[0, 2] == np.float32(values[299]) and img[0, 0] == np.float32(values[297])
+    assert img[small == 3][-1] == np.float32(values[2])

@@ -1,0 +1,147 @@
+"""The Scorer: one frame's arrays in, per-object risks, maps, explanations and decisions out."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from estimator.propagation import propagate
+from estimator.scene import Scene, SceneObject
+from estimator.scoring import Scorer, final_risks, heatmaps_after
+from estimator_fakes import KITCHEN, random_scene
+from warehouse.errors import UserError
+
+LABELS = ["knife", "stove", "towel", "cutting board", "chair", "lamp", "unicorn"]
+
+
+def kitchen_scene() -> Scene:
+    """A towel right beside the stove, the chair far away."""
+    inst = np.zeros((60, 80), np.int32)
+    inst[10:20, 10:20] = 1
+    inst[10:20, 22:32] = 2
+    inst[40:50, 60:70] = 3
+    objects = [SceneObject(1, "stove", centroid_m=(0.0, 0.0, 1.0), pixels=100),
+               SceneObject(2, "towel", centroid_m=(0.1, 0.0, 1.0), pixels=100),
+               SceneObject(3, "chair", centroid_m=(2.0, 0.0, 3.0), pixels=100),
+               SceneObject(4, "unicorn", bbox=(0, 50, 10, 60), centroid_m=(0.0, 0.0, 2.0))]
+    return Scene("kitchen", 80, 60, objects, instance_map=inst)
+
+
+def test_towel_next_to_stove_gains_fire_risk_and_the_edge_says_why():
+    result = Scorer(KITCHEN).score(kitchen_scene())
+    fire = result.types.index("fire")
+    for mode in ("paper", "damped"):
+        m = result.modes[mode]
+        assert m.risk_final[1, fire] > m.risk_initial[1, fire]
+        why = result.explain(2, "fire", mode)
+        assert why[0]["from_object"] == 1 and why[0]["label"] == "stove" and why[0]["contribution"] > 0
+    d = result.modes["damped"]
+    assert d.risk_initial[1, fire] == KITCHEN.risk("towel", "fire")        # absolute prior, not rescaled
+    rise = d.risk_final[1, fire] - d.risk_initial[1, fire]
+    assert sum(e["contribution"] for e in result.explain(2, "fire", "damped")) == pytest.approx(rise)
+
+
+def test_unknown_labels_are_kept_excluded_with_reason():
+    result = Scorer(KITCHEN).score(kitchen_scene())
+    assert result.excluded.tolist() == [False, False, False, True]
+    assert result.reasons[3] == "not in prior vocabulary"
+    rows = [r for r in result.object_rows() if r["object_id"] == 4]
+    assert len(rows) == 3 and all(r["excluded"] and r["risk_final"] is None and r["prior"] is None for r in rows)
+
+
+def test_share_excluded_objects_keep_their_prior_and_take_no_part():
+    rng = np.random.default_rng(2)
+    scene = random_scene(rng, ["lamp", "stove", "towel", "chair", "knife"])
+    result = Scorer(KITCHEN).score(scene)
+    assert result.excluded.tolist() == [True, False, False, False, False] and "min_share" in result.reasons[0]
+    for m in result.modes.values():
+        np.testing.assert_array_equal(m.risk_final[0], KITCHEN.risk_matrix(["lamp"])[0])
+        assert len(m.edges) and not np.any(m.edges.source == 0) and not np.any(m.edges.target == 0)
+
+
+def test_per_object_risks_are_the_propagation_of_the_nodes():
+    rng = np.random.default_rng(4)
+    scene = random_scene(rng, LABELS * 2)
+    scorer = Scorer(KITCHEN)
+    result = scorer.score(scene)
+    nodes = np.flatnonzero(~result.excluded)
+    prepared = scorer._prepare(scene)
+    for mode in ("paper", "damped"):
+        w = prepared.graph.weights(mode)
+        for a in range(3):
+            expected = propagate(mode, prepared.graph.prior_risk[:, a], w[a]).final
+            np.testing.assert_allclose(result.modes[mode].risk_final[nodes, a], expected, atol=1e-12)
+
+
+def test_maps_decisions_and_scene_type():
+    scene = kitchen_scene()
+    result = Scorer(KITCHEN, threshold=0.3).score(scene)
+    d = result.modes["damped"]
+    assert set(d.heatmaps) == set(d.heatmaps_initial) == {"cut", "fire", "fall"}
+    for name, m in d.heatmaps.items():
+        assert m.shape == (60, 80) and m.dtype == np.float32 and 0 <= m.min() and m.max() <= 1
+        assert d.max_risk[name] == pytest.approx(float(m.max()))
+        assert d.risky[name] == (d.max_risk[name] > 0.3)
+    assert d.scene_type == max(d.max_risk, key=d.max_risk.get)
+    assert d.heatmaps["fire"][52:58, 2:8].max() == 0           # the unknown object's box is not painted
+    p = result.modes["paper"]
+    assert max(p.heatmaps["fire"].max(), 0) == pytest.approx(1.0)   # paper maps are relative
+    assert final_risks(result, "damped")["fire"][3] == 0.0
+    assert heatmaps_after(result, "paper", ["fire"])["fire"] is p.heatmaps["fire"]
+
+
+def test_objects_without_masks_are_painted_as_boxes():
+    scene = kitchen_scene()
+    scene.instance_map = None
+    scene.objects[0].bbox = (10, 10, 20, 20)
+    result = Scorer(KITCHEN, modes=("damped",)).score(scene)
+    fire = result.primary.heatmaps["fire"]
+    assert fire[15, 15] > 0.3 and fire[45, 65] == 0
+
+
+def test_empty_scene_gives_an_empty_result():
+    result = Scorer(KITCHEN).score(Scene("empty", 32, 24))
+    assert result.object_rows() == [] and result.edge_rows() == []
+    assert all(not v for v in result.primary.risky.values()) and result.primary.scene_type is None
+    assert result.primary.heatmaps["fire"].shape == (24, 32)
+    unknown_only = Scorer(KITCHEN).score(Scene("u", 0, 0, [SceneObject(1, "unicorn")]))
+    assert unknown_only.primary.heatmaps == {} and unknown_only.primary.max_risk["cut"] == 0.0
+
+
+def test_score_many_equals_score_for_every_backend():
+    rng = np.random.default_rng(7)
+    scenes = [random_scene(rng, list(rng.choice(LABELS, size=int(rng.integers(0, 9)))), scene_id=f"s{i}")
+              for i in range(7)]
+    scorer = Scorer(KITCHEN)
+    single = [scorer.score(s) for s in scenes]
+    for backend in ("torch", "frame", "auto"):
+        many = scorer.score_many(scenes, backend=backend, batch_size=3)
+        assert [r.scene_id for r in many] == [s.scene_id for s in scenes]
+        for a, b in zip(single, many):
+            for mode in scorer.modes:
+                np.testing.assert_allclose(a.modes[mode].risk_final, b.modes[mode].risk_final, atol=1e-9)
+                for name in a.types:
+                    np.testing.assert_allclose(a.modes[mode].heatmaps[name], b.modes[mode].heatmaps[name], atol=1e-6)
+                assert a.modes[mode].risky == b.modes[mode].risky
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda s: setattr(s, "instance_map", np.zeros((5, 5), np.int32)), "instance map is 5×5"),
+    (lambda s: setattr(s, "depth_m", np.zeros((60, 81), np.float32)), "depth map is 60×81"),
+    (lambda s: setattr(s, "rgb", np.zeros((60, 80), np.uint8)), "RGB image is 60×80"),
+    (lambda s: s.instance_map.__setitem__((0, 0), 9), "ids outside 0..4"),
+    (lambda s: setattr(s, "instance_map", s.instance_map.astype(np.float32)), "integer ids"),
+])
+def test_mismatched_arrays_give_one_clear_sentence(change, message):
+    scene = kitchen_scene()
+    change(scene)
+    with pytest.raises(UserError, match=message):
+        Scorer(KITCHEN).score(scene)
+
+
+def test_bad_parameters_are_user_errors():
+    with pytest.raises(UserError, match="mode"):
+        Scorer(KITCHEN, modes=("jacobi",))
+    with pytest.raises(UserError, match="threshold"):
+        Scorer(KITCHEN, threshold=2)
+    with pytest.raises(UserError, match="heatmap"):
+        Scorer(KITCHEN, maps="some")

@@ -1,0 +1,54 @@
+"""Priors from the real NEISS samples in ../shared/data (skipped when absent): plausible orderings."""
+from __future__ import annotations
+
+import pytest
+
+from priors.build import build_priors
+from priors.evaluate import evaluate_priors
+from priors.store import PriorStore
+from conftest import shared_file
+from test_priors_support import load_real
+
+
+@pytest.fixture(scope="module")
+def real_prior(tmp_path_factory):
+    sample = shared_file("neiss", "neiss_2017_2021_sample_10000.csv")
+    codes = shared_file("neiss", "neiss_fmt_codes.csv")
+    root = tmp_path_factory.mktemp("real")
+    db = root / "warehouse.duckdb"
+    assert load_real(db, sample, codes) == 10000
+    built = build_priors(db, root / "priors")
+    return db, root / "priors", PriorStore(root / "priors").load(built["version"])
+
+
+def ranks(prior, accident_type: str, min_total: int = 10) -> list[str]:
+    rows = prior.object_risk
+    rows = rows[(rows["accident_type"] == accident_type) & (rows["total"] >= min_total)]
+    return list(rows.sort_values("risk", ascending=False)["object"])
+
+
+def test_real_samples_give_plausible_orderings(real_prior):
+    _, _, prior = real_prior
+    cut, fire, fall = ranks(prior, "cut"), ranks(prior, "fire"), ranks(prior, "fall")
+    assert cut[0] == "knife"
+    assert prior.risk("knife", "cut") > max(prior.risk("knife", "fire"), prior.risk("knife", "fall"))
+    assert fire.index("stove") < len(fire) // 10                      # top decile of fire
+    assert prior.risk("stove", "fire") > 10 * prior.risk("floor", "fire")
+    for obj in ("stairs", "ladder"):
+        assert fall.index(obj) < len(fall) // 5
+        assert prior.risk(obj, "fall") > max(prior.risk(obj, "cut"), prior.risk(obj, "fire"))
+    assert prior.risk("floor", "fall") > prior.risk("knife", "fall")
+    assert not prior.is_excluded("knife")[0] and prior.is_excluded("stove")[0]   # 41 of 10,000 < 0.5 %
+    assert prior.manifest["reports"] == 10000
+
+
+def test_real_pairs_and_evaluation(real_prior):
+    db, priors, prior = real_prior
+    pairs = prior.pair_risk
+    bed_floor = pairs[(pairs["object_a"] == "bed") & (pairs["object_b"] == "floor")]
+    assert len(bed_floor) == 3 and bed_floor["total"].iloc[0] >= 100
+    assert prior.phi("floor", "bed", "fall") > 0.7
+    out = evaluate_priors(db, priors_dir=priors, version="latest", folds=5)
+    ll = out["log_loss"]
+    assert ll["laplace"]["overall"] < ll["base_rate"]["overall"] and ll["laplace"]["overall"] < ll["raw"]["overall"]
+    assert out["reports"] > 6000 and out["pair_cases"] > 1000

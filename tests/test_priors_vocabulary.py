@@ -1,0 +1,86 @@
+"""The default vocabulary and its validation, and the coverage report."""
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from priors.coverage import vocabulary_coverage
+from priors.vocabulary import DEFAULT_PATH, load_vocabulary
+from test_priors_support import make_warehouse, write_vocabulary
+from warehouse.errors import UserError
+
+HAZARDS = ["knife", "scissor", "stove", "oven", "microwave", "toaster", "tea kettle", "clothing iron", "heater",
+           "fireplace", "candle", "matchbox", "towel", "curtain", "blanket", "clothes", "paper", "wire", "cables",
+           "ladder", "stairs", "rug", "floor mat", "floor", "bathtub", "chair", "stool", "bed", "table", "glass",
+           "bottle", "door", "window", "counter"]
+
+
+def test_default_vocabulary_is_valid_and_covers_the_hazards():
+    vocab = load_vocabulary()
+    assert vocab.path == DEFAULT_PATH and len(vocab.sha256) == 64
+    assert len(vocab.objects) >= 80
+    assert set(HAZARDS) <= set(vocab.objects)
+    kinds = {m for _, m, _ in vocab.rows}
+    assert kinds == {"product_code", "product_keyword", "narrative_keyword"}
+    codes = {(o, v) for o, m, v in vocab.rows if m == "product_code"}
+    assert {("knife", "464"), ("candle", "463"), ("towel", "666"), ("ladder", "618"), ("stairs", "1842"), ("stove", "279")} <= codes
+    assert ("knife", "product_keyword", "包丁") in vocab.rows
+    by_code: dict[str, set] = {}
+    for o, v in codes:
+        by_code.setdefault(v, set()).add(o)
+    assert all(len(objs) == 1 for objs in by_code.values()), "a product code mapped to two objects would fake pairs"
+
+
+def test_names_are_nyu_classes_and_codes_are_real_neiss_products(nyu_classes, neiss_codes):
+    names = set((nyu_classes / "nyu894_names.txt").read_text().splitlines())
+    vocab = load_vocabulary()
+    assert set(vocab.objects) <= names
+    with open(neiss_codes, encoding="utf-8") as f:
+        prod = {int(r["Starting value for format"]) for r in csv.DictReader(f) if r["Format name"].strip() == "PROD"}
+    assert {int(v) for _, m, v in vocab.rows if m == "product_code"} <= prod
+
+
+@pytest.mark.parametrize("text, message", [
+    ("obj,kind,value\nknife,product_code,464\n", "header"),
+    ("object,match,value\nknife,product_colour,464\n", "line 2: match 'product_colour'"),
+    ("object,match,value\nknife,product_code,knives\n", "line 2: product code 'knives' is not an integer"),
+    ("object,match,value\nknife,product_code,464\nknife,product_code,464\n", "line 3 repeats line 2"),
+    ("object,match,value\nknife,product_code\n", "line 2: expected 3 fields"),
+    ("object,match,value\n,product_code,464\n", "must not be empty"),
+    ("object,match,value\n", "no entries"),
+])
+def test_a_bad_vocabulary_is_a_user_error(tmp_path, text, message):
+    path = tmp_path / "v.csv"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(UserError, match=message):
+        load_vocabulary(path)
+
+
+def test_missing_and_non_utf8_vocabulary(tmp_path):
+    with pytest.raises(UserError, match="does not exist"):
+        load_vocabulary(tmp_path / "absent.csv")
+    path = tmp_path / "sjis.csv"
+    path.write_bytes("object,match,value\nknife,product_keyword,包丁\n".encode("cp932"))
+    with pytest.raises(UserError, match="not UTF-8"):
+        load_vocabulary(path)
+
+
+def test_coverage_report(tmp_path):
+    db = tmp_path / "w.duckdb"
+    make_warehouse(db, [
+        {"id": "a", "products": [464], "types": ["cut"]},
+        {"id": "b", "products": [(1205, "BASKETBALL"), 464]},
+        {"id": "c", "products": [(1205, "BASKETBALL")]},
+        {"id": "d", "products": [(1205, "BASKETBALL")]},
+        {"id": "e", "products": ["SOMETHING NEW"]},
+    ])
+    vocab = write_vocabulary(tmp_path / "v.csv", [("knife", "product_code", "464"), ("stove", "product_code", "279")])
+    classes = tmp_path / "classes.txt"
+    classes.write_text("knife\nstove\nsofa\n")
+    out = vocabulary_coverage(db, vocab, classes=classes)
+    assert (out["reports"], out["mapped_reports"]) == (5, 2) and out["mapped_share"] == pytest.approx(0.4)
+    assert out["unmapped_products"] == [{"product_code": 1205, "product_name": "BASKETBALL", "reports": 2},
+                                        {"product_code": None, "product_name": "SOMETHING NEW", "reports": 1}]
+    assert out["objects_without_reports"] == ["stove"]
+    assert out["classes_not_in_vocabulary"] == ["sofa"]
