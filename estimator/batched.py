@@ -102,13 +102,14 @@ def propagate_paper_batched(batch: Batch, *, epsilon: float = PAPER_EPSILON, tol
         if not bool(active.any()):
             break
         largest = torch.zeros(b * t, dtype=r.dtype, device=r.device)
+        moving = (active[:, None] & valid).T.contiguous()        # (n, rows): which rows update node i
         for i in range(n):
-            gap = (r - r[:, i:i + 1]).clamp_(min=0.0)
+            gap = (r - r[:, i:i + 1]).clamp_(min=0.0)             # r_j − r_i where r_j > r_i, else 0
             influence = torch.linalg.vecdot(w[i], gap)
-            total_weight = torch.linalg.vecdot(w_abs[i], (gap > 0).to(r.dtype))
-            delta = torch.where(active & valid[:, i], influence / (total_weight + epsilon), zero)
+            total_weight = torch.linalg.vecdot(w_abs[i], gap.sign_())
+            delta = torch.where(moving[i], influence / (total_weight + epsilon), zero)
             r[:, i] = (r[:, i] + delta).clamp_(0.0, 1.0)
-            largest = torch.maximum(largest, delta.abs())
+            torch.maximum(largest, delta.abs(), out=largest)
         r = torch.where(active[:, None], _minmax(r, valid), r)
         iterations += active.long()
         done = active & (largest < tolerance)

@@ -200,8 +200,9 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
     table.check_ids(labels, str(label_path))
 
     area = int(min_area if min_area is not None else side.get("min_area", DEFAULT_MIN_AREA))
-    instance_map, class_ids, bboxes = components_per_class(labels, area)
-    objects = [SceneObject(id=i + 1, label=table.name(int(c)), bbox=b) for i, (c, b) in enumerate(zip(class_ids, bboxes))]
+    instance_map, class_ids, bboxes, areas = components_per_class(labels, area)
+    objects = [SceneObject(id=i + 1, label=table.name(int(c)), bbox=b, pixels=a)
+               for i, (c, b, a) in enumerate(zip(class_ids, bboxes, areas))]
     number = frame_number(folder, side)
     scene = Scene(
         scene_id=str(side.get("scene_id", folder.name)), width=w, height=h, objects=objects,
@@ -215,8 +216,9 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
 
 
 def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA
-                         ) -> tuple[np.ndarray, list[int], list[tuple[int, int, int, int]]]:
-    """Instance map (H×W int32) of the connected components of every class id > 0.
+                         ) -> tuple[np.ndarray, list[int], list[tuple[int, int, int, int]], list[int]]:
+    """Instance map (H×W int32), class ids, bboxes and areas of the connected components of
+    every class id > 0.
 
     Objects are ordered by class id, then by OpenCV's component order (raster scan); components
     below ``min_area`` pixels are left at 0. Each class is labelled only inside its bounding box.
@@ -229,6 +231,7 @@ def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA
     cols = np.bincount((ids * w + np.arange(w)[None, :]).ravel(), minlength=n_cls * w).reshape(n_cls, w)
     class_ids: list[int] = []
     bboxes: list[tuple[int, int, int, int]] = []
+    areas: list[int] = []
     for c in np.nonzero(rows.sum(axis=1))[0]:
         if c == 0:
             continue
@@ -246,5 +249,6 @@ def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA
         for k in keep:
             sx, sy, sw, sh = stats[k, :4]
             bboxes.append((int(x0 + sx), int(y0 + sy), int(x0 + sx + sw), int(y0 + sy + sh)))
+            areas.append(int(stats[k, cv2.CC_STAT_AREA]))
             class_ids.append(int(c))
-    return instance_map, class_ids, bboxes
+    return instance_map, class_ids, bboxes, areas

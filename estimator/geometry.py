@@ -125,12 +125,16 @@ def attach_geometry(scene: Scene) -> Scene:
         for o in scene.objects:
             o.depth_valid = o.centroid_m is not None
         return scene
-    pixels, bbox = object_stats(scene.instance_map, n)
+    if all(o.bbox is not None and o.pixels > 0 for o in scene.objects):
+        pixels, bbox = None, None   # the loader measured them already (connected components)
+    else:
+        pixels, bbox = object_stats(scene.instance_map, n)
     cents, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n)
     for i, o in enumerate(scene.objects):
-        o.pixels = int(pixels[i])
-        if o.bbox is None and pixels[i] > 0:
-            o.bbox = tuple(int(b) for b in bbox[i])
+        if pixels is not None:
+            o.pixels = int(pixels[i])
+            if o.bbox is None and pixels[i] > 0:
+                o.bbox = tuple(int(b) for b in bbox[i])
         if o.centroid_m is not None:
             o.depth_valid = True
         elif np.isfinite(cents[i, 2]):

@@ -14,8 +14,9 @@ import numpy as np
 
 from . import synthetic
 from .frames import components_per_class, load_frame_folder
-from .geometry import attach_geometry, object_centroids
+from .geometry import object_centroids
 from .nyu_mat import NyuLabeledFile, objects_from_maps
+from .sources import scene_from_arrays
 
 REAL_FRAME = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "nyu" / "frames" / "0001"
 
@@ -42,12 +43,17 @@ def main(argv: list[str]) -> None:
         rows.append((f"components per class, {what}", median_ms(lambda: components_per_class(labels))))
         rows.append(("centroids of all objects", median_ms(
             lambda: object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, len(scene.objects)))))
+        rows.append(("scene_from_arrays (components + stats + centroids)", median_ms(
+            lambda: scene_from_arrays(labels, names=scene.meta["label_set"], depth_m=scene.depth_m,
+                                      intrinsics=scene.intrinsics))))
         rows.append(("load_frame_folder incl. 3 PNG decodes", median_ms(lambda: load_frame_folder(frame_dir), 20)))
     frame = synthetic.demo_frames()[0]
     demo = synthetic.demo_scenes()[0]
     rows.append((f"objects from label+instance maps, demo 0001 ({len(demo.objects)} objects)",
                  median_ms(lambda: objects_from_maps(frame.labels, frame.instances))))
-    rows.append(("attach_geometry (stats + centroids), demo 0001", median_ms(lambda: attach_geometry(demo))))
+    names = synthetic.demo_names_by_id()
+    rows.append(("scene_from_arrays with NYU instances (pairs + stats + centroids), demo 0001", median_ms(
+        lambda: scene_from_arrays(frame.labels, instances=frame.instances, names=names, depth_m=frame.depth_m))))
     with tempfile.TemporaryDirectory() as tmp:
         path = synthetic.write_demo_mat(Path(tmp) / "demo.mat")
         with NyuLabeledFile(path) as f:

@@ -83,3 +83,46 @@ def load_scenes(source, frames=None, **options) -> Iterator[Scene]:
         return iter_frame_folders(source, wanted, **options)
     scenes = [source] if isinstance(source, Scene) else source
     return (s for i, s in enumerate(scenes, start=1) if wanted is None or i in wanted)
+
+
+def scene_from_arrays(labels, *, names, instances=None, depth_m=None, rgb=None, intrinsics=None,
+                      scene_id: str = "frame", min_area: int | None = None, meta: dict | None = None) -> Scene:
+    """One frame's arrays → Scene, without touching disk (the on-board path).
+
+    ``labels``: H×W class ids (0 = none); ``names``: ``nyu40``/``nyu13``, a names file, a
+    :class:`~estimator.classes.ClassTable` or a sequence (id k = ``names[k-1]``). With ``instances``
+    (H×W, NYU style) objects are the unique (label, instance) pairs; without, the connected
+    components per class (specks under ``min_area`` px dropped). ``depth_m`` in metres (0/NaN =
+    missing); ``intrinsics`` default to NYU RGB.
+    """
+    import numpy as np
+
+    from .classes import ClassTable, class_table
+    from .frames import DEFAULT_MIN_AREA, components_per_class
+    from .geometry import NYU_RGB, attach_geometry
+    from .nyu_mat import objects_from_maps
+    from .scene import SceneObject
+
+    labels = np.asarray(labels)
+    if labels.ndim != 2 or labels.dtype.kind not in "ui":
+        raise UserError(f"Scene {scene_id}: labels must be an H×W integer array, not {labels.dtype} {labels.shape}.")
+    h, w = labels.shape
+    for name, arr, shape in (("instances", instances, (h, w)), ("depth_m", depth_m, (h, w)), ("rgb", rgb, (h, w, 3))):
+        if arr is not None and np.shape(arr) != shape:
+            raise UserError(f"Scene {scene_id}: {name} is {np.shape(arr)} but labels are {labels.shape}; the sizes must match.")
+    table = names if isinstance(names, ClassTable) else (
+        class_table(names) if isinstance(names, str) else ClassTable("names", tuple(names)))
+    table.check_ids(labels, f"Scene {scene_id} labels")
+    if instances is not None:
+        instance_map, class_ids, _ = objects_from_maps(labels, np.asarray(instances))
+        objects = [SceneObject(id=k + 1, label=table.name(int(c))) for k, c in enumerate(class_ids)]
+    else:
+        instance_map, class_ids, bboxes, areas = components_per_class(
+            labels, DEFAULT_MIN_AREA if min_area is None else min_area)
+        objects = [SceneObject(id=k + 1, label=table.name(int(c)), bbox=b, pixels=a)
+                   for k, (c, b, a) in enumerate(zip(class_ids, bboxes, areas))]
+    depth = None if depth_m is None else np.asarray(depth_m, dtype=np.float32)
+    scene = Scene(scene_id=scene_id, width=w, height=h, objects=objects, instance_map=instance_map,
+                  rgb=rgb, depth_m=depth, intrinsics=intrinsics or NYU_RGB,
+                  meta={"source": "arrays", "class_ids": [int(c) for c in class_ids], **(meta or {})})
+    return attach_geometry(scene)

@@ -307,8 +307,15 @@ def demo_frames() -> list[LabeledFrame]:
 
 
 def demo_names() -> list[str]:
-    """Names for the ids in ``DEMO_CLASSES`` … as a compact table for the ``.mat``: see write_demo_mat."""
+    """The demo's class names in NYU-id order (the compact ``names`` cell of the demo ``.mat``)."""
     return sorted(DEMO_CLASSES, key=DEMO_CLASSES.get)
+
+
+def demo_names_by_id() -> list[str]:
+    """A names list indexed by NYU-894 id (id k = item k-1) for the demo's label maps; ids that
+    the demo does not use are named ``nyu894:<id>`` (the 894 names are not shipped)."""
+    by_id = {v: k for k, v in DEMO_CLASSES.items()}
+    return [by_id.get(k, f"nyu894:{k}") for k in range(1, max(by_id) + 1)]
 
 
 def _scene(room: DemoRoom, frame: LabeledFrame, number: int) -> Scene:

@@ -171,7 +171,7 @@ def roc_chart(curves: dict[str, dict]) -> bytes:
     ax.plot([0, 1], [0, 1], color="lightgrey", linestyle="--", linewidth=1)
     for name, curve in curves.items():
         auc = curve.get("auc")
-        ax.step(curve["fpr"], curve["tpr"], where="post",
+        ax.plot(curve["fpr"], curve["tpr"], marker="o", markersize=3,   # straight segments: ties count half
                 label=f"{name} (AUC {auc:.2f})" if auc is not None else name)
     ax.set_xlabel("false positive rate"); ax.set_ylabel("true positive rate")
     ax.set_xlim(0, 1); ax.set_ylim(0, 1.02)

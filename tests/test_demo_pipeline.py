@@ -34,7 +34,7 @@ def test_demo_on_generated_data(home):
     html = report.read_text()
     assert "Synthetic data." in html and "Evaluation against human annotation" in html
     assert html.count("data:image/png;base64,") == 2 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6
-    assert "towel" in html and "stove" in html
+    assert "towel" in html and "stove" in html and "shown without the RGB" not in html
     text = render(out)
     assert text.startswith("Note: this demo runs on SYNTHETIC data")
     assert text.splitlines()[-1] == f"Report: {report}"

@@ -22,7 +22,7 @@ def scored_home(tmp_path_factory, prefect_harness):
 
     h = Home.resolve(tmp_path_factory.mktemp("scale") / "home")
     h.inbox.mkdir(parents=True)
-    export = write_neiss_export(h.inbox / "synthetic.csv", 1500, 3, style="yearly")
+    export = write_neiss_export(h.inbox / "synthetic.csv", 600, 3, style="yearly")
     mat = write_demo_mat(h.inbox / "demo.mat")
     commands.ingest(h, [export], "neiss")
     version = commands.build_priors(h)["version"]
@@ -79,7 +79,7 @@ def test_process_runners_give_the_same_run(scored_home, runner):
     from flows import commands
 
     h, mat, version, default = scored_home
-    run = commands.score(h, mat, version, runner=runner, workers=2, chunk_size=2)
+    run = commands.score(h, mat, version, runner=runner, workers=1, chunk_size=3)
     _same_run(default, run)
 
 

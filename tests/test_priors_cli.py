@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from flows.cli import cli
-from test_priors_support import make_warehouse, write_vocabulary
+from test_priors_support import make_warehouse
 
 
 @pytest.fixture

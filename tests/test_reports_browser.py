@@ -44,7 +44,7 @@ def test_report_renders_in_headless_chromium(tmp_path, browser):
     assert "Household risk priors" in browser.title or "homerisk" in browser.title
     sizes = browser.execute_script(
         "return Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.naturalHeight, i.alt]);")
-    assert len(sizes) >= 8
+    assert len(sizes) == 2 + 1 + 1 + 3      # prior charts, confusion, ROC, three scenes
     broken = [alt for complete, w, h, alt in sizes if not (complete and w > 0 and h > 0)]
     assert not broken, f"pictures that did not load: {broken}"
     errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]

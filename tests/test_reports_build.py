@@ -59,3 +59,18 @@ def test_unknown_version_is_a_user_error(tmp_path):
     publish_fake_prior(tmp_path / "priors", FAKE_REPORTS)
     with pytest.raises(UserError, match="No prior version 'v404'"):
         write_report(tmp_path / "priors", "v404", tmp_path / "reports")
+
+
+def test_long_runs_show_twelve_scenes_and_name_a_foreign_prior(tmp_path):
+    from evaluation_fakes import write_fake_run
+
+    priors = tmp_path / "priors"
+    publish_fake_prior(priors, FAKE_REPORTS)
+    box = {"label": "knife", "box": (5, 5, 20, 20), "initial": {"cut": 0.5, "fire": 0.0, "fall": 0.0},
+           "final": {"cut": 0.6, "fire": 0.0, "fall": 0.0}}
+    run_dir = write_fake_run(tmp_path / "scores", {f"k{i:02d}": {"shape": (30, 40), "objects": [box]} for i in range(14)},
+                             modes=("paper",), prior_version="v-other")
+    html = write_report(priors, "latest", tmp_path / "reports", run_dir=run_dir).read_text()
+    assert "14 (12 shown)" in html and "Scene k11" in html and "Scene k12" not in html
+    assert "not this report&#39;s version" in html or "not this report's version" in html
+    assert "shown without the RGB" in html                     # the fake run's source cannot be reloaded

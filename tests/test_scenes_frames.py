@@ -52,7 +52,7 @@ def test_real_frame_1407_is_the_gupta_crop(nyu_frames):
 
 
 def components_mask(labels):
-    instance_map, _, _ = components_per_class(labels)
+    instance_map, _, _, _ = components_per_class(labels)
     return instance_map > 0
 
 

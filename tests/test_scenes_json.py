@@ -83,10 +83,13 @@ def test_size_from_the_rgb_image(tmp_path):
     ({"width": 8, "height": 6, "objects": [{"label": "cup", "centroid_m": [1, 2]}]}, "centroid_m must be"),
     ({"width": 8, "height": 6, "objects": [{"id": 1, "label": "a", "bbox": [0, 0, 1, 1]}, {"id": 1, "label": "b", "bbox": [0, 0, 1, 1]}]}, "unique"),
     ({"objects": []}, "neither width/height"),
+    ({"width": 8, "height": 6, "objects": [{"label": "cup", "mask_png": "nope.png"}]}, "does not exist"),
+    ({"width": 8, "height": 6, "objects": [{"label": "cup", "mask_png": "junk.png"}]}, "not a readable image"),
     ({"width": 8, "height": 6, "intrinsics": {"fx": 1}, "objects": []}, "intrinsics need"),
 ])
 def test_bad_scenes_are_refused_in_one_sentence(tmp_path, scene, match):
     cv2.imwrite(str(tmp_path / "d.png"), np.ones((4, 4), np.uint16))
+    (tmp_path / "junk.png").write_bytes(b"\x89PNG truncated")
     path = _write(tmp_path, [scene])
     with pytest.raises(UserError, match=match) as err:
         list(load_scenes(path))

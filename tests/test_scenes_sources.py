@@ -48,3 +48,25 @@ def test_bad_sources_are_refused(tmp_path):
     with pytest.raises(UserError, match="do not apply to a scene json"):
         load_scenes(js, depth="raw")
     assert list(load_scenes(js, depth=None)) == []
+
+
+def test_scene_from_arrays_components_and_instances():
+    import numpy as np
+
+    from estimator.sources import scene_from_arrays
+
+    labels = np.zeros((20, 30), np.uint16)
+    labels[2:10, 2:12] = 2
+    labels[12:18, 15:28] = 2
+    instances = np.zeros_like(labels, dtype=np.uint8)
+    instances[labels == 2] = 1
+    depth = np.full((20, 30), 2.0, np.float32)
+    by_cc = scene_from_arrays(labels, names=["stove", "towel"], depth_m=depth, min_area=1)
+    assert by_cc.labels == ["towel", "towel"] and all(o.depth_valid for o in by_cc.objects)
+    by_inst = scene_from_arrays(labels, names=["stove", "towel"], instances=instances, depth_m=depth)
+    assert by_inst.labels == ["towel"] and by_inst.objects[0].pixels == 80 + 78
+    assert scene_from_arrays(np.zeros((4, 4), np.uint8), names="nyu40").objects == []
+    with pytest.raises(UserError, match="sizes must match"):
+        scene_from_arrays(labels, names=["a", "b"], depth_m=depth[:-1])
+    with pytest.raises(UserError, match="class id 2"):
+        scene_from_arrays(labels, names=["a"])

@@ -37,24 +37,6 @@ def _decode_error(path: Path, encoding: str, err: UnicodeDecodeError, offset: in
                      "check the profile's encoding.")
 
 
-def check_utf8(path: Path) -> None:
-    """Raise a UserError naming the first byte and line that is not UTF-8."""
-    decoder = codecs.getincrementaldecoder("utf-8")("strict")
-    offset = lines = 0
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(CHUNK), b""):
-            try:
-                decoder.decode(chunk)
-            except UnicodeDecodeError as err:
-                raise _decode_error(path, "utf-8", err, offset, lines + chunk.count(b"\n", 0, err.start)) from None
-            offset += len(chunk)
-            lines += chunk.count(b"\n")
-        try:
-            decoder.decode(b"", final=True)
-        except UnicodeDecodeError as err:
-            raise _decode_error(path, "utf-8", err, offset, lines) from None
-
-
 def transcode(path: Path, encoding: str, out: Path) -> None:
     """Write ``path`` (in ``encoding``) to ``out`` as UTF-8, chunk by chunk; undecodable bytes are a UserError."""
     decoder = codecs.getincrementaldecoder(encoding)("strict")
@@ -125,8 +107,8 @@ def xlsx_to_csv(path: Path, out: Path) -> None:
 
 def read_header(path: Path, delimiter: str, quote: str) -> list[str]:
     """The header fields of a UTF-8 delimited file (BOM stripped)."""
-    with open(path, "r", encoding="utf-8-sig", newline="") as fh:
-        line = fh.readline()
+    with open(path, "rb") as fh:
+        line = fh.readline(1 << 20).decode("utf-8-sig")
     if not line.strip():
         return []
     options = {"delimiter": delimiter}
@@ -134,11 +116,14 @@ def read_header(path: Path, delimiter: str, quote: str) -> list[str]:
     return [h.strip() for h in next(csv.reader(io.StringIO(line), **options))]
 
 
-def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray], None]) -> int:
+def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray], None],
+                 check_utf8: bool = False) -> int:
     """Call ``sink(byte_offsets, line_numbers)`` for the non-blank data records, chunk by chunk.
 
-    The first record is the header. Returns the number of data records.
+    The first record is the header. With ``check_utf8`` the same pass raises a UserError at the
+    first byte that is not UTF-8. Returns the number of data records.
     """
+    decoder = codecs.getincrementaldecoder("utf-8")("strict") if check_utf8 else None
     qbyte = quote.encode()[0] if quote else None
     nl_seen = q_seen = 0                  # newlines / quotes in earlier chunks
     start = 0                             # byte offset where the current record began
@@ -149,6 +134,11 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
     base = 0
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(CHUNK), b""):
+            if decoder is not None:
+                try:
+                    decoder.decode(chunk)
+                except UnicodeDecodeError as err:
+                    raise _decode_error(path, "utf-8", err, base, nl_seen + chunk.count(b"\n", 0, err.start)) from None
             buf = np.frombuffer(chunk, dtype=np.uint8)
             nl = np.flatnonzero(buf == NL)
             if qbyte is not None:
@@ -183,6 +173,11 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
             nl_seen += len(nl)
             last_byte = int(buf[-1])
             base += len(chunk)
+    if decoder is not None:
+        try:
+            decoder.decode(b"", final=True)
+        except UnicodeDecodeError as err:
+            raise _decode_error(path, "utf-8", err, base, nl_seen) from None
     if base > start and not is_header:
         tail_is_blank = base - start == 1 and last_byte == CR
         if not tail_is_blank:

@@ -18,7 +18,7 @@ import pyarrow as pa
 
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
-from warehouse.files import check_utf8, read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
+from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
 from warehouse.profiles import Profile, Rule, load_profile
 from warehouse.sqlfiles import ident, read_sql, render
 
@@ -35,6 +35,7 @@ class Prepared:
     delimiter: str
     quote: str
     header: list[str]
+    check_utf8: bool = False          # not decoded yet: the record scan checks the encoding
 
 
 def ingest_files(db_path, files: Iterable, profile, *, codes=None,
@@ -104,12 +105,18 @@ def _prepare(path: Path, prof: Profile, workdir: Path) -> Prepared:
     else:
         delimiter, quote = prof.dialect(path)
         if codec_name(prof.encoding) in ("utf-8", "utf-8-sig"):
-            check_utf8(path)
-            out = path
-        else:
-            out = workdir / "utf8.csv"
-            transcode(path, prof.encoding, out)
-    return Prepared(out, delimiter, quote, read_header(out, delimiter, quote))
+            return Prepared(path, delimiter, quote, _header(path, delimiter, quote), check_utf8=True)
+        out = workdir / "utf8.csv"
+        transcode(path, prof.encoding, out)
+    return Prepared(out, delimiter, quote, _header(out, delimiter, quote))
+
+
+def _header(path: Path, delimiter: str, quote: str) -> list[str]:
+    try:
+        return read_header(path, delimiter, quote)
+    except UnicodeDecodeError as err:
+        raise UserError(f"File {path} is not valid utf-8 in its header (byte {err.start}); "
+                        "check the profile's encoding.") from None
 
 
 def codec_name(encoding: str) -> str:
@@ -218,7 +225,7 @@ def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
         con.unregister("record_chunk")
         seen[0] += n
 
-    return scan_records(prepared.csv, prepared.quote, sink)
+    return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8)
 
 
 def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],

@@ -1,0 +1,157 @@
+"""Measurements of the orchestration, printed as JSON (figures in docs/orchestration.md).
+
+``python -m flows.measure runners --scenes 192``: scenes per second of ``score`` on each runner
+(the demo's six synthetic NYU frames repeated into one labeled .mat; the same prior for all).
+``python -m flows.measure overhead``: what running through Prefect adds to a work command, in fresh
+processes: the plain core call, the flow on Prefect's temporary server, the flow on a running
+server (what a command pays while ``homerisk serve`` is up).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _big_mat(path: Path, scenes: int) -> Path:
+    """The demo's frames repeated to ``scenes`` frames, in the NYU labeled layout."""
+    import numpy as np
+    from estimator import synthetic
+    from estimator.nyu_mat import LabeledFrame, write_labeled_mat
+
+    names = synthetic.demo_names()
+    remap = np.zeros(max(synthetic.DEMO_CLASSES.values()) + 1, dtype=np.uint16)
+    for k, name in enumerate(names, start=1):
+        remap[synthetic.DEMO_CLASSES[name]] = k
+    base = synthetic.demo_frames()
+    frames = []
+    for i in range(scenes):
+        f = base[i % len(base)]
+        frames.append(LabeledFrame(rgb=f.rgb, depth_m=f.depth_m, labels=remap[f.labels], instances=f.instances,
+                                   raw_depth_m=f.raw_depth_m, scene=f"{f.scene}_{i}", scene_type=f.scene_type,
+                                   accel=f.accel, raw_depth_filename=f.raw_depth_filename,
+                                   raw_rgb_filename=f.raw_rgb_filename))
+    return write_labeled_mat(path, frames, names)
+
+
+def runners(scenes: int, chunk: int, workers: int, which: list[str]) -> dict:
+    from priors.build import build_priors
+    from warehouse.home import Home
+    from warehouse.ingest import ingest_files
+    from warehouse.synthetic import write_neiss_export
+
+    from flows import commands, runtime
+
+    root = Path(tempfile.mkdtemp(prefix="measure-runners-"))
+    h = Home.resolve(root / "home")
+    runtime.warm_up(h)
+    h.inbox.mkdir(parents=True)
+    export = write_neiss_export(h.inbox / "synthetic.csv", 3000, 0, style="yearly")
+    ingest_files(h.warehouse, [export], "neiss")
+    version = build_priors(h.warehouse, h.priors)["version"]
+    mat = _big_mat(h.inbox / f"demo{scenes}.mat", scenes)
+    runtime.wait_ready()
+    out = {"scenes": scenes, "chunk_size": chunk, "workers": workers, "cpus": os.cpu_count(), "runners": {}}
+    for runner in which:
+        started = time.perf_counter()
+        commands.score(h, mat, version, runner=None if runner == "default" else runner, workers=workers,
+                       chunk_size=chunk)
+        wall = time.perf_counter() - started
+        out["runners"][runner] = {"wall_s": round(wall, 2), "scenes_per_s": round(scenes / wall, 1)}
+    return out
+
+
+_SNIPPET = """
+import sys, time, json
+t0 = time.perf_counter()
+from warehouse.home import Home
+h = Home.resolve(sys.argv[1])
+mode = sys.argv[2]
+if mode == "plain":
+    from priors.build import build_priors
+    build_priors(h.warehouse, h.priors)
+else:
+    from flows import commands
+    commands.build_priors(h)
+print(json.dumps({"wall_s": time.perf_counter() - t0}))
+"""
+
+
+def overhead(repeats: int) -> dict:
+    """Wall time of ``priors build`` (an unchanged rebuild: the cheapest work command) per way of running."""
+    from priors.build import build_priors
+    from warehouse.home import Home
+    from warehouse.ingest import ingest_files
+    from warehouse.synthetic import write_neiss_export
+
+    from flows.cli.serve import start_server, stop_server
+    from flows.runtime import write_server_record
+
+    root = Path(tempfile.mkdtemp(prefix="measure-overhead-"))
+    h = Home.resolve(root / "home")
+    h.inbox.mkdir(parents=True)
+    ingest_files(h.warehouse, [write_neiss_export(h.inbox / "s.csv", 3000, 0, style="yearly")], "neiss")
+    build_priors(h.warehouse, h.priors)
+    env = dict(os.environ, PREFECT_HOME=str(h.prefect), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
+    env.pop("PREFECT_API_URL", None)
+
+    def timed(mode: str) -> list[float]:
+        runs = []
+        for _ in range(repeats):
+            p = subprocess.run([sys.executable, "-c", _SNIPPET, str(h.root), mode], capture_output=True, text=True,
+                               env=env, check=True)
+            runs.append(json.loads(p.stdout.strip().splitlines()[-1])["wall_s"])
+        return runs
+
+    result = {"command": "priors build (nothing new)", "repeats": repeats}
+    result["plain_s"] = timed("plain")
+    result["flow_temporary_server_s"] = timed("flow")
+    server, api_url = start_server(h.prefect, _free_port())
+    try:
+        write_server_record(h.prefect, api_url, server.pid)
+        result["flow_served_s"] = timed("flow")
+    finally:
+        stop_server(server)
+    for key in ("plain_s", "flow_temporary_server_s", "flow_served_s"):
+        result[key] = round(statistics.median(result[key]), 2)
+    result["added_temporary_s"] = round(result["flow_temporary_server_s"] - result["plain_s"], 2)
+    result["added_served_s"] = round(result["flow_served_s"] - result["plain_s"], 2)
+    return result
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m flows.measure")
+    sub = parser.add_subparsers(dest="what", required=True)
+    r = sub.add_parser("runners")
+    r.add_argument("--scenes", type=int, default=192)
+    r.add_argument("--chunk-size", type=int, default=32)
+    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--runners", default="default,threads,processes,dask")
+    o = sub.add_parser("overhead")
+    o.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
+    os.environ.setdefault("DO_NOT_TRACK", "1")
+    if args.what == "runners":
+        out = runners(args.scenes, args.chunk_size, args.workers, args.runners.split(","))
+    else:
+        out = overhead(args.repeats)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
