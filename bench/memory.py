@@ -2,15 +2,18 @@
 
 ``python -m bench.memory SUITE SIDE SIZE`` prepares the workload, notes the resident set,
 runs the side once and prints one JSON object: ``rss_before_mb`` (after imports and the
-workload's preparation), ``peak_rss_mb`` (the process's high-water mark, ``ru_maxrss``) and
+workload's preparation), ``peak_rss_mb`` (the process's high-water mark, ``VmHWM``) and
 ``added_mb`` (what running the side added on top of the preparation).
+
+``VmHWM`` rather than ``getrusage().ru_maxrss``: Linux carries ``ru_maxrss`` across fork and
+exec, so a child of a big parent would report the parent's size; ``VmHWM`` belongs to the
+child's own address space.
 """
 from __future__ import annotations
 
 import importlib
 import json
 import os
-import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -18,10 +21,13 @@ from pathlib import Path
 from bench import single_core
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as handle:
-        pages = int(handle.read().split()[1])
-    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+def _status_mb(field: str) -> float:
+    """A ``/proc/self/status`` memory field (``VmRSS``, ``VmHWM``) in MiB."""
+    with open("/proc/self/status") as handle:
+        for line in handle:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024
+    raise RuntimeError(f"/proc/self/status has no {field}")
 
 
 def measure(suite: str, side: str, size: str, timeout: float = 1800) -> dict:
@@ -45,9 +51,9 @@ def main(argv: list[str]) -> None:
     workload = suite.prepare(SIZES[size_name])
     try:
         run = workload.sides[side]
-        before = _rss_mb()
+        before = _status_mb("VmRSS")
         run()
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        peak = _status_mb("VmHWM")
     finally:
         workload.close()
     print(json.dumps({"rss_before_mb": round(before, 1), "peak_rss_mb": round(peak, 1),

@@ -23,6 +23,7 @@ import hashlib
 import json
 import math
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -128,10 +129,16 @@ class RunMode:
             return {k: data[k].astype(np.float32, copy=False) for k in data.files}
 
     def shape(self, scene_id: str) -> tuple[int, int]:
-        maps = self.maps(scene_id, "after")
-        if not maps:
-            raise UserError(f"Run folder {self.root} has no heatmap for scene {scene_id!r}.")
-        return next(iter(maps.values())).shape
+        """(H, W) of the scene's maps, from the first array's header (nothing decompressed beyond it)."""
+        path = self.final_dir / heatmap_name(scene_id)
+        try:
+            with zipfile.ZipFile(path) as archive, archive.open(archive.namelist()[0]) as member:
+                version = np.lib.format.read_magic(member)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape = read(member)[0]
+        except (OSError, IndexError, ValueError, zipfile.BadZipFile):
+            raise UserError(f"Run folder {self.root} has no readable heatmap for scene {scene_id!r} ({path.name}).") from None
+        return tuple(shape[:2])
 
 
 def _scene_row(mode: RunMode, ref, types, iou_threshold: float) -> dict:

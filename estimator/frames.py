@@ -121,7 +121,10 @@ def read_label_png(path: Path) -> np.ndarray:
 def depth_scale(path: Path, sidecar: dict) -> float:
     """Metres per depth unit: sidecar ``depth_scale_m``, else from the name (``_1e-4m``, ``_mm``)."""
     if "depth_scale_m" in sidecar:
-        return float(sidecar["depth_scale_m"])
+        value = sidecar["depth_scale_m"]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
+            raise UserError(f"depth_scale_m in {path.parent / SIDECAR} must be a positive number (metres per unit).")
+        return float(value)
     name = path.stem.lower()
     match = re.search(r"(\d+(?:\.\d+)?e-?\d+)m(?:$|_)", name)
     if match:
@@ -151,6 +154,22 @@ def _label_file(folder: Path, sidecar: dict, classes) -> tuple[Path, ClassTable]
     return path, class_table(folder / spec)
 
 
+def _sidecar_intrinsics(folder: Path, spec) -> Intrinsics:
+    try:
+        values = {k: float(spec[k]) for k in ("fx", "fy", "cx", "cy")}
+    except (KeyError, TypeError, ValueError):
+        raise UserError(f"{folder / SIDECAR}: intrinsics must give numbers fx, fy, cx and cy.") from None
+    if values["fx"] <= 0 or values["fy"] <= 0:
+        raise UserError(f"{folder / SIDECAR}: intrinsics fx and fy must be positive.")
+    return Intrinsics(**values)
+
+
+def _sidecar_offset(folder: Path, spec) -> tuple[int, int]:
+    if not (isinstance(spec, list) and len(spec) == 2 and all(isinstance(v, int) and v >= 0 for v in spec)):
+        raise UserError(f"{folder / SIDECAR}: crop_offset must be [x0, y0], two non-negative integers.")
+    return spec[0], spec[1]
+
+
 def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled",
                       min_area: int | None = None) -> Scene:
     """One frame folder → Scene with objects, instance map, metric depth and (cropped) intrinsics.
@@ -163,10 +182,12 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
         raise UserError(f"depth must be 'filled' or 'raw', not {depth!r}.")
     side = read_sidecar(folder)
     rgb_path = _find(folder, side, "rgb", lambda n: "rgb" in n or n in ("image.png", "color.png"))
-    if depth == "raw":
-        depth_path = _find(folder, side, "raw_depth", lambda n: "depth" in n and "raw" in n)
-    else:
-        depth_path = _find(folder, side, "depth", lambda n: "depth" in n and "raw" not in n)
+    raw_path = _find(folder, side, "raw_depth", lambda n: "depth" in n and "raw" in n)
+    depth_path = raw_path if depth == "raw" else _find(folder, side, "depth", lambda n: "depth" in n and "raw" not in n)
+    if depth == "raw" and raw_path is None:
+        raise UserError(f"{folder} has no raw depth PNG (*rawdepth*.png or raw_depth in {SIDECAR}).")
+    if depth_path is None and raw_path is not None:
+        depth, depth_path = "raw", raw_path    # only the raw depth is there: use it, holes and all
     label_path, table = _label_file(folder, side, classes)
 
     rgb = read_png(rgb_path, color=True) if rgb_path else None
@@ -183,9 +204,9 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
         raise UserError(f"{folder}: image sizes differ ({', '.join(f'{k} {v[1]}x{v[0]}' for k, v in shapes.items())}).")
     h, w = next(iter(shapes.values())) if shapes else labels.shape
 
-    intr = Intrinsics(**side["intrinsics"]) if "intrinsics" in side else NYU_RGB
+    intr = _sidecar_intrinsics(folder, side["intrinsics"]) if "intrinsics" in side else NYU_RGB
     if "crop_offset" in side:
-        x0, y0 = (int(v) for v in side["crop_offset"])
+        x0, y0 = _sidecar_offset(folder, side["crop_offset"])
     elif "intrinsics" not in side and (w, h) == (560, 425):
         x0, y0 = GUPTA_CROP   # the common NYU crop, recognised by its size
     else:
@@ -245,7 +266,7 @@ def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA
             continue
         remap = np.zeros(n, dtype=np.int32)   # background and specks → 0
         remap[keep] = np.arange(len(class_ids) + 1, len(class_ids) + 1 + keep.size, dtype=np.int32)
-        instance_map[y0:y1, x0:x1] += remap[cc]   # classes are disjoint, so this only fills class c
+        instance_map[y0:y1, x0:x1] += np.take(remap, cc)   # classes are disjoint: this fills class c only
         for k in keep:
             sx, sy, sw, sh = stats[k, :4]
             bboxes.append((int(x0 + sx), int(y0 + sy), int(x0 + sx + sw), int(y0 + sy + sh)))

@@ -103,13 +103,15 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     lo = (starts + (counts - 1) // 2)[has]
     hi = (starts + counts // 2)[has]
     grp = (np.nonzero(has)[0] + 1).astype(np.float64)
+    obj32 = obj.astype(np.float32)
     for axis, values in enumerate((xs, ys, z)):
         # groups [vmin + g*span, vmax + g*span] are disjoint, so one sort orders every object's values;
         # float32 keys while their ulp stays <= 61 µm (key < 1024), else float64
         span = float(values.max() - values.min()) + 1.0
-        dtype = np.float32 if (n_objects + 1) * span + abs(float(values.min())) < 1024 else np.float64
-        key = obj.astype(dtype)
-        key *= dtype(span)
+        if (n_objects + 1) * span + abs(float(values.min())) < 1024:
+            key = np.multiply(obj32, np.float32(span))
+        else:
+            key = obj.astype(np.float64) * span
         key += values
         key.sort()
         centroids[has, axis] = 0.5 * (key[lo].astype(np.float64) + key[hi]) - grp * span

@@ -73,13 +73,13 @@ def confusion(truth: Sequence[str], predicted: Sequence[str], labels: Sequence[s
 
 def centroid(heatmap: np.ndarray) -> tuple[float, float] | None:
     """Intensity-weighted centroid (x, y) in pixels; None for an all-zero map."""
-    m = np.asarray(heatmap, dtype=np.float64)
-    total = m.sum()
+    m = np.asarray(heatmap)
+    cols = m.sum(axis=0, dtype=np.float64)          # no full-size float64 copy of the map
+    total = cols.sum()
     if not np.isfinite(total) or total <= 0:
         return None
-    ys = np.arange(m.shape[0], dtype=np.float64)
-    xs = np.arange(m.shape[1], dtype=np.float64)
-    return float(m.sum(axis=0) @ xs / total), float(m.sum(axis=1) @ ys / total)
+    rows = m.sum(axis=1, dtype=np.float64)
+    return float(cols @ np.arange(m.shape[1]) / total), float(rows @ np.arange(m.shape[0]) / total)
 
 
 def squared_distance(a: tuple[float, float] | None, b: tuple[float, float] | None) -> float | None:

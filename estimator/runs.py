@@ -126,7 +126,7 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
                 t.objects += result.object_rows(mode)
                 t.scenes += result.scene_rows(mode)
                 t.edges += result.edge_rows(mode)
-        modes = modes or list(params.get("modes", []))
+        modes = modes or list((params or {}).get("modes", []))
         id_type = pa.int64() if all_ids_int else pa.string()
         n_objects = 0
         for mode in modes:

@@ -80,6 +80,8 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
             intr = Intrinsics(**{k: _number(intr_spec[k], k, where) for k in ("fx", "fy", "cx", "cy")})
         except (KeyError, TypeError):
             raise UserError(f"{where}: intrinsics need fx, fy, cx and cy.") from None
+        if intr.fx <= 0 or intr.fy <= 0:
+            raise UserError(f"{where}: intrinsics fx and fy must be positive.")
     else:
         intr = NYU_RGB
 
@@ -91,11 +93,14 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
     if "depth_png" in spec:
         if "depth_scale_m" not in spec:
             raise UserError(f"{where} gives depth_png but no depth_scale_m (metres per depth unit).")
+        scale = _number(spec["depth_scale_m"], "depth_scale_m", where)
+        if scale <= 0:
+            raise UserError(f"{where}: depth_scale_m must be positive (metres per depth unit).")
         raw = read_png(base / spec["depth_png"])
         if raw.ndim != 2:
             raise UserError(f"{where}: {spec['depth_png']} must be a single-channel depth PNG.")
         _same_size(raw, w, h, spec["depth_png"], where)
-        depth_m = raw.astype(np.float32) * np.float32(_number(spec["depth_scale_m"], "depth_scale_m", where))
+        depth_m = raw.astype(np.float32) * np.float32(scale)
 
     raw_objects = spec.get("objects", [])
     if not isinstance(raw_objects, list):

@@ -21,18 +21,23 @@ from .sources import scene_from_arrays
 REAL_FRAME = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "nyu" / "frames" / "0001"
 
 
-def median_ms(func, repeat: int = 50) -> float:
+def median_ms(func, repeat: int = 50) -> tuple[float, float]:
+    """Median wall time and median CPU time of this thread (robust to other jobs on the box), ms."""
     func()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         func()
-        times.append(time.perf_counter() - start)
-    return 1000.0 * float(np.median(times))
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.thread_time() - start_cpu)
+    return 1000.0 * float(np.median(wall)), 1000.0 * float(np.median(cpu))
 
 
 def main(argv: list[str]) -> None:
-    rows: list[tuple[str, float]] = []
+    import cv2
+
+    cv2.setNumThreads(1)   # one core, as on the robot budget of the issue
+    rows: list[tuple[str, tuple[float, float]]] = []
     frame_dir = Path(argv[0]) if argv else REAL_FRAME
     if frame_dir.is_dir():
         scene = load_frame_folder(frame_dir)
@@ -60,8 +65,9 @@ def main(argv: list[str]) -> None:
             rows.append(("NYU .mat frame: read (gzip) + objects + geometry", median_ms(lambda: f.frame(1), 20)))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"median of repeated calls; load average {load:.2f} on {os.cpu_count()} cores")
-    for name, ms in rows:
-        print(f"{ms:8.2f} ms  {name}")
+    print(f"{'wall ms':>8} {'cpu ms':>8}  step")
+    for name, (wall, cpu) in rows:
+        print(f"{wall:8.2f} {cpu:8.2f}  {name}")
 
 
 if __name__ == "__main__":

@@ -87,6 +87,7 @@ class SceneResult:
     modes: dict[str, ModeResult]
     meta: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)   # the Scorer's parameters (recorded in run.json)
+    centroids: np.ndarray | None = None          # objects × 3 metres (NaN: no valid depth)
 
     @property
     def primary(self) -> ModeResult:
@@ -103,14 +104,15 @@ class SceneResult:
         """One row per (object, type): the columns of ``objects.parquet`` (DESIGN §7)."""
         m = self._mode(mode)
         rows = []
+        cents = self.centroids if self.centroids is not None else np.full((len(self.objects), 3), np.nan)
         for k, obj in enumerate(self.objects):
-            x, y, z = obj.centroid_m if obj.centroid_m is not None else (None, None, None)
+            x, y, z = (_num(v) for v in cents[k])
             for a, name in enumerate(self.types):
                 rows.append({
                     "scene_id": self.scene_id, "object_id": obj.id, "label": obj.label, "accident_type": name,
                     "prior": _num(self.prior[k, a]), "risk_initial": _num(m.risk_initial[k, a]),
                     "risk_final": _num(m.risk_final[k, a]), "excluded": bool(self.excluded[k]),
-                    "exclusion_reason": self.reasons[k], "depth_valid": bool(obj.depth_valid),
+                    "exclusion_reason": self.reasons[k], "depth_valid": bool(np.isfinite(cents[k]).all()),
                     "x": x, "y": y, "z": z,
                 })
         return rows
@@ -212,6 +214,7 @@ class _Prepared:
     prior: np.ndarray
     excluded: np.ndarray
     reasons: list[str | None]
+    centroids: np.ndarray
 
 
 class Scorer:
@@ -259,12 +262,12 @@ class Scorer:
         return self._finish(prepared, {m: self._propagate_frame(prepared, m) for m in self.modes})
 
     # -- many frames -----------------------------------------------------------------------
-    def score_many(self, scenes: Iterable[Scene], *, backend: str = "auto", batch_size: int = 512,
+    def score_many(self, scenes: Iterable[Scene], *, backend: str = "auto", batch_size: int = 64,
                    device=None) -> list[SceneResult]:
         """Score many scenes, propagating each chunk of ``batch_size`` scenes in one batch."""
         return list(self.iter_score_many(scenes, backend=backend, batch_size=batch_size, device=device))
 
-    def iter_score_many(self, scenes: Iterable[Scene], *, backend: str = "auto", batch_size: int = 512,
+    def iter_score_many(self, scenes: Iterable[Scene], *, backend: str = "auto", batch_size: int = 64,
                         device=None) -> Iterator[SceneResult]:
         """Like :meth:`score_many`, yielding results chunk by chunk (for long runs)."""
         if backend not in BACKENDS:
@@ -306,10 +309,11 @@ class Scorer:
         labels = scene.labels
         status = [self.tables.is_excluded(label) for label in labels]
         excluded = np.array([s[0] for s in status], dtype=bool)
-        centroids = [o.centroid_m if (o.centroid_m is not None and o.depth_valid) else None for o in scene.objects]
-        graph = build_graph(labels, centroids, self.tables, excluded)
+        centroids = _centroids(scene)
+        graph = build_graph(labels, [c if np.isfinite(c).all() else None for c in centroids], self.tables, excluded)
         weights = {m: graph.weights(m) for m in self.modes}
-        return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status])
+        return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status],
+                         centroids)
 
     def _propagate_frame(self, p: _Prepared, mode: str):
         """(initial (n, T), final (n, T), iterations (T,), converged (T,)) for one scene."""
@@ -362,7 +366,7 @@ class Scorer:
             modes[mode] = ModeResult(mode, initial, final, np.asarray(iterations), np.asarray(converged, dtype=bool),
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
-                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params)
+                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids)
 
 
 def final_risks(result: SceneResult, mode: str, types: Sequence[str] | None = None) -> dict[str, list[float]]:
@@ -375,6 +379,25 @@ def heatmaps_after(result: SceneResult, mode: str, types: Sequence[str] | None =
     """The maps after propagation in ``mode``, per type."""
     m = result._mode(mode)
     return {a: m.heatmaps[a] for a in (types or result.types)}
+
+
+def _centroids(scene: Scene) -> np.ndarray:
+    """Objects × 3: ``centroid_m`` where given, else from the depth map (median of the mask's
+    valid back-projected pixels, ``estimator.geometry``), else NaN."""
+    n = len(scene.objects)
+    out = np.full((n, 3), np.nan)
+    missing = []
+    for k, obj in enumerate(scene.objects):
+        if obj.centroid_m is not None:
+            out[k] = obj.centroid_m
+        else:
+            missing.append(k)
+    if missing and scene.instance_map is not None and scene.depth_m is not None and scene.intrinsics is not None:
+        from estimator.geometry import object_centroids
+
+        computed, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n)
+        out[missing] = computed[missing]
+    return out
 
 
 def _boxes(scene: Scene, nodes: np.ndarray) -> tuple[list, bool]:

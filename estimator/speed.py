@@ -2,7 +2,8 @@
 
 Prints one JSON object: per-frame scoring (640×480, ~25 objects, 3 types) for a few Scorer
 configurations, and propagation of 1,000 scenes of 50 objects batched against per-scene loops.
-Figures are the median of repeated runs (and the best run), in milliseconds.
+Figures: median and best wall time, and median CPU time of the process (which a busy
+machine inflates less), in milliseconds; propagation figures in CPU seconds.
 """
 from __future__ import annotations
 
@@ -57,7 +58,8 @@ def synthetic_frame(prior: SyntheticPrior, objects: int = 25, seed: int = 0, wid
     inst = np.zeros((height, width), np.int32)
     objs = []
     for k in range(objects):
-        w, h = int(rng.integers(30, 160)), int(rng.integers(30, 160))
+        w = int(rng.integers(max(width // 20, 2), max(width // 4, 3)))
+        h = int(rng.integers(max(height // 16, 2), max(height // 3, 3)))
         x, y = int(rng.integers(0, width - w)), int(rng.integers(0, height - h))
         inst[y:y + h, x:x + w] = k + 1
         objs.append(SceneObject(id=k + 1, label=str(rng.choice(prior.labels)), bbox=(x, y, x + w, y + h),
@@ -69,21 +71,25 @@ def synthetic_frame(prior: SyntheticPrior, objects: int = 25, seed: int = 0, wid
 
 
 def _timed(func, repeats: int) -> dict:
+    """Median and best wall time, and median CPU time of this process (robust to a busy machine)."""
     func()
-    runs = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         func()
-        runs.append((time.perf_counter() - start) * 1e3)
-    return {"median_ms": round(statistics.median(runs), 3), "best_ms": round(min(runs), 3)}
+        wall.append((time.perf_counter() - start) * 1e3)
+        cpu.append((time.process_time() - start_cpu) * 1e3)
+    return {"median_ms": round(statistics.median(wall), 3), "best_ms": round(min(wall), 3),
+            "cpu_median_ms": round(statistics.median(cpu), 3)}
 
 
-def frame_timings(repeats: int = 30) -> dict:
+def frame_timings(repeats: int = 30, *, objects: int = 25, width: int = 640, height: int = 480,
+                  frames: int = 5) -> dict:
     """Per-frame ``Scorer.score`` for the robot's configuration and the run's default."""
     from estimator.scoring import Scorer
 
     prior = SyntheticPrior()
-    frames = [synthetic_frame(prior, 25, seed) for seed in range(5)]
+    frames = [synthetic_frame(prior, objects, seed, width, height) for seed in range(frames)]
     configs = {
         "damped, 3 maps after": dict(modes=("damped",), maps="final"),
         "paper, 3 maps after": dict(modes=("paper",), maps="final"),
@@ -110,22 +116,23 @@ def batched_timings(scenes: int = 1000, objects: int = 50, loop_sample: int = 20
     risks = [rng.uniform(0.02, 0.9, (objects, 3)) for _ in range(scenes)]
     weights = [rng.uniform(0, 0.6, (3, objects, objects)) * (1 - np.eye(objects)) for _ in range(scenes)]
     out = {"scenes": scenes, "objects": objects, "types": 3, "device": "cpu"}
+    clock = time.process_time   # CPU seconds of this (single-threaded) process
     for mode in ("paper", "damped"):
-        start = time.perf_counter()
+        start = clock()
         propagate_batched(mode, pad(risks, weights, device=torch.device("cpu")))
-        batched_s = time.perf_counter() - start
-        start = time.perf_counter()
+        batched_s = clock() - start
+        start = clock()
         for r, w in zip(risks[:loop_sample], weights[:loop_sample]):
             for a in range(3):
                 propagate(mode, r[:, a], w[a])
-        loop_s = (time.perf_counter() - start) * scenes / loop_sample
-        out[mode] = {"batched_s": round(batched_s, 3), "per_scene_loop_s": round(loop_s, 3),
+        loop_s = (clock() - start) * scenes / loop_sample
+        out[mode] = {"batched_cpu_s": round(batched_s, 3), "per_scene_loop_cpu_s": round(loop_s, 3),
                      "speedup": round(loop_s / batched_s, 1)}
     kernels.paper_kernel(np.ascontiguousarray(risks[0].T), weights[0], 1e-8, 1e-4, 100)
-    start = time.perf_counter()
+    start = clock()
     for r, w in zip(risks, weights):
         kernels.paper_kernel(np.ascontiguousarray(r.T), w, 1e-8, 1e-4, 100)
-    out["paper"]["compiled_kernel_loop_s"] = round(time.perf_counter() - start, 3)
+    out["paper"]["compiled_kernel_loop_cpu_s"] = round(clock() - start, 3)
     return out
 
 

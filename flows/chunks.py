@@ -4,16 +4,24 @@ The score flow streams scenes from ``estimator.sources.load_scenes`` once, pickl
 ``chunk_size`` of them into a staging folder beside the runs, and hands each chunk's *path* to a
 task (a thread, a process or a Dask worker: on a cluster the data home must be on storage the
 workers share). A chunk task loads the prior once per worker process, scores its scenes and writes
-their results next to the input; the flow then assembles them in scene order and writes the run,
-so the run is the same whatever the runner.
+them as a partial run with ``estimator.runs.write_run`` (compressing the heatmaps, the costliest
+step, in parallel); :func:`merge_runs` then moves the maps and concatenates the tables in scene
+order, so the run is the one the default runner writes.
 """
 from __future__ import annotations
 
 import functools
+import json
+import os
 import pickle
+import shutil
+from datetime import datetime, timezone
 from itertools import islice
 from pathlib import Path
 from typing import Iterable, Iterator
+
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 PICKLE = pickle.HIGHEST_PROTOCOL
 
@@ -59,25 +67,84 @@ def score_scenes(scorer, scenes: Iterable, batch: dict | None) -> list:
     return list(scorer.iter_score_many(scenes, **batch))
 
 
-def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: dict, batch: dict | None = None) -> str:
-    """Score one staged chunk; write ``….out.pkl`` (the list of results), drop the input, return its path."""
+def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: dict, batch: dict | None,
+                params: dict, source: str) -> str:
+    """Score one staged chunk and write it as a partial run (maps compressed in the worker, in
+    parallel); drop the input; return the partial run's folder."""
+    from estimator.runs import write_run
+
     chunk_path = Path(chunk_path)
     with open(chunk_path, "rb") as handle:
         scenes = pickle.load(handle)
     results = score_scenes(scorer_for(priors_dir, version, options), scenes, batch)
-    out = chunk_path.with_name(chunk_path.name.replace(".in.pkl", ".out.pkl"))
-    tmp = out.with_suffix(".tmp")
-    with open(tmp, "wb") as handle:
-        pickle.dump(results, handle, protocol=PICKLE)
-    tmp.replace(out)
+    part = write_run(chunk_path.parent / "parts", results, prior_version=version, params=params, source=source,
+                     run_id=chunk_path.name.replace(".in.pkl", ""))
     chunk_path.unlink()
-    return str(out)
+    return str(part)
 
 
-def collect(result_paths: Iterable[str | Path]) -> list:
-    """The results of all chunks, in chunk order."""
-    results = []
-    for path in sorted(result_paths, key=lambda p: Path(p).name):
-        with open(path, "rb") as handle:
-            results.extend(pickle.load(handle))
-    return results
+def _concat(tables: list[pa.Table]) -> pa.Table:
+    """Concatenate one table's parts; id columns that are integers in some parts and strings in
+    others become strings everywhere (as ``write_run`` does for a run with any string id)."""
+    names = tables[0].schema.names
+    for name in names:
+        kinds = {t.schema.field(name).type for t in tables}
+        if len(kinds) > 1:
+            tables = [t.set_column(t.schema.get_field_index(name), name, t[name].cast(pa.string())) for t in tables]
+    return pa.concat_tables(tables)
+
+
+def merge_runs(parts: list[str | Path], scores_dir: str | Path, run_id: str | None = None) -> Path:
+    """Merge partial runs (in order) into one run under ``scores_dir``, atomically; the parts are consumed.
+
+    Maps are moved (renamed), the Parquet tables concatenated, ``run.json`` recomputed: the result
+    is the run ``write_run`` would have written from all the scenes at once.
+    """
+    from estimator.runs import new_run_id
+
+    from warehouse.errors import UserError
+
+    parts = [Path(p) for p in parts]
+    metas = [json.loads((p / "run.json").read_text(encoding="utf-8")) for p in parts]
+    first = metas[0]
+    for meta in metas[1:]:
+        if any(meta[k] != first[k] for k in ("prior_version", "modes", "params")):
+            raise UserError(f"The chunk {meta['run']} was scored differently from {first['run']}.")
+    scene_ids = [sid for meta in metas for sid in meta["scene_ids"]]
+    seen: set[str] = set()
+    for sid in scene_ids:
+        if sid in seen:
+            raise UserError(f"Scene id {sid!r} occurs twice in one run; scene ids must be unique.")
+        seen.add(sid)
+    run_id = run_id or new_run_id()
+    scores_dir = Path(scores_dir)
+    final = scores_dir / run_id
+    staging = scores_dir / f".staging-{run_id}"
+    staging.mkdir(parents=True)
+    try:
+        tables: dict[Path, list[pa.Table]] = {}
+        for part in parts:
+            for path in sorted(part.rglob("*")):
+                rel = path.relative_to(part)
+                if path.is_dir() or rel == Path("run.json"):
+                    continue
+                if path.suffix == ".parquet":
+                    tables.setdefault(rel, []).append(pq.read_table(path))
+                else:
+                    (staging / rel).parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(path, staging / rel)
+        for rel, pieces in tables.items():
+            (staging / rel).parent.mkdir(parents=True, exist_ok=True)
+            pq.write_table(_concat(pieces), staging / rel)
+        objects = tables.get(Path("objects.parquet"))
+        n_objects = len({(s, o) for t in objects for s, o in zip(t["scene_id"].to_pylist(), t["object_id"].to_pylist())}) \
+            if objects else 0
+        meta = {**first, "run": run_id, "scenes": len(scene_ids), "objects": n_objects, "scene_ids": scene_ids,
+                "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        (staging / "run.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False, default=str) + "\n",
+                                          encoding="utf-8")
+        staging.rename(final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return final

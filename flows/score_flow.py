@@ -43,18 +43,25 @@ def score_all_task(source: str, frames, source_options: dict, priors_dir: str, v
 
 
 @task(name="score-chunk")
-def score_chunk_task(chunk_path: str, priors_dir: str, version: str, options: dict, batch: dict | None) -> str:
-    """Score one staged chunk of scenes; the path of its results."""
-    return chunks.score_chunk(chunk_path, priors_dir, version, options, batch)
+def score_chunk_task(chunk_path: str, priors_dir: str, version: str, options: dict, batch: dict | None,
+                     params: dict | None, source: str) -> str:
+    """Score one staged chunk of scenes into a partial run; its folder."""
+    return chunks.score_chunk(chunk_path, priors_dir, version, options, batch,
+                              _params(priors_dir, version, options, params), source)
 
 
-@task(name="write-run")
-def write_run_task(result_paths: list[str], scores_dir: str, priors_dir: str, version: str, options: dict,
-                   params: dict | None, source: str) -> str:
-    """Assemble the chunks' results in scene order and write the run folder."""
+@task(name="merge-run")
+def merge_run_task(parts: list[str], scores_dir: str) -> str:
+    """Merge the chunks' partial runs, in scene order, into the run folder."""
+    return str(chunks.merge_runs(parts, scores_dir))
+
+
+@task(name="write-empty-run")
+def empty_run_task(scores_dir: str, priors_dir: str, version: str, options: dict, params: dict | None,
+                   source: str) -> str:
     from estimator.runs import write_run
 
-    return str(write_run(scores_dir, chunks.collect(result_paths), prior_version=version, source=source,
+    return str(write_run(scores_dir, [], prior_version=version, source=source,
                          params=_params(priors_dir, version, options, params)))
 
 
@@ -90,10 +97,12 @@ def score_flow(home: str, source: str, prior: str = "latest", frames=None, sourc
         try:
             scenes = load_scenes(source, frames, **source_options)
             for path in chunks.stage_chunks(scenes, staging, chunk_size):  # scoring starts as chunks appear
-                futures.append(score_chunk_task.submit(str(path), str(h.priors), version, options, batch))
+                futures.append(score_chunk_task.submit(str(path), str(h.priors), version, options, batch,
+                                                       params, source))
             logger.info("scoring %d chunk(s) of up to %d scenes with the %s runner", len(futures), chunk_size, runner)
-            run_dir = write_run_task([f.result() for f in futures], str(h.scores), str(h.priors), version,
-                                     options, params, source)
+            parts = [f.result() for f in futures]
+            run_dir = (merge_run_task(parts, str(h.scores)) if parts else
+                       empty_run_task(str(h.scores), str(h.priors), version, options, params, source))
         finally:
             wait(futures)  # a failed chunk fails the flow only after the others have stopped
             shutil.rmtree(staging, ignore_errors=True)

@@ -72,8 +72,13 @@ def test_readme_refuses_a_readme_without_markers(smoke, tmp_path):
 
 
 def test_memory_of_one_side_in_its_own_process():
+    import numpy as np
+
     from bench import memory
 
+    ballast = np.ones(200 * 2**20 // 8)   # 200 MiB here must not show up in the child's peak
     figures = memory.measure("batched", "reference", "smoke", timeout=120)
+    assert ballast.sum() > 0
     assert "error" not in figures, figures
     assert figures["peak_rss_mb"] >= figures["rss_before_mb"] > 10
+    assert figures["peak_rss_mb"] < 150

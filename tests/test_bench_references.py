@@ -114,11 +114,40 @@ def test_interleave_alternates_and_takes_medians():
 
 
 def test_reference_heatmap_matches_the_project_heatmaps():
-    from estimator.heatmaps import heatmaps
+    from estimator.heatmaps import heatmap as project_heatmap
 
     rng = np.random.default_rng(5)
     scene = scenes.frame(rng, n_objects=9, width=120, height=90)
     risks = rng.uniform(0, 1, (len(scene.objects), 3))
-    theirs = heatmaps(scene.instance_map, risks, ["max"] * 3)
     for t in range(3):
-        np.testing.assert_allclose(heatmap.heatmap(scene.instance_map, risks[:, t]), theirs[t], atol=1e-5)
+        np.testing.assert_allclose(heatmap.heatmap(scene.instance_map, risks[:, t]),
+                                   project_heatmap(scene.instance_map, risks[:, t], "max"), atol=1e-5)
+
+
+def test_priors_pandas_equals_duckdb_on_the_generated_seed(monkeypatch, tmp_path):
+    """Without ../shared/data the seed is the demo generator's yearly-style export (profile
+    ``neiss``); the pandas tables still equal the project's, and the facts say where data came from."""
+    from bench.sizes import SIZES
+    from bench.suites import priors
+    from bench.workloads import neiss
+
+    monkeypatch.setattr(neiss, "SHARED_NEISS", tmp_path / "absent")
+    workload = priors.prepare(SIZES["smoke"])
+    try:
+        assert workload.facts["profile"] == "neiss" and "synthetic" in workload.facts["seed"]
+        agreement = priors.agreement(workload)
+    finally:
+        workload.close()
+    assert agreement["identical"], agreement["problems"]
+    assert agreement["object_rows"] > 0 and agreement["pair_rows"] > 0
+
+
+def test_resample_gives_new_unique_ids(tmp_path):
+    from bench.workloads import neiss
+
+    seed_csv = tmp_path / "seed.csv"
+    pd.DataFrame({"CPSC_Case_Number": ["1", "2", "x"], "Narrative": ["A", "B", "bad id"]}).to_csv(seed_csv, index=False)
+    out = neiss.resample(neiss.Seed(seed_csv, "neiss-decoded", None, "test"), 50, tmp_path / "out.csv")
+    rows = pd.read_csv(out, dtype=str)
+    assert len(rows) == 50 and rows["CPSC_Case_Number"].is_unique
+    assert set(rows["Narrative"]) <= {"A", "B"}

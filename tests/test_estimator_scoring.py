@@ -145,3 +145,20 @@ def test_bad_parameters_are_user_errors():
         Scorer(KITCHEN, threshold=2)
     with pytest.raises(UserError, match="heatmap"):
         Scorer(KITCHEN, maps="some")
+
+
+def test_centroids_come_from_depth_when_not_given():
+    from estimator.scene import Intrinsics
+
+    scene = kitchen_scene()
+    depth = np.full((60, 80), 2.0, np.float32)
+    depth[40:50, 60:70] = 0.0                            # the chair has no valid depth
+    scene.depth_m, scene.intrinsics = depth, Intrinsics(50.0, 50.0, 40.0, 30.0)
+    for obj in scene.objects:
+        obj.centroid_m = None
+    result = Scorer(KITCHEN, modes=("damped",)).score(scene)
+    assert np.isfinite(result.centroids[:2]).all() and result.centroids[0, 2] == pytest.approx(2.0)
+    assert np.isnan(result.centroids[2]).all()
+    rows = {r["object_id"]: r for r in result.object_rows() if r["accident_type"] == "fire"}
+    assert rows[1]["z"] == pytest.approx(2.0) and rows[3]["depth_valid"] is False and rows[3]["z"] is None
+    assert result.centroids[0, 0] < result.centroids[1, 0]   # the towel is right of the stove

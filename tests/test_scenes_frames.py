@@ -139,6 +139,10 @@ def test_empty_label_image_gives_an_empty_scene(tmp_path):
     ("unknown_key", "unknown key"),
     ("id_beyond_table", "class id 41"),
     ("label_size", "give crop_offset"),
+    ("bad_intrinsics", "intrinsics must give"),
+    ("bad_offset", "crop_offset must be"),
+    ("bad_scale", "positive number"),
+    ("no_raw", "no raw depth"),
 ])
 def test_bad_frame_folders_are_refused_in_one_sentence(tmp_path, case, match):
     folder = tmp_path / "f"
@@ -162,8 +166,16 @@ def test_bad_frame_folders_are_refused_in_one_sentence(tmp_path, case, match):
                      sidecar={"depth_scale_m": 0.001})
         cv2.imwrite(str(folder / "rgb.png"), np.zeros((10, 12, 3), np.uint8))
         cv2.imwrite(str(folder / "depth.png"), np.ones((10, 12), np.uint16))
+    elif case == "bad_intrinsics":
+        _write_frame(folder, labels=labels, label_name="label40.png", sidecar={"depth_scale_m": 0.001, "intrinsics": {"fx": 1}})
+    elif case == "bad_offset":
+        _write_frame(folder, labels=labels, label_name="label40.png", sidecar={"depth_scale_m": 0.001, "crop_offset": [1.5, 2]})
+    elif case == "bad_scale":
+        _write_frame(folder, labels=labels, label_name="label40.png", sidecar={"depth_scale_m": "mm"})
+    elif case == "no_raw":
+        _write_frame(folder, labels=labels, label_name="label40.png", sidecar={"depth_scale_m": 0.001})
     with pytest.raises(UserError, match=match) as err:
-        load_frame_folder(folder)
+        load_frame_folder(folder, depth="raw" if case == "no_raw" else "filled")
     assert "\n" not in str(err.value)
 
 

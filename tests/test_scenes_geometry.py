@@ -48,19 +48,20 @@ def test_centroid_is_the_median_of_valid_pixels_and_ignores_outliers_and_holes()
     assert np.isnan(cents[1]).all()
 
 
-def test_vectorised_centroids_match_a_per_object_loop():
+@pytest.mark.parametrize("n_present, tol", [(40, 1e-4), (300, 1e-6)])   # float32 keys, float64 keys
+def test_vectorised_centroids_match_a_per_object_loop(n_present, tol):
     rng = np.random.default_rng(7)
-    inst = rng.integers(0, 40, size=(60, 80)).astype(np.int32)
+    inst = rng.integers(0, n_present, size=(60, 80)).astype(np.int32)
     depth = rng.uniform(0.5, 9.0, size=(60, 80)).astype(np.float32)
     depth[rng.random((60, 80)) < 0.2] = 0.0
-    n = 45  # objects 40..45 have no pixels
+    n = n_present + 5  # the last objects have no pixels
     cents, valid = object_centroids(inst, depth, NYU_RGB, n)
     pts = back_project(depth, NYU_RGB)
     for k in range(1, n + 1):
         m = (inst == k) & (depth > 0)
         assert valid[k - 1] == m.sum()
         if m.any():
-            assert cents[k - 1] == pytest.approx(np.median(pts[m], axis=0), abs=1e-4)
+            assert cents[k - 1] == pytest.approx(np.median(pts[m], axis=0), abs=tol)
         else:
             assert np.isnan(cents[k - 1]).all()
 

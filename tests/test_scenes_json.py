@@ -83,6 +83,8 @@ def test_size_from_the_rgb_image(tmp_path):
     ({"width": 8, "height": 6, "objects": [{"label": "cup", "centroid_m": [1, 2]}]}, "centroid_m must be"),
     ({"width": 8, "height": 6, "objects": [{"id": 1, "label": "a", "bbox": [0, 0, 1, 1]}, {"id": 1, "label": "b", "bbox": [0, 0, 1, 1]}]}, "unique"),
     ({"objects": []}, "neither width/height"),
+    ({"width": 8, "height": 6, "depth_png": "d.png", "depth_scale_m": -1, "objects": []}, "must be positive"),
+    ({"width": 8, "height": 6, "intrinsics": {"fx": 0, "fy": 1, "cx": 0, "cy": 0}, "objects": []}, "must be positive"),
     ({"width": 8, "height": 6, "objects": [{"label": "cup", "mask_png": "nope.png"}]}, "does not exist"),
     ({"width": 8, "height": 6, "objects": [{"label": "cup", "mask_png": "junk.png"}]}, "not a readable image"),
     ({"width": 8, "height": 6, "intrinsics": {"fx": 1}, "objects": []}, "intrinsics need"),

@@ -147,7 +147,7 @@ def test_user_profile_for_an_unverified_header(tmp_path, db):
     profile.write_text('''
 name = "my-jikojoho"
 source = "jikojoho"
-encoding = "utf-8"
+encoding = "cp932"
 delimiter = ","
 types = ["cut", "fire", "fall"]
 [columns]
@@ -169,9 +169,9 @@ keywords = ["発火", "火災"]
 ''', encoding="utf-8")
     path = tmp_path / "export.csv"
     path.write_text("事故番号,発生日,商品名称,事故の内容\nA-1,2023/04/01,モバイルバッテリー,充電中に発火した\n"
-                    "A-2,2023/13/01,ヘアドライヤー,煙が出た\n", encoding="utf-8")
+                    "A-2,2023/13/01,ヘアドライヤー,煙が出た\n", encoding="cp932")
+    with pytest.raises(UserError, match="lacks the column"):
+        ingest_files(db, [path], "jikojoho")   # the shipped guess does not fit this export
     [batch] = ingest_files(db, [path], profile)
     assert (batch["rows_loaded"], batch["rows_rejected"], batch["source"]) == (1, 1, "jikojoho")
     assert query(db, "select report_id, accident_type from report_types") == [("A-1", "fire")]
-    with pytest.raises(UserError, match="lacks the column"):
-        ingest_files(db, [path], "jikojoho")   # the shipped guess does not fit this export

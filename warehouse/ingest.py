@@ -7,6 +7,7 @@ records start, in bounded memory.
 """
 from __future__ import annotations
 
+import codecs
 import os
 import tempfile
 from dataclasses import dataclass
@@ -14,12 +15,13 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 import duckdb
+import numpy as np
 import pyarrow as pa
 
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
-from warehouse.profiles import Profile, Rule, load_profile
+from warehouse.profiles import PROFILE_DIR, Profile, Rule, load_profile
 from warehouse.sqlfiles import ident, read_sql, render
 
 NEVER = r"[^\s\S]"                     # an RE2 pattern that matches nothing
@@ -84,15 +86,14 @@ def _load_code_table(con: duckdb.DuckDBPyConnection, path: Path | None) -> None:
         con.execute(read_sql("ingest/product_codes_empty.sql"))
         return
     try:
-        names = [r[0] for r in con.execute("describe select * from read_csv($p, all_varchar = true, header = true)",
-                                           {"p": str(path)}).fetchall()]
+        names = [r[0] for r in con.execute(read_sql("ingest/describe_csv.sql"), {"path": str(path)}).fetchall()]
     except duckdb.Error as err:
         raise UserError(f"Code table {path} cannot be read as CSV ({str(err).splitlines()[0]}).") from None
     missing = [c for c in CODE_TABLE_COLUMNS if c not in names]
     if missing:
         raise UserError(f"Code table {path} lacks the column(s) {', '.join(missing)} of the official NEISS_FMT table.")
     con.execute(read_sql("ingest/product_codes.sql"), {"path": str(path)})
-    if con.execute("select count(*) from product_codes").fetchone()[0] == 0:
+    if not con.execute("select exists (from product_codes)").fetchone()[0]:
         raise UserError(f"Code table {path} has no PROD (product) entries.")
 
 
@@ -120,8 +121,6 @@ def _header(path: Path, delimiter: str, quote: str) -> list[str]:
 
 
 def codec_name(encoding: str) -> str:
-    import codecs
-
     return codecs.lookup(encoding).name
 
 
@@ -184,8 +183,6 @@ def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) ->
 
 
 def _profile_label(prof: Profile) -> str:
-    from warehouse.profiles import PROFILE_DIR
-
     return prof.name if prof.path.parent == PROFILE_DIR else str(prof.path)
 
 
@@ -193,7 +190,7 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile) -> di
     sha = sha256_file(path)
     summary = {"file": str(path), "sha256": sha, "bytes": path.stat().st_size, "source": prof.source,
                "profile": _profile_label(prof)}
-    earlier = con.execute("select batch_id, loaded_at from batches where sha256 = $sha", {"sha": sha}).fetchone()
+    earlier = con.execute(read_sql("ingest/batch_by_sha.sql"), {"sha256": sha}).fetchone()
     if earlier:
         return {**summary, "rows_read": 0, "rows_loaded": 0, "rows_rejected": 0, "rows_duplicate": 0,
                 "products_without_code": 0, "skipped": True, "batch_id": earlier[0],
@@ -217,11 +214,9 @@ def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
 
     def sink(offsets, lines):
         n = len(offsets)
-        import numpy as np
-
         chunk = pa.table({"idx": np.arange(seen[0], seen[0] + n, dtype=np.int64), "byte_pos": offsets, "line_no": lines})
         con.register("record_chunk", chunk)
-        con.execute("insert into record_lines select * from record_chunk")
+        con.execute(read_sql("ingest/add_record_lines.sql"))
         con.unregister("record_chunk")
         seen[0] += n
 
@@ -265,7 +260,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         con.execute(read_sql("ingest/insert_types.sql"), {"source": prof.source})
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
         without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
-        con.execute("update batches set products_without_code = $n where batch_id = $b", {"n": without_code, "b": batch_id})
+        con.execute(read_sql("ingest/set_products_without_code.sql"), {"n": without_code, "batch_id": batch_id})
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "products_without_code": without_code, "skipped": False,
             "line_numbers_exact": scanned == rows_read}
@@ -273,12 +268,11 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
 
 def _checked_raw(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> None:
     """checked_raw(rec, raw): the raw text of the records that the checks refused, read from the file."""
-    rows = con.execute("select rec, byte_pos from classified where status = 'rejected' and byte_pos is not null "
-                       "order by rec").fetchall()
+    rows = con.execute(read_sql("ingest/rejected_offsets.sql")).fetchall()
     raws = read_records(prepared.csv, [r[1] for r in rows], prepared.quote)
     con.register("checked_raw_rows", pa.table({"rec": pa.array([r[0] for r in rows], pa.int64()),
                                                "raw": pa.array(raws, pa.string())}))
-    con.execute("create or replace temp table checked_raw as select * from checked_raw_rows")
+    con.execute(read_sql("ingest/checked_raw.sql"))
     con.unregister("checked_raw_rows")
 
 
@@ -287,7 +281,7 @@ def _rule_hits(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str])
     con.execute(read_sql("ingest/rule_hits.sql"))
     con.execute(read_sql("ingest/rules.sql"))
     for i, rule in enumerate(prof.rules, 1):
-        con.execute("insert into rules values ($i, $type, $rule)", {"i": i, "type": rule.type, "rule": rule.name})
+        con.execute(read_sql("ingest/add_rule.sql"), {"i": i, "type": rule.type, "rule": rule.name})
         _apply_rule(con, i, rule, _positions(fields, rule.columns))
 
 

@@ -3,13 +3,15 @@
     python -m warehouse.scale_check [--rows 250000,1000000] [--dir /tmp/homerisk-scale]
 
 For each size it writes (once) a yearly-style export with :func:`write_neiss_export`, then ingests it
-into a fresh warehouse in a child process and prints rows, seconds and the child's peak RSS.
+into a fresh warehouse in a child process and prints rows, wall seconds, the child's CPU seconds
+(user + system, all threads), the 1-minute load average (the box may be shared) and its peak RSS.
 Memory that does not grow with the file shows as (about) the same peak RSS for every size.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import shutil
 import subprocess
@@ -36,13 +38,16 @@ def measure(rows: int, folder: Path) -> dict:
     shutil.rmtree(home, ignore_errors=True)
     home.mkdir(parents=True)
     start = time.perf_counter()
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    before, cpu_before = usage.ru_maxrss, usage.ru_utime + usage.ru_stime
     done = subprocess.run([sys.executable, "-c", CHILD, str(home / "warehouse.duckdb"), str(export)],
                           capture_output=True, text=True, check=True)
     seconds = time.perf_counter() - start
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    peak_kib, cpu = usage.ru_maxrss, usage.ru_utime + usage.ru_stime - cpu_before
     batch = json.loads(done.stdout.strip().splitlines()[-1])
-    return {"rows": rows, "file_mib": round(export.stat().st_size / 2**20, 1), "seconds": round(seconds, 2),
+    return {"rows": rows, "file_mib": round(export.stat().st_size / 2**20, 1), "seconds": round(seconds, 2), "cpu_seconds": round(cpu, 2),
+            "load_average": round(os.getloadavg()[0], 1),
             "peak_rss_mib": round(max(peak_kib, before) / 1024, 1), "rows_read": batch["rows_read"],
             "rows_loaded": batch["rows_loaded"], "rows_rejected": batch["rows_rejected"],
             "rows_duplicate": batch["rows_duplicate"]}

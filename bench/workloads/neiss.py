@@ -26,7 +26,8 @@ class Seed:
 
 
 def seed(scratch: Path) -> Seed:
-    """The real 10,000-report NEISS sample if present, else a generated NEISS-style export."""
+    """The real 10,000-report NEISS sample if present (profile ``neiss-decoded`` with the
+    official code table), else a generated export in the yearly layout (profile ``neiss``)."""
     real = SHARED_NEISS / REAL_SAMPLE
     if real.exists():
         codes = SHARED_NEISS / CODES
@@ -35,9 +36,9 @@ def seed(scratch: Path) -> Seed:
     from warehouse.synthetic import write_neiss_export
 
     path = scratch / "seed_synthetic_neiss.csv"
-    write_neiss_export(path, n_reports=10_000, seed=20250101)
-    return Seed(path, "neiss-decoded", None,
-                "synthetic (the demo's generated NEISS-style export): ../shared/data is absent")
+    write_neiss_export(path, n_reports=10_000, seed=20250101, style="yearly", malformed=False)
+    return Seed(path, "neiss", None, "synthetic (the demo generator's NEISS yearly-style export, "
+                "10,000 reports): ../shared/data is absent")
 
 
 def resample(source: Seed, n_reports: int, out: Path, random_seed: int = 1) -> Path:

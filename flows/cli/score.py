@@ -50,6 +50,8 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, home, 
 
     modes = parse_modes(mode)
     wanted = parse_frames(frames)
+    if not 0.0 <= threshold <= 1.0:
+        raise UserError(f"--threshold {threshold} is outside [0, 1].")
     store = PriorStore(home.priors)
     version = store.resolve(prior)
     params = {"frames": frames, "depth": depth}
