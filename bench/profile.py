@@ -1,0 +1,135 @@
+"""Where the time goes, for a missed target: ``python -m bench.profile score|ingest|pandas``.
+
+``score``   cProfile of the project's scoring path on NYU-size frames (one core), per frame.
+``ingest``  the project's ingest + build on resampled NEISS reports, timed statement by statement.
+``pandas``  cProfile of the pandas reference on the same reports.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import dataclasses
+import io
+import pstats
+import sys
+import time
+
+from bench import single_core
+
+single_core.pin_environment()
+
+from bench.sizes import SIZES  # noqa: E402
+
+
+def _top(profile: cProfile.Profile, per: int, lines: int) -> str:
+    """The functions with the most own time, in ms per unit (frame / build)."""
+    stats = pstats.Stats(profile)
+    rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[:lines]
+    out = io.StringIO()
+    for (file, line, name), (_, calls, own, cumulative, _) in rows:
+        where = f"{file.rsplit('/', 2)[-2:][-1]}:{line}({name})" if line else name
+        out.write(f"  {1000 * own / per:9.2f} ms own {1000 * cumulative / per:9.2f} ms cum  {calls // per:5d}x  {where}\n")
+    return out.getvalue()
+
+
+def profile_score(frames: int, lines: int) -> str:
+    from bench.suites import score
+
+    single_core.pin_libraries()
+    workload = score.prepare(dataclasses.replace(SIZES["quick"], frames=frames))
+    try:
+        workload.sides["project"]()                      # compile, warm caches
+        start = time.perf_counter()
+        workload.sides["project"]()
+        per_frame = (time.perf_counter() - start) / frames
+        profile = cProfile.Profile()
+        profile.enable()
+        workload.sides["project"]()
+        profile.disable()
+    finally:
+        workload.close()
+    return f"scoring: {1000 * per_frame:.1f} ms per frame ({frames} frames, one core)\n" + _top(profile, frames, lines)
+
+
+class _TimedConnection:
+    """A DuckDB connection whose ``execute`` calls are timed by their SQL's first line."""
+
+    def __init__(self, con, timings: dict):
+        self._con, self._timings = con, timings
+
+    def execute(self, query, *args, **kwargs):
+        start = time.perf_counter()
+        result = self._con.execute(query, *args, **kwargs)
+        key = str(query).strip().splitlines()[0][:90]
+        self._timings[key] = self._timings.get(key, 0.0) + time.perf_counter() - start
+        return result
+
+    def __getattr__(self, name):
+        return getattr(self._con, name)
+
+
+def profile_ingest(reports: int, lines: int) -> str:
+    from bench.suites import scratch_dir
+    from bench.workloads import neiss
+    from priors.build import build_priors
+    from warehouse import ingest
+
+    scratch = scratch_dir("profile")
+    source = neiss.seed(scratch)
+    csv = neiss.resample(source, reports, scratch / "reports.csv")
+    timings: dict[str, float] = {}
+    connect = ingest.connect
+    ingest.connect = lambda *a, **k: _TimedConnection(connect(*a, **k), timings)
+    try:
+        start = time.perf_counter()
+        ingest.ingest_files(scratch / "w.duckdb", [csv], source.profile, codes=source.codes)
+        ingested = time.perf_counter()
+        build_priors(scratch / "w.duckdb", scratch / "priors")
+        built = time.perf_counter()
+    finally:
+        ingest.connect = connect
+        import shutil
+
+        shutil.rmtree(scratch, ignore_errors=True)
+    rows = sorted(timings.items(), key=lambda kv: -kv[1])[:lines]
+    text = [f"ingest {ingested - start:.2f} s + build {built - ingested:.2f} s on {reports:,} reports; "
+            "ingest statements by time:"]
+    text += [f"  {seconds:7.2f} s  {sql}" for sql, seconds in rows]
+    return "\n".join(text) + "\n"
+
+
+def profile_pandas(reports: int, lines: int) -> str:
+    from bench.suites import priors
+
+    workload = priors.prepare(dataclasses.replace(SIZES["quick"], reports=reports))
+    try:
+        profile = cProfile.Profile()
+        start = time.perf_counter()
+        profile.enable()
+        workload.sides["reference"]()
+        profile.disable()
+        seconds = time.perf_counter() - start
+    finally:
+        workload.close()
+    return f"pandas reference: {seconds:.2f} s on {reports:,} reports\n" + _top(profile, 1, lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.profile", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("what", choices=("score", "ingest", "pandas"))
+    parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--reports", type=int, default=100_000)
+    parser.add_argument("--lines", type=int, default=12)
+    args = parser.parse_args(argv)
+    if args.what == "score":
+        print(profile_score(args.frames, args.lines), end="")
+    elif args.what == "ingest":
+        print(profile_ingest(args.reports, args.lines), end="")
+    else:
+        print(profile_pandas(args.reports, args.lines), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
