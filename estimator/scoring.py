@@ -247,6 +247,8 @@ class Scorer:
         self.paper_params = {"epsilon": float(epsilon), "tolerance": float(tolerance), "max_iterations": int(max_iterations)}
         self.damped_params = {"kappa": float(kappa)}
         self._params = self.params
+        if "paper" in modes:   # compile (or load from numba's cache) now, not on the first frame
+            kernels.paper_kernel(np.zeros((1, 2)), np.zeros((1, 2, 2)), 1e-8, 1e-4, 1)
 
     @property
     def params(self) -> dict:

@@ -104,6 +104,27 @@ def frame_timings(repeats: int = 30, *, objects: int = 25, width: int = 640, hei
     return out
 
 
+def component_timings(repeats: int = 30) -> dict:
+    """The pieces of one frame (best of ``repeats``, ms): lookup, blur, each mode's propagation."""
+    from estimator import kernels
+    from estimator.graph import build_graph
+    from estimator.heatmaps import Canvas, smooth
+    from estimator.propagation import propagate_damped
+
+    prior = SyntheticPrior()
+    frame = synthetic_frame(prior, 25, 0)
+    canvas = Canvas(frame.instance_map, len(frame.objects))
+    values = np.random.default_rng(0).random(len(frame.objects))
+    painted = canvas.paint(values)
+    graph = build_graph(frame.labels, [o.centroid_m for o in frame.objects], prior)
+    risk, w_paper, w_damped = np.ascontiguousarray(graph.prior_risk.T), graph.weights("paper"), graph.weights("damped")
+    best = lambda f: _timed(f, repeats)["best_ms"]  # noqa: E731
+    return {"lookup_paint_ms": best(lambda: canvas.paint(values)), "gaussian_blur_ms": best(lambda: smooth(painted)),
+            "paper_kernel_3_types_ms": best(lambda: kernels.paper_kernel(risk, w_paper, 1e-8, 1e-4, 100)),
+            "damped_3_types_ms": best(lambda: [propagate_damped(risk[a], w_damped[a]) for a in range(3)]),
+            "graph_ms": best(lambda: build_graph(frame.labels, [o.centroid_m for o in frame.objects], prior))}
+
+
 def batched_timings(scenes: int = 1000, objects: int = 50, loop_sample: int = 20) -> dict:
     """Propagation of ``scenes`` graphs: batched torch vs loops (readable numpy, compiled kernel)."""
     import torch
@@ -146,6 +167,7 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
     result = {"threads": 1, "frame_640x480_25_objects": frame_timings(3 if args.quick else 30),
+              "frame_components_best": component_timings(3 if args.quick else 30),
               "propagation": batched_timings(100 if args.quick else 1000, 50, 5 if args.quick else 20)}
     print(json.dumps(result, indent=2))
 

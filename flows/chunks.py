@@ -60,11 +60,15 @@ def scorer_for(priors_dir, version: str, options: dict):
     return _scorer(str(priors_dir), version, freeze(options))
 
 
-def score_scenes(scorer, scenes: Iterable, batch: dict | None) -> list:
+def iter_scores(scorer, scenes: Iterable, batch: dict | None) -> Iterator:
     """``batch=None``: ``scorer.score`` scene by scene; else ``scorer.iter_score_many(scenes, **batch)``."""
     if batch is None:
-        return [scorer.score(scene) for scene in scenes]
-    return list(scorer.iter_score_many(scenes, **batch))
+        return (scorer.score(scene) for scene in scenes)
+    return scorer.iter_score_many(scenes, **batch)
+
+
+def score_scenes(scorer, scenes: Iterable, batch: dict | None) -> list:
+    return list(iter_scores(scorer, scenes, batch))
 
 
 def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: dict, batch: dict | None,

@@ -54,12 +54,14 @@ def report(home: Home, version: str = "latest", run_dir=None, **options) -> Path
 
 def score(home: Home, source, prior: str = "latest", frames=None, *, options: dict | None = None,
           source_options: dict | None = None, batch: dict | None = None, params: dict | None = None,
-          runner: str | RunnerSpec | None = None, workers: int | None = None, chunk_size: int | None = None) -> Path:
+          runner: str | RunnerSpec | None = None, workers: int | None = None, chunk_size: int | None = None,
+          run_source: str | None = None, progress=None) -> Path:
     """Score ``source`` through ``score`` on the chosen runner (see :mod:`flows.runners`); the run folder.
 
     ``options``: ``Scorer`` keywords; ``source_options``: ``load_scenes`` keywords; ``batch``: None to
     score scene by scene, else ``Scorer.iter_score_many`` keywords; ``params``: the run's parameters
-    (default: ``Scorer.params``).
+    (default: ``Scorer.params``); ``run_source``: the source as ``run.json`` records it;
+    ``progress(n)``: called per scored scene on the default runner.
     """
     spec = runner if isinstance(runner, RunnerSpec) else parse_runner(runner, workers)
     if chunk_size is not None and chunk_size < 1:
@@ -69,9 +71,14 @@ def score(home: Home, source, prior: str = "latest", frames=None, *, options: di
     from flows.score_flow import DEFAULT_CHUNK, score_flow
 
     chosen = score_flow.with_options(task_runner=task_runner(spec)) if spec.chunked else score_flow
-    return Path(runtime.run_flow(home, chosen, home=str(home.root), source=str(source), prior=prior, frames=frames,
-                                 source_options=source_options or {}, options=options or {}, batch=batch,
-                                 params=params, runner=spec.label(), chunk_size=chunk_size or DEFAULT_CHUNK))
+    runtime.progress_hook = progress
+    try:
+        return Path(runtime.run_flow(home, chosen, home=str(home.root), source=str(source), prior=prior,
+                                     frames=frames, source_options=source_options or {}, options=options or {},
+                                     batch=batch, params=params, runner=spec.label(),
+                                     chunk_size=chunk_size or DEFAULT_CHUNK, run_source=run_source))
+    finally:
+        runtime.progress_hook = None
 
 
 def fetch(home: Home, sources, into=None) -> list[dict]:

@@ -12,7 +12,8 @@ import uuid
 from prefect import flow, get_run_logger, task
 from prefect.futures import wait
 
-from flows import chunks
+from flows import chunks, runtime
+from warehouse.errors import UserError
 from warehouse.home import Home
 
 DEFAULT_CHUNK = 64
@@ -29,40 +30,45 @@ def _params(priors_dir: str, version: str, options: dict, params: dict | None) -
     return params if params is not None else chunks.scorer_for(priors_dir, version, options).params
 
 
+def _no_scene(source: str, frames) -> UserError:
+    return UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
+
+
 @task(name="score-scenes")
 def score_all_task(source: str, frames, source_options: dict, priors_dir: str, version: str, options: dict,
-                   batch: dict | None, scores_dir: str, params: dict | None) -> str:
-    """The default runner: load, score and write the run in one task; the run folder."""
+                   batch: dict | None, scores_dir: str, params: dict | None, run_source: str) -> str:
+    """The default runner: load, score and write the run in one task (streamed); the run folder."""
     from estimator.runs import write_run
     from estimator.sources import load_scenes
 
     scorer = chunks.scorer_for(priors_dir, version, options)
-    results = chunks.score_scenes(scorer, load_scenes(source, frames, **source_options), batch)
-    return str(write_run(scores_dir, results, prior_version=version, source=source,
+    scenes = load_scenes(source, frames, **source_options)
+    advance = runtime.progress_hook or (lambda n=1: None)
+
+    def results():
+        count = 0
+        for count, result in enumerate(chunks.iter_scores(scorer, scenes, batch), start=1):
+            advance()
+            yield result
+        if count == 0:  # refused before anything is published
+            raise _no_scene(source, frames)
+
+    return str(write_run(scores_dir, results(), prior_version=version, source=run_source,
                          params=_params(priors_dir, version, options, params)))
 
 
 @task(name="score-chunk")
 def score_chunk_task(chunk_path: str, priors_dir: str, version: str, options: dict, batch: dict | None,
-                     params: dict | None, source: str) -> str:
+                     params: dict | None, run_source: str) -> str:
     """Score one staged chunk of scenes into a partial run; its folder."""
     return chunks.score_chunk(chunk_path, priors_dir, version, options, batch,
-                              _params(priors_dir, version, options, params), source)
+                              _params(priors_dir, version, options, params), run_source)
 
 
 @task(name="merge-run")
 def merge_run_task(parts: list[str], scores_dir: str) -> str:
     """Merge the chunks' partial runs, in scene order, into the run folder."""
     return str(chunks.merge_runs(parts, scores_dir))
-
-
-@task(name="write-empty-run")
-def empty_run_task(scores_dir: str, priors_dir: str, version: str, options: dict, params: dict | None,
-                   source: str) -> str:
-    from estimator.runs import write_run
-
-    return str(write_run(scores_dir, [], prior_version=version, source=source,
-                         params=_params(priors_dir, version, options, params)))
 
 
 @task(name="publish-run-artifacts")
@@ -76,11 +82,12 @@ def run_artifacts_task(run_dir: str) -> None:
 @flow(name="score")
 def score_flow(home: str, source: str, prior: str = "latest", frames=None, source_options: dict | None = None,
                options: dict | None = None, batch: dict | None = None, params: dict | None = None,
-               runner: str = "default", chunk_size: int = DEFAULT_CHUNK) -> str:
+               runner: str = "default", chunk_size: int = DEFAULT_CHUNK, run_source: str | None = None) -> str:
     """Score ``source`` with prior ``prior``; returns the run folder. The caller picks the task runner.
 
     ``options``: ``Scorer`` keywords; ``source_options``: ``load_scenes`` keywords; ``batch``: None to
-    score scene by scene, else ``iter_score_many`` keywords; ``params``: the run's (default: the scorer's).
+    score scene by scene, else ``iter_score_many`` keywords; ``params``: the run's (default: the scorer's);
+    ``run_source``: the source as recorded in ``run.json`` (default: ``source``).
     """
     from estimator.sources import load_scenes
 
@@ -90,7 +97,7 @@ def score_flow(home: str, source: str, prior: str = "latest", frames=None, sourc
     version = resolve_task(str(h.priors), prior)
     if runner == "default":  # RunnerSpec.label() of the serial default
         run_dir = score_all_task(source, frames, source_options, str(h.priors), version, options, batch,
-                                 str(h.scores), params)
+                                 str(h.scores), params, run_source or source)
     else:
         staging = h.scores / f".chunks-{uuid.uuid4().hex[:12]}"
         futures = []
@@ -98,11 +105,11 @@ def score_flow(home: str, source: str, prior: str = "latest", frames=None, sourc
             scenes = load_scenes(source, frames, **source_options)
             for path in chunks.stage_chunks(scenes, staging, chunk_size):  # scoring starts as chunks appear
                 futures.append(score_chunk_task.submit(str(path), str(h.priors), version, options, batch,
-                                                       params, source))
+                                                       params, run_source or source))
             logger.info("scoring %d chunk(s) of up to %d scenes with the %s runner", len(futures), chunk_size, runner)
-            parts = [f.result() for f in futures]
-            run_dir = (merge_run_task(parts, str(h.scores)) if parts else
-                       empty_run_task(str(h.scores), str(h.priors), version, options, params, source))
+            if not futures:
+                raise _no_scene(source, frames)
+            run_dir = merge_run_task([f.result() for f in futures], str(h.scores))
         finally:
             wait(futures)  # a failed chunk fails the flow only after the others have stopped
             shutil.rmtree(staging, ignore_errors=True)

@@ -39,7 +39,7 @@ def test_batched_equals_per_scene(mode, seed, count, max_n):
     for b, expected in enumerate(per_scene(mode, risks, weights)):
         _, final = out.scene(b, len(expected))
         assert final.shape == expected.shape
-        assert np.max(np.abs(final - expected), initial=0.0) < 1e-9
+        assert np.max(np.abs(final - expected), initial=0.0) < 1e-7   # summation order, amplified by 100 sweeps
         assert np.all((final >= 0) & (final <= 1))
 
 

@@ -82,7 +82,8 @@ def test_compiled_kernel_matches_readable_paper(graph):
         np.ascontiguousarray(np.stack([risk, risk[::-1]])), np.stack([w, w.T]).copy(), 1e-8, 1e-4, 100)
     for a, (r, ww) in enumerate(((risk, w), (risk[::-1], w.T))):
         ref = propagate_paper(r, ww)
-        assert np.max(np.abs(final[a] - ref.final)) < 1e-12
+        # summation order differs (numpy sums pairwise); 100 sweeps amplify that to ~1e-10
+        assert np.max(np.abs(final[a] - ref.final)) < 1e-8
         assert np.max(np.abs(initial[a] - ref.initial)) < 1e-12
         assert iterations[a] == ref.iterations and converged[a] == ref.converged
 

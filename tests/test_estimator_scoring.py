@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from estimator.propagation import propagate
 from estimator.scene import Scene, SceneObject
@@ -118,7 +119,7 @@ def test_score_many_equals_score_for_every_backend():
         assert [r.scene_id for r in many] == [s.scene_id for s in scenes]
         for a, b in zip(single, many):
             for mode in scorer.modes:
-                np.testing.assert_allclose(a.modes[mode].risk_final, b.modes[mode].risk_final, atol=1e-9)
+                np.testing.assert_allclose(a.modes[mode].risk_final, b.modes[mode].risk_final, atol=1e-7)
                 for name in a.types:
                     np.testing.assert_allclose(a.modes[mode].heatmaps[name], b.modes[mode].heatmaps[name], atol=1e-6)
                 assert a.modes[mode].risky == b.modes[mode].risky
@@ -162,3 +163,22 @@ def test_centroids_come_from_depth_when_not_given():
     rows = {r["object_id"]: r for r in result.object_rows() if r["accident_type"] == "fire"}
     assert rows[1]["z"] == pytest.approx(2.0) and rows[3]["depth_valid"] is False and rows[3]["z"] is None
     assert result.centroids[0, 0] < result.centroids[1, 0]   # the towel is right of the stove
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(0, 10))
+def test_scored_risks_and_maps_stay_in_unit_interval_and_batched_agrees(seed, n):
+    rng = np.random.default_rng(seed)
+    scene = random_scene(rng, list(rng.choice(LABELS, size=n)), with_masks=bool(seed % 2))
+    scorer = Scorer(KITCHEN)
+    one, = scorer.score_many([scene], backend="torch")
+    ref = scorer.score(scene)
+    for mode in scorer.modes:
+        for r in (one, ref):
+            m = r.modes[mode]
+            finite = m.risk_final[~np.isnan(m.risk_final)]
+            assert np.all((finite >= 0) & (finite <= 1))
+            assert all(0 <= h.min() and h.max() <= 1 for h in m.heatmaps.values())
+        np.testing.assert_allclose(one.modes[mode].risk_final, ref.modes[mode].risk_final, atol=1e-7)
+        d = ref.modes["damped"]
+        assert np.all(np.nan_to_num(d.risk_final - d.risk_initial) >= -1e-15)

@@ -17,6 +17,8 @@ def test_timing_functions_on_a_small_workload():
     frames = speed.frame_timings(1, objects=6, width=80, height=60, frames=1)
     assert set(frames) >= {"damped, 3 maps after", "paper, 3 maps after"}
     assert all(v["best_ms"] > 0 for v in frames.values())
+    parts = speed.component_timings(1)
+    assert all(v >= 0 for v in parts.values()) and "gaussian_blur_ms" in parts
     batched = speed.batched_timings(20, 8, 2)
     assert batched["paper"]["batched_cpu_s"] > 0 and batched["damped"]["per_scene_loop_cpu_s"] > 0
     assert batched["paper"]["compiled_kernel_loop_cpu_s"] >= 0

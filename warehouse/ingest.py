@@ -25,7 +25,7 @@ from warehouse.profiles import PROFILE_DIR, Profile, Rule, load_profile
 from warehouse.sqlfiles import ident, read_sql, render
 
 NEVER = r"[^\s\S]"                     # an RE2 pattern that matches nothing
-MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "1GB")
+MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
 CODE_TABLE_COLUMNS = ("Format name", "Starting value for format", "Format value label")
 
 

@@ -41,7 +41,9 @@ def measure(rows: int, folder: Path) -> dict:
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     before, cpu_before = usage.ru_maxrss, usage.ru_utime + usage.ru_stime
     done = subprocess.run([sys.executable, "-c", CHILD, str(home / "warehouse.duckdb"), str(export)],
-                          capture_output=True, text=True, check=True)
+                          capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"ingest of {export} failed:\n{done.stderr[-2000:]}")
     seconds = time.perf_counter() - start
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     peak_kib, cpu = usage.ru_maxrss, usage.ru_utime + usage.ru_stime - cpu_before

@@ -6,8 +6,10 @@ ingest; here every step is a plain pandas operation, so that the two can be comp
 """
 from __future__ import annotations
 
+import csv
 import re
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -39,9 +41,9 @@ def read_export(path, profile, codes: dict[str, int] | None = None) -> dict[str,
     Rows without an id or with an unparseable date are dropped, and a repeated id is kept once
     (the first), as the warehouse does. ``codes`` maps upper-cased product labels to codes.
     """
-    delimiter, quote = profile.dialect(__import__("pathlib").Path(path))
+    delimiter, quote = profile.dialect(Path(path))
     frame = pd.read_csv(path, dtype=str, keep_default_na=False, sep=delimiter, encoding=profile.encoding,
-                        quoting=3 if quote == "" else 0, quotechar=quote or '"')
+                        quoting=csv.QUOTE_NONE if quote == "" else csv.QUOTE_MINIMAL, quotechar=quote or '"')
     ids = _column(frame, profile, profile.id_column).str.strip()
     keep = (ids != "").to_numpy().copy()
     if profile.date_column:
@@ -98,8 +100,9 @@ def _types(frame, ids, narrative, profile) -> pd.DataFrame:
                 for word in rule.values:
                     hit |= text.str.contains(word, regex=False).to_numpy()
             else:
-                # pattern strings (not compiled objects), so pandas hands them to Arrow's RE2,
-                # the engine DuckDB uses too; "(?i)" is the case-insensitive flag in both
+                # plain pattern strings, the pandas idiom: pandas runs them with Arrow's RE2 (the
+                # engine DuckDB uses) where that is safe, else with Python's re — which it does
+                # for the NEISS fall rules, since they use \s; "(?i)" means the same in both
                 inline = "" if rule.case_sensitive else "(?i)"
                 text = values
                 if rule.unless:

@@ -59,7 +59,8 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, home, 
         from flows import commands
 
         run_dir = commands.score(home, source, version, wanted, options={"modes": list(modes), "threshold": threshold},
-                                 params=params, runner=runner, workers=workers)
+                                 source_options={"depth": depth} if depth else None, batch={}, params=params,
+                                 runner=runner, workers=workers, run_source=str(Path(source).resolve()))
     else:
         scorer = Scorer(store.load(version), modes=modes, threshold=threshold)
         scenes = load_scenes(source, wanted, depth=depth)

@@ -1,5 +1,8 @@
 -- The warehouse schema (DESIGN §3). Idempotent: run on every connect.
--- Grain of each table is stated above it.
+-- Grain of each table is stated above it. The report tables carry no PRIMARY KEY: DuckDB keeps
+-- such indexes in memory, so they would make memory grow with the warehouse and slow bulk loads
+-- several-fold. Their keys are unique by construction: ingest (the only writer, under the lock
+-- file beside the database) loads a (source, report_id) only when it is not there yet.
 
 -- one row per ingested file (a batch); sha256 is unique: the same file is never loaded twice
 CREATE SEQUENCE IF NOT EXISTS batch_ids START 1;
@@ -18,34 +21,32 @@ CREATE TABLE IF NOT EXISTS batches (
     loaded_at       TIMESTAMP NOT NULL
 );
 
--- one row per accident report, unique per source
+-- one row per accident report; key (source, report_id)
 CREATE TABLE IF NOT EXISTS reports (
     source      VARCHAR NOT NULL,
     report_id   VARCHAR NOT NULL,
     batch_id    INTEGER NOT NULL,
     line_no     BIGINT NOT NULL,           -- 1-based physical line of the record in its file (header = 1)
     report_date DATE,
-    narrative   VARCHAR,                   -- the free-text columns joined with ' | '
-    PRIMARY KEY (source, report_id)
+    narrative   VARCHAR                    -- the free-text columns joined with ' | '
 );
 
--- one row per (report, product position); position 1..3 for NEISS
+-- one row per (report, product position); key (source, report_id, position); position 1..3 for NEISS
 CREATE TABLE IF NOT EXISTS report_products (
     source       VARCHAR NOT NULL,
     report_id    VARCHAR NOT NULL,
     position     SMALLINT NOT NULL,
     product_code INTEGER,                  -- null where the source gives only a name
-    product_name VARCHAR,                  -- null where the source gives only a code
-    PRIMARY KEY (source, report_id, position)
+    product_name VARCHAR                   -- null where the source gives only a code
 );
 
--- one row per (report, accident type) that a profile rule assigned; a report may have none
+-- one row per (report, accident type) that a profile rule assigned; key (source, report_id,
+-- accident_type); a report may have none
 CREATE TABLE IF NOT EXISTS report_types (
     source        VARCHAR NOT NULL,
     report_id     VARCHAR NOT NULL,
     accident_type VARCHAR NOT NULL,
-    rule          VARCHAR NOT NULL,        -- which rule fired first, e.g. 'diagnosis in (50,59,63)'
-    PRIMARY KEY (source, report_id, accident_type)
+    rule          VARCHAR NOT NULL         -- which rule fired first, e.g. 'diagnosis in (50,59,63)'
 );
 
 -- one row per rejected input row
