@@ -25,6 +25,7 @@ def ingest(home: Home, files, profile: str, *, progress=None, **options) -> list
     ``profile`` is a profile name or a ``.toml`` path (a parameter of the recorded run, so not an object).
     """
     _prepare(home)
+    import warehouse.ingest  # noqa: F401  (imported while Prefect's server starts)
     from flows.ingest_flow import ingest_flow
 
     runtime.progress_hook = progress
@@ -38,6 +39,7 @@ def ingest(home: Home, files, profile: str, *, progress=None, **options) -> list
 def build_priors(home: Home, **params) -> dict:
     """``priors.build.build_priors`` through ``build-priors``; ``version, published, objects, pairs``."""
     _prepare(home)
+    import priors.build  # noqa: F401
     from flows.priors_flow import build_priors_flow
 
     return runtime.run_flow(home, build_priors_flow, home=str(home.root), params=params)
@@ -46,6 +48,7 @@ def build_priors(home: Home, **params) -> dict:
 def report(home: Home, version: str = "latest", run_dir=None, **options) -> Path:
     """``reports.build.write_report`` through ``report`` (``options``: its other keywords); ``index.html``."""
     _prepare(home)
+    import reports.build  # noqa: F401
     from flows.report_flow import report_flow
 
     return Path(runtime.run_flow(home, report_flow, home=str(home.root), version=version,
@@ -67,6 +70,8 @@ def score(home: Home, source, prior: str = "latest", frames=None, *, options: di
     if chunk_size is not None and chunk_size < 1:
         raise UserError(f"--chunk-size {chunk_size} must be at least 1.")
     _prepare(home)
+    import estimator.runs  # noqa: F401
+    import estimator.scoring  # noqa: F401
     from flows.runners import task_runner
     from flows.score_flow import DEFAULT_CHUNK, score_flow
 

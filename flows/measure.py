@@ -61,7 +61,7 @@ def runners(scenes: int, chunk: int, workers: int, which: list[str]) -> dict:
     for runner in which:
         started = time.perf_counter()
         commands.score(h, mat, version, runner=None if runner == "default" else runner, workers=workers,
-                       chunk_size=chunk)
+                       chunk_size=chunk, batch={})  # batched propagation, as `homerisk score` does
         wall = time.perf_counter() - started
         out["runners"][runner] = {"wall_s": round(wall, 2), "scenes_per_s": round(scenes / wall, 1)}
     return out

@@ -16,17 +16,9 @@ def report_task(priors_dir: str, version: str, reports_dir: str, run_dir: str | 
     return str(path)
 
 
-@task(name="resolve-version")
-def resolve_task(priors_dir: str, version: str) -> str:
-    from priors.store import PriorStore
-
-    return PriorStore(priors_dir).resolve(version)
-
-
 @flow(name="report")
 def report_flow(home: str, version: str = "latest", run_dir: str | None = None, options: dict | None = None) -> str:
-    """Resolve ``version`` (``latest`` or an id) and write ``$HOME/reports/<V>/``."""
+    """Write ``$HOME/reports/<V>/`` for ``version`` (an id or ``latest``, resolved by the report builder)."""
     h = Home.resolve(home)
-    resolved = resolve_task(str(h.priors), version)
-    return report_task(str(h.priors), resolved, str(h.reports), run_dir, options)
+    return report_task(str(h.priors), version, str(h.reports), run_dir, options)
 

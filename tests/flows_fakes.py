@@ -103,6 +103,7 @@ FAIL_REPORT = {"on": False}
 def write_report(priors_dir, version, reports_dir, *, run_dir=None):
     if FAIL_REPORT["on"]:
         raise RuntimeError("template missing")
+    version = PriorStore(priors_dir).resolve(version)
     path = Path(reports_dir) / version / "index.html"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(f"<html>{version}</html>")

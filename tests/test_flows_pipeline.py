@@ -115,3 +115,38 @@ def test_build_flow_publishes_artifacts_only_for_a_new_version(fake_core, home):
     assert run_build(h, k=2.0)["published"] is False
     assert len(_artifacts("prior-version")) == before + 1
     assert run_report(h, "latest") == h.reports / built["version"] / "index.html"
+
+
+def test_rebuild_fetches_the_configured_sources_first(fake_core, home):
+    import threading
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    from flows.rebuild_flow import rebuild_flow
+
+    served = home / "served"
+    served.mkdir()
+    (served / "export_2024.csv").write_text("a,b\n1,2\n3,4\n5,6\n")
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, directory=str(served), **kwargs)
+
+        def log_message(self, *args):
+            pass
+
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    thread = threading.Thread(target=httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
+    thread.start()
+    try:
+        url = f"http://127.0.0.1:{httpd.server_address[1]}/export_2024.csv"
+        (home / "homerisk.toml").write_text(f'[rebuild]\nsources = ["{url}"]\n'
+                                            '[rebuild.profiles]\n"export_*.csv" = "nite"\n')
+        first = rebuild_flow(home=str(home))
+        assert [f["path"] for f in first["fetched"]] == [str(home / "inbox" / "export_2024.csv")]
+        assert [(b["profile"], b["rows_loaded"]) for b in first["batches"]] == [("nite", 3)]
+        assert first["published"] is True
+        again = rebuild_flow(home=str(home))
+        assert again["fetched"][0]["skipped"] is True and again["published"] is False
+    finally:
+        httpd.shutdown()
+        httpd.server_close()

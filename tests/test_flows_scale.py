@@ -26,7 +26,7 @@ def scored_home(tmp_path_factory, prefect_harness):
     mat = write_demo_mat(h.inbox / "demo.mat")
     commands.ingest(h, [export], "neiss")
     version = commands.build_priors(h)["version"]
-    default = commands.score(h, mat, "latest")
+    default = commands.score(h, mat, "latest", batch={})  # batched propagation, as `homerisk score` does
     return h, mat, version, default
 
 
@@ -56,7 +56,7 @@ def test_threads_runner_in_small_chunks_gives_the_same_run(scored_home):
     from flows import commands
 
     h, mat, version, default = scored_home
-    run = commands.score(h, mat, version, runner="threads", workers=2, chunk_size=1)
+    run = commands.score(h, mat, version, runner="threads", workers=2, chunk_size=1, batch={})
     _same_run(default, run)
     assert not list(h.scores.glob(".chunks-*"))
 
@@ -69,7 +69,7 @@ def test_dask_runner_on_an_existing_cluster_gives_the_same_run(scored_home):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
                                   dashboard_address=None) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1")
-        run = commands.score(h, mat, version, runner=f"dask={cluster.scheduler_address}", chunk_size=2)
+        run = commands.score(h, mat, version, runner=f"dask={cluster.scheduler_address}", chunk_size=2, batch={})
     _same_run(default, run)
 
 
@@ -79,7 +79,7 @@ def test_process_runners_give_the_same_run(scored_home, runner):
     from flows import commands
 
     h, mat, version, default = scored_home
-    run = commands.score(h, mat, version, runner=runner, workers=1, chunk_size=3)
+    run = commands.score(h, mat, version, runner=runner, workers=1, chunk_size=3, batch={})
     _same_run(default, run)
 
 
@@ -91,3 +91,24 @@ def test_a_bad_runner_or_chunk_size_is_a_user_error(scored_home):
     for kwargs in ({"runner": "spark"}, {"runner": "threads=tcp://x:1"}, {"runner": "threads", "chunk_size": 0}):
         with pytest.raises(UserError):
             commands.score(h, mat, version, **kwargs)
+
+
+def test_scene_by_scene_scoring_gives_the_same_run(scored_home):
+    from flows import commands
+
+    h, mat, version, default = scored_home
+    _same_run(default, commands.score(h, mat, version, runner="threads", chunk_size=4, batch=None))
+
+
+def test_no_scene_is_a_user_error_on_every_runner(scored_home):
+    from flows import commands
+    from warehouse.errors import UserError
+
+    h, mat, version, _ = scored_home
+    empty = h.root / "empty.json"
+    empty.write_text('{"scenes": []}')
+    before = sorted(h.scores.iterdir())
+    for runner in (None, "threads"):
+        with pytest.raises(UserError, match=r"^No scene was found in .*empty.json.$"):
+            commands.score(h, empty, version, runner=runner, batch={})
+    assert sorted(h.scores.iterdir()) == before

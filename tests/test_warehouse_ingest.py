@@ -170,6 +170,14 @@ def test_unknown_profile_is_refused(tmp_path, db):
     assert not db.exists()
 
 
+def test_refused_first_ingest_leaves_no_warehouse(tmp_path, db):
+    empty = tmp_path / "header_only.csv"
+    write_rows(empty, [])
+    with pytest.raises(UserError, match="no data rows"):
+        ingest_files(db, [empty], "neiss")
+    assert not db.exists()
+
+
 def test_missing_file_is_refused(tmp_path, db):
     with pytest.raises(UserError, match="does not exist"):
         ingest_files(db, [tmp_path / "nope.csv"], "neiss")

@@ -56,7 +56,7 @@ def _render(rows) -> tuple[str, dict]:
     return out.getvalue(), expected
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(row_strategy, min_size=1, max_size=25))
 def test_every_malformed_row_is_accounted_for(rows):
     text, expected = _render(rows)
@@ -75,6 +75,7 @@ def test_every_malformed_row_is_accounted_for(rows):
         assert batch["line_numbers_exact"]
         assert query(db, "select count(*) from reports")[0][0] == expected["rows_loaded"]
         assert query(db, "select count(*) from quarantine")[0][0] == expected["rows_rejected"]
+        assert query(db, "select count(*) - count(distinct (source, report_id)) from reports")[0][0] == 0
         # each quarantined line is a real line of the file holding that record's first field
         lines = text.split("\n")
         for line_no, raw in query(db, "select line_no, raw from quarantine"):

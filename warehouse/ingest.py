@@ -58,8 +58,10 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
     codes_path = Path(codes) if codes else None
     if codes_path is not None and not codes_path.is_file():
         raise UserError(f"Code table {codes_path} does not exist.")
-    results = []
+    results: list[dict] = []
+    db_path = Path(db_path)
     with write_lock(db_path, lock_timeout):
+        created = not db_path.exists()
         con = connect(db_path, memory_limit=MEMORY_LIMIT)
         try:
             _load_code_table(con, codes_path)
@@ -67,8 +69,13 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
                 results.append(_ingest_one(con, path, prof))
                 if progress:
                     progress(1)
-        finally:
+        except BaseException:
             con.close()
+            if created and not results:      # refused before anything was loaded: leave no warehouse behind
+                for leftover in (db_path, db_path.with_name(db_path.name + ".wal")):
+                    leftover.unlink(missing_ok=True)
+            raise
+        con.close()
     return results
 
 
@@ -92,7 +99,10 @@ def _load_code_table(con: duckdb.DuckDBPyConnection, path: Path | None) -> None:
     missing = [c for c in CODE_TABLE_COLUMNS if c not in names]
     if missing:
         raise UserError(f"Code table {path} lacks the column(s) {', '.join(missing)} of the official NEISS_FMT table.")
-    con.execute(read_sql("ingest/product_codes.sql"), {"path": str(path)})
+    try:
+        con.execute(read_sql("ingest/product_codes.sql"), {"path": str(path)})
+    except duckdb.Error as err:
+        raise UserError(f"Code table {path} cannot be read ({str(err).splitlines()[0]}).") from None
     if not con.execute("select exists (from product_codes)").fetchone()[0]:
         raise UserError(f"Code table {path} has no PROD (product) entries.")
 

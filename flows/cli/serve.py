@@ -39,7 +39,8 @@ def start_server(prefect_home, port: int, timeout_s: float = 120.0) -> tuple[sub
     if not _port_free(port):
         raise UserError(f"Port {port} on 127.0.0.1 is already in use; pass --port with a free one.")
     env = dict(os.environ, PREFECT_HOME=str(prefect_home), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
-    env.pop("PREFECT_API_URL", None)
+    for key in ("PREFECT_API_URL", "PREFECT_API_BLOCKS_REGISTER_ON_START"):  # the UI's server registers blocks
+        env.pop(key, None)
     process = subprocess.Popen([sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
                                 "--port", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                start_new_session=True)
