@@ -13,9 +13,14 @@ Call :func:`configure` before Prefect is imported (the CLI does, through :func:`
 """
 from __future__ import annotations
 
+import atexit
 import json
 import os
+import socket
+import subprocess
+import sys
 import threading
+import time
 import urllib.request
 from pathlib import Path
 from typing import Any, Callable
@@ -25,6 +30,8 @@ from warehouse.home import Home
 SERVER_RECORD = "server.json"
 _warm: threading.Thread | None = None
 _warm_error: list[BaseException] = []
+_process: subprocess.Popen | None = None
+_process_url: str | None = None
 #: The running CLI command's progress callback (``advance(n)``), for tasks that run in-process.
 progress_hook: Callable[[int], None] | None = None
 
@@ -64,10 +71,19 @@ def write_server_record(prefect_home: Path, api_url: str, pid: int) -> Path:
 
 
 def warm_up(home: Home) -> None:
-    """Start Prefect's temporary API server in the background (no-op when one is configured)."""
+    """Start a temporary API server for this process in the background (no-op when one is configured).
+
+    Before Prefect is imported (a CLI command) it launches Prefect's own server app under uvicorn,
+    as Prefect's temporary server does, and points ``PREFECT_API_URL`` at it, so the command never
+    imports Prefect's server stack (~4 s of CPU on this machine); once Prefect is imported (tests,
+    notebooks) it starts Prefect's ``SubprocessASGIServer`` in a thread instead.
+    """
     global _warm
     configure(home)
-    if os.environ.get("PREFECT_API_URL") or _warm is not None:
+    if os.environ.get("PREFECT_API_URL") or _warm is not None or _process is not None:
+        return
+    if "prefect" not in sys.modules:
+        _launch()
         return
 
     def start() -> None:
@@ -82,8 +98,56 @@ def warm_up(home: Home) -> None:
     _warm.start()
 
 
+def _launch() -> None:
+    """Prefect's server app on a free 127.0.0.1 port, in a child process stopped at exit."""
+    global _process, _process_url
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    env = dict(os.environ, PREFECT_UI_ENABLED="0", PREFECT__SERVER_EPHEMERAL="1", PREFECT__SERVER_FINAL="1")
+    env.pop("PREFECT_API_URL", None)
+    _process = subprocess.Popen(
+        [sys.executable, "-m", "uvicorn", "--factory", "prefect.server.api.server:create_app", "--host", "127.0.0.1",
+         "--port", str(port), "--log-level", "error", "--lifespan", "on"],
+        env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _process_url = f"http://127.0.0.1:{port}/api"
+    os.environ["PREFECT_API_URL"] = _process_url
+    atexit.register(_stop_process)
+
+
+def _stop_process() -> None:
+    global _process
+    if _process is not None and _process.poll() is None:
+        _process.terminate()
+        try:
+            _process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            _process.kill()
+            _process.wait()
+    _process = None
+
+
+def _wait_launched(timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if _process.poll() is not None:
+            detail = (_process.stderr.read() or b"").decode(errors="replace").strip()[-300:]
+            raise RuntimeError(f"Prefect's temporary server exited at start (code {_process.returncode}): {detail}")
+        try:
+            with urllib.request.urlopen(f"{_process_url}/health", timeout=1) as response:
+                if response.status == 200:
+                    return
+        except OSError:
+            pass
+        time.sleep(0.1)
+    _stop_process()
+    raise RuntimeError(f"Prefect's temporary server did not answer within {timeout_s:.0f} s.")
+
+
 def wait_ready() -> None:
     """Wait for :func:`warm_up`'s server (Prefect's client would otherwise race its start)."""
+    if _process is not None:
+        _wait_launched(float(os.environ.get("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90")))
     if _warm is not None:
         _warm.join()
     if _warm_error:
