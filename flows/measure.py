@@ -68,8 +68,7 @@ def runners(scenes: int, chunk: int, workers: int, which: list[str]) -> dict:
 
 
 _SNIPPET = """
-import sys, time, json
-t0 = time.perf_counter()
+import sys
 from warehouse.home import Home
 h = Home.resolve(sys.argv[1])
 mode = sys.argv[2]
@@ -77,14 +76,16 @@ if mode == "plain":
     from priors.build import build_priors
     build_priors(h.warehouse, h.priors)
 else:
+    if mode == "prefect-server":  # Prefect imported first: its own temporary server (SubprocessASGIServer)
+        import prefect
     from flows import commands
     commands.build_priors(h)
-print(json.dumps({"wall_s": time.perf_counter() - t0}))
 """
 
 
 def overhead(repeats: int) -> dict:
-    """Wall time of ``priors build`` (an unchanged rebuild: the cheapest work command) per way of running."""
+    """Wall time of a process running ``priors build`` with nothing new (the cheapest work command):
+    plainly, through the flow on a temporary server, through the flow on a running server."""
     from priors.build import build_priors
     from warehouse.home import Home
     from warehouse.ingest import ingest_files
@@ -103,24 +104,27 @@ def overhead(repeats: int) -> dict:
 
     def timed(mode: str) -> list[float]:
         runs = []
-        for _ in range(repeats):
-            p = subprocess.run([sys.executable, "-c", _SNIPPET, str(h.root), mode], capture_output=True, text=True,
-                               env=env, check=True)
-            runs.append(json.loads(p.stdout.strip().splitlines()[-1])["wall_s"])
+        for _ in range(repeats):  # the whole process, interpreter start and exit (server stop) included
+            started = time.perf_counter()
+            subprocess.run([sys.executable, "-c", _SNIPPET, str(h.root), mode], capture_output=True, text=True,
+                           env=env, check=True)
+            runs.append(time.perf_counter() - started)
         return runs
 
     result = {"command": "priors build (nothing new)", "repeats": repeats}
     result["plain_s"] = timed("plain")
     result["flow_temporary_server_s"] = timed("flow")
+    result["flow_prefects_own_temporary_server_s"] = timed("prefect-server")
     server, api_url = start_server(h.prefect, _free_port())
     try:
         write_server_record(h.prefect, api_url, server.pid)
         result["flow_served_s"] = timed("flow")
     finally:
         stop_server(server)
-    for key in ("plain_s", "flow_temporary_server_s", "flow_served_s"):
+    for key in ("plain_s", "flow_temporary_server_s", "flow_prefects_own_temporary_server_s", "flow_served_s"):
         result[key] = round(statistics.median(result[key]), 2)
     result["added_temporary_s"] = round(result["flow_temporary_server_s"] - result["plain_s"], 2)
+    result["added_prefects_own_s"] = round(result["flow_prefects_own_temporary_server_s"] - result["plain_s"], 2)
     result["added_served_s"] = round(result["flow_served_s"] - result["plain_s"], 2)
     return result
 

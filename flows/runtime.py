@@ -116,14 +116,11 @@ def _launch() -> None:
 
 
 def _stop_process() -> None:
+    """SIGTERM: the server finishes recording what it received and exits on its own; the command
+    does not wait for that (it would add about a second to every command)."""
     global _process
     if _process is not None and _process.poll() is None:
         _process.terminate()
-        try:
-            _process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            _process.kill()
-            _process.wait()
     _process = None
 
 

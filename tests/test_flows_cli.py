@@ -6,6 +6,7 @@ import os
 import sqlite3
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -22,10 +23,16 @@ def _hr(home: Path, *args) -> subprocess.CompletedProcess:
                           timeout=300)
 
 
-def _runs(home: Path) -> list[tuple[str, str]]:
-    with sqlite3.connect(home / "prefect" / "prefect.db") as db:
-        return db.execute("select f.name, r.state_type from flow_run r join flow f on f.id = r.flow_id "
-                          "order by r.created").fetchall()
+def _runs(home: Path, expected: list) -> list[tuple[str, str]]:
+    """Flow runs in the home's Prefect database (the server may still be finishing after the command)."""
+    for _ in range(50):
+        with sqlite3.connect(home / "prefect" / "prefect.db") as db:
+            runs = db.execute("select f.name, r.state_type from flow_run r join flow f on f.id = r.flow_id "
+                              "order by r.created").fetchall()
+        if runs == expected:
+            break
+        time.sleep(0.2)
+    return runs
 
 
 def test_work_commands_are_recorded_as_flow_runs(tmp_path):
@@ -42,7 +49,8 @@ def test_work_commands_are_recorded_as_flow_runs(tmp_path):
     report = _hr(home, "report", "--prior", "latest", "--json")
     assert report.returncode == 0, report.stderr
     assert json.loads(report.stdout)["path"] == str(home / "reports" / version / "index.html")
-    assert _runs(home) == [("ingest", "COMPLETED"), ("build-priors", "COMPLETED"), ("report", "COMPLETED")]
+    expected = [("ingest", "COMPLETED"), ("build-priors", "COMPLETED"), ("report", "COMPLETED")]
+    assert _runs(home, expected) == expected
 
 
 def test_a_user_error_inside_a_flow_is_one_sentence_and_a_failed_run(tmp_path):
@@ -54,4 +62,4 @@ def test_a_user_error_inside_a_flow_is_one_sentence_and_a_failed_run(tmp_path):
     lines = bad.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("homerisk: ") and "empty.csv" in lines[0]
     assert "Traceback" not in bad.stderr
-    assert _runs(home) == [("ingest", "FAILED")]
+    assert _runs(home, [("ingest", "FAILED")]) == [("ingest", "FAILED")]

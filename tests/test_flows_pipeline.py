@@ -117,15 +117,14 @@ def test_build_flow_publishes_artifacts_only_for_a_new_version(fake_core, home):
     assert run_report(h, "latest") == h.reports / built["version"] / "index.html"
 
 
-def test_rebuild_fetches_the_configured_sources_first(fake_core, home):
+@pytest.fixture
+def file_server(home):
+    """A plain static server on 127.0.0.1 over ``home/served``; yields (folder, base URL)."""
     import threading
     from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 
-    from flows.rebuild_flow import rebuild_flow
-
     served = home / "served"
     served.mkdir()
-    (served / "export_2024.csv").write_text("a,b\n1,2\n3,4\n5,6\n")
 
     class Quiet(SimpleHTTPRequestHandler):
         def __init__(self, *args, **kwargs):
@@ -137,16 +136,37 @@ def test_rebuild_fetches_the_configured_sources_first(fake_core, home):
     httpd = ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
     thread = threading.Thread(target=httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
     thread.start()
-    try:
-        url = f"http://127.0.0.1:{httpd.server_address[1]}/export_2024.csv"
-        (home / "homerisk.toml").write_text(f'[rebuild]\nsources = ["{url}"]\n'
-                                            '[rebuild.profiles]\n"export_*.csv" = "nite"\n')
-        first = rebuild_flow(home=str(home))
-        assert [f["path"] for f in first["fetched"]] == [str(home / "inbox" / "export_2024.csv")]
-        assert [(b["profile"], b["rows_loaded"]) for b in first["batches"]] == [("nite", 3)]
-        assert first["published"] is True
-        again = rebuild_flow(home=str(home))
-        assert again["fetched"][0]["skipped"] is True and again["published"] is False
-    finally:
-        httpd.shutdown()
-        httpd.server_close()
+    yield served, f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+    httpd.server_close()
+
+
+def test_fetch_flow_downloads_and_does_not_retry_a_404(fake_core, home, file_server):
+    import time
+
+    from flows.commands import fetch
+
+    served, base = file_server
+    (served / "neiss2021.tsv").write_text("x\ty\n")
+    (got,) = fetch(Home.resolve(home), [f"{base}/neiss2021.tsv"])
+    assert got["path"] == str(home / "inbox" / "neiss2021.tsv") and got["bytes"] == 4
+    started = time.monotonic()
+    with pytest.raises(UserError, match="HTTP 404"):
+        fetch(Home.resolve(home), [f"{base}/missing.tsv"])
+    assert time.monotonic() - started < 20  # Prefect's retries (30 s apart) are for broken transfers only
+
+
+def test_rebuild_fetches_the_configured_sources_first(fake_core, home, file_server):
+    from flows.rebuild_flow import rebuild_flow
+
+    served, base = file_server
+    (served / "export_2024.csv").write_text("a,b\n1,2\n3,4\n5,6\n")
+    url = f"{base}/export_2024.csv"
+    (home / "homerisk.toml").write_text(f'[rebuild]\nsources = ["{url}"]\n'
+                                        '[rebuild.profiles]\n"export_*.csv" = "nite"\n')
+    first = rebuild_flow(home=str(home))
+    assert [f["path"] for f in first["fetched"]] == [str(home / "inbox" / "export_2024.csv")]
+    assert [(b["profile"], b["rows_loaded"]) for b in first["batches"]] == [("nite", 3)]
+    assert first["published"] is True
+    again = rebuild_flow(home=str(home))
+    assert again["fetched"][0]["skipped"] is True and again["published"] is False
