@@ -19,8 +19,9 @@ from priors.store import manifest_path, publish
 from priors.vocabulary import Vocabulary, load_vocabulary
 from warehouse.errors import UserError
 
-ALGORITHM = "homerisk-priors/1"   # bump when the counting or smoothing changes meaning
+ALGORITHM = "homerisk-priors/2"   # bump when the counting or smoothing changes meaning
 DEFAULT_TYPES = ("cut", "fire", "fall")
+LOW_COVERAGE = 0.5   # below this share of mapped reports a build warns (the vocabulary probably misses the source)
 
 
 def normalise_params(k: float, min_share: float, types: Sequence[str], smoothing_mode: str, pair_mode: str) -> dict:
@@ -126,9 +127,11 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         reports = con.execute("select count(*) from selected_reports").fetchall()[0][0]
         if reports == 0:
             raise UserError(f"The selected batches of {db_path} hold no loaded report.")
+        mapped = con.execute("select count(*) from (select distinct source, report_id from report_objects)").fetchall()[0][0]
+        warnings = coverage_warnings(int(reports), int(mapped))
         n_objects = len(vocab.objects)
         if manifest_path(Path(priors_dir), version).exists():
-            return _result(priors_dir, version, False)
+            return _result(priors_dir, version, False, mapped, warnings)
         object_risk, pair_risk, record = compute_tables(con, params)
     finally:
         con.close()
@@ -144,11 +147,22 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         "algorithm": ALGORITHM,
     }
     published = publish(priors_dir, manifest, {"object_risk": object_risk, "pair_risk": pair_risk}, vocab.content)
-    return _result(priors_dir, version, published)
+    return _result(priors_dir, version, published, mapped, warnings)
 
 
-def _result(priors_dir, version: str, published: bool) -> dict:
+def coverage_warnings(reports: int, mapped: int) -> list[str]:
+    """One sentence when fewer than ``LOW_COVERAGE`` of the input reports map to any object."""
+    if reports and mapped / reports >= LOW_COVERAGE:
+        return []
+    return [f"Only {mapped} of {reports} reports ({mapped / reports:.1%}) map to a scene object, so most "
+            "objects have no or few reports; the likely cause is a vocabulary that does not match the "
+            "source's products (e.g. a decoded NEISS export ingested without --codes and a vocabulary "
+            "without product labels): see 'homerisk priors vocabulary'."]
+
+
+def _result(priors_dir, version: str, published: bool, mapped: int, warnings: list[str]) -> dict:
     m = json.loads(manifest_path(Path(priors_dir), version).read_text(encoding="utf-8"))
     t = len(m["params"]["types"])
     return {"version": version, "published": published, "objects": m["tables"]["object_risk"]["rows"] // t,
-            "pairs": m["tables"]["pair_risk"]["rows"] // t, "reports": m["reports"], "created_at": m["created_at"]}
+            "pairs": m["tables"]["pair_risk"]["rows"] // t, "reports": m["reports"], "mapped_reports": mapped,
+            "created_at": m["created_at"], "warnings": warnings}

@@ -110,7 +110,8 @@ def test_plain_download_is_checksummed_and_recorded(server, tmp_path):
     assert out["sha256"] == _sha(BODY) and out["bytes"] == len(BODY) and out["skipped"] is False
     record = json.loads((tmp_path / ".fetched.json").read_text())["neiss2023.csv"]
     assert record["sha256"] == _sha(BODY) and record["etag"] == '"v1"'
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".fetched.json", "neiss2023.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".fetched.json", ".fetched.json.lock", ".neiss2023.csv.lock",
+                                                         "neiss2023.csv"]
 
 
 def test_dropped_connection_resumes_with_range(server, tmp_path):
@@ -219,3 +220,13 @@ def test_cli_fetch_json_and_errors(server, tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and proc.stdout == "" and "HTTP 404" in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_two_fetches_of_one_file_at_once_take_turns(server, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    url = f"{server.url}/exports/neiss2023.csv"
+    with ThreadPoolExecutor(2) as pool:
+        outs = list(pool.map(lambda _: fetch_one(url, tmp_path, policy=FAST), range(2)))
+    assert all(o["sha256"] == _sha(BODY) for o in outs) and sorted(o["skipped"] for o in outs) == [False, True]
+    assert (tmp_path / "neiss2023.csv").read_bytes() == BODY

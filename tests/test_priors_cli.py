@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from flows.cli import cli
-from test_priors_support import make_warehouse
+from test_priors_support import make_warehouse, write_vocabulary
 
 
 @pytest.fixture
@@ -81,3 +81,25 @@ def test_errors_are_one_sentence_and_exit_1(data_home, args, message):
 def test_no_warehouse_is_a_user_error(home):
     result = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json"])
     assert result.exit_code == 1 and "No warehouse at" in result.stderr
+
+
+def test_build_warns_when_few_reports_map(home, tmp_path):
+    """Most reports matching no vocabulary entry (e.g. labels only, vocabulary of codes) is said once,
+    in the human output and in the JSON ``warnings``; the DESIGN keys stay."""
+    make_warehouse(home / "warehouse.duckdb", [
+        {"id": "a", "products": [464], "types": ["cut"]},
+        {"id": "b", "products": ["KNIVES, NOT ELSEWHERE CLASSIFIED"], "types": ["cut"]},
+        {"id": "c", "products": ["GAS RANGES OR OVENS"], "types": ["fire"]},
+    ])
+    vocab = write_vocabulary(tmp_path / "v.csv", [("knife", "product_code", "464"), ("stove", "product_code", "279")])
+    result = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json", "--vocabulary", str(vocab)])
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.output)
+    assert {"version", "published", "objects", "pairs"} <= set(out)
+    assert out["mapped_reports"] == 1 and len(out["warnings"]) == 1
+    assert "1 of 3 reports" in out["warnings"][0] and "--codes" in out["warnings"][0]
+    human = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--vocabulary", str(vocab)])
+    assert human.exit_code == 0 and "already published" in human.output
+    assert "warning: Only 1 of 3 reports (33.3%) map to a scene object" in human.output
+    fine = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json"])
+    assert json.loads(fine.output)["warnings"] == []

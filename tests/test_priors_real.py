@@ -52,3 +52,24 @@ def test_real_pairs_and_evaluation(real_prior):
     ll = out["log_loss"]
     assert ll["laplace"]["overall"] < ll["base_rate"]["overall"] and ll["laplace"]["overall"] < ll["raw"]["overall"]
     assert out["reports"] > 6000 and out["pair_cases"] > 1000
+
+
+def test_decoded_sample_without_codes_gives_the_same_totals(tmp_path):
+    """The labels in the default vocabulary make ``--codes`` optional: ingesting the decoded sample
+    without the code table (names only) gives exactly the same ``total`` per object."""
+    from warehouse.ingest import ingest_files
+
+    sample = shared_file("neiss", "neiss_2017_2021_sample_10000.csv")
+    codes = shared_file("neiss", "neiss_fmt_codes.csv")
+    totals = {}
+    for name, code_table in (("with", codes), ("without", None)):
+        db = tmp_path / f"{name}.duckdb"
+        ingest_files(db, [sample], "neiss-decoded", codes=code_table)
+        built = build_priors(db, tmp_path / f"priors-{name}")
+        assert built["warnings"] == [] and built["mapped_reports"] > 0.6 * built["reports"]
+        rows = PriorStore(tmp_path / f"priors-{name}").load(built["version"]).object_risk
+        totals[name] = dict(zip(rows["object"], rows["total"]))
+        totals[name + "_mapped"] = built["mapped_reports"]
+    assert totals["with"] == totals["without"]
+    assert totals["with_mapped"] == totals["without_mapped"]
+    assert totals["with"]["knife"] > 100

@@ -84,3 +84,83 @@ def test_coverage_report(tmp_path):
                                         {"product_code": None, "product_name": "SOMETHING NEW", "reports": 1}]
     assert out["objects_without_reports"] == ["stove"]
     assert out["classes_not_in_vocabulary"] == ["sofa"]
+
+
+def _objects_by_name(tmp_path, vocab, names: list[str]) -> dict[str, set[str]]:
+    """What the build's own SQL maps each product name to, the name alone (no code, no narrative)."""
+    from priors.inputs import connect_warehouse, select_inputs
+
+    db = tmp_path / "names.duckdb"
+    make_warehouse(db, [{"id": str(i), "products": [name]} for i, name in enumerate(names)])
+    con = connect_warehouse(db)
+    try:
+        select_inputs(con, vocab)
+        rows = con.execute("select report_id, object from report_objects").fetchall()
+    finally:
+        con.close()
+    out: dict[str, set[str]] = {name: set() for name in names}
+    for rid, obj in rows:
+        out[names[int(rid)]].add(obj)
+    return out
+
+
+def _official_labels(neiss_codes) -> dict[int, str]:
+    """NEISS_FMT PROD: code -> label without its '464 - ' prefix."""
+    with open(neiss_codes, encoding="utf-8") as f:
+        return {int(r["Starting value for format"]): r["Format value label"].split(" - ", 1)[-1].strip()
+                for r in csv.DictReader(f) if r["Format name"].strip() == "PROD"}
+
+
+def test_each_product_keyword_maps_to_its_own_object_only(tmp_path):
+    """One object per product, for names: a keyword never sits under two objects, and a product
+    named exactly like a keyword maps to that keyword's object alone (nested labels included)."""
+    vocab = load_vocabulary()
+    keywords: dict[str, set[str]] = {}
+    for o, m, v in vocab.rows:
+        if m == "product_keyword":
+            keywords.setdefault(v.lower(), set()).add(o)
+    assert all(len(objs) == 1 for objs in keywords.values()), "a keyword under two objects would fake pairs"
+    names = [v for _, m, v in vocab.rows if m == "product_keyword"]
+    mapped = _objects_by_name(tmp_path, vocab, names)
+    wrong = {name: objs for name, objs in mapped.items() if objs != keywords[name.lower()]}
+    assert not wrong
+
+
+def test_longer_keyword_wins_over_the_one_it_contains(tmp_path):
+    path = tmp_path / "v.csv"
+    path.write_text('object,match,value\noven,product_keyword,"OVENS, NOT SPECIFIED"\n'
+                    'stove,product_keyword,"RANGES OR OVENS, NOT SPECIFIED"\n'
+                    "knife,product_keyword,KNIVES\nfork,product_keyword,FORKS\n", encoding="utf-8")
+    vocab = load_vocabulary(path)
+    mapped = _objects_by_name(tmp_path, vocab, ["Ranges or ovens, not specified", "ovens, not specified",
+                                                "KNIVES AND FORKS"])
+    assert mapped == {"Ranges or ovens, not specified": {"stove"}, "ovens, not specified": {"oven"},
+                      "KNIVES AND FORKS": {"fork", "knife"}}
+
+
+def test_every_code_has_its_official_label_under_the_same_object(neiss_codes):
+    labels = _official_labels(neiss_codes)
+    vocab = load_vocabulary()
+    keywords = {(o, v.lower()) for o, m, v in vocab.rows if m == "product_keyword"}
+    codes = {(o, int(v)) for o, m, v in vocab.rows if m == "product_code"}
+    assert not [(o, c, labels[c]) for o, c in codes if (o, labels[c].lower()) not in keywords]
+    by_label: dict[str, set[str]] = {}
+    for o, c in codes:
+        by_label.setdefault(labels[c].lower(), set()).add(o)
+    official = {label.lower() for label in labels.values()}
+    stray = [(o, k) for o, k in keywords if k in official and by_label.get(k) != {o}]
+    assert not stray, "a keyword that is an official label must belong to a code mapped to the same object"
+
+
+def test_official_labels_alone_map_every_product_as_its_code_does(tmp_path, neiss_codes):
+    """What a decoded export ingested without --codes gets: each official label, as a name, maps to
+    the object of its code and nothing else; labels of unmapped codes map to nothing."""
+    labels = _official_labels(neiss_codes)
+    vocab = load_vocabulary()
+    code_object = {int(v): o for o, m, v in vocab.rows if m == "product_code"}
+    expected: dict[str, set[str]] = {}
+    for code, label in labels.items():
+        expected.setdefault(label, set()).update({code_object[code]} if code in code_object else set())
+    names = sorted(expected)
+    mapped = _objects_by_name(tmp_path, vocab, names)
+    assert {n: o for n, o in mapped.items() if o != expected[n]} == {}

@@ -28,6 +28,7 @@ from typing import Callable, Iterable
 from urllib.parse import unquote, urlparse
 
 import requests
+from filelock import FileLock
 
 from warehouse.errors import UserError
 
@@ -212,9 +213,16 @@ def fetch_one(source: str, into: str | os.PathLike, *, policy: FetchPolicy = Fet
     into = Path(into)
     into.mkdir(parents=True, exist_ok=True)
     target = into / target_name(url)
+    download = _Download(url, target)
+    with FileLock(str(target.with_name(f".{target.name}.lock"))):  # one transfer per target at a time
+        return _fetch_locked(download, url, into, target, policy=policy, session=session, progress=progress,
+                             sleep=sleep)
+
+
+def _fetch_locked(download: "_Download", url: str, into: Path, target: Path, *, policy: FetchPolicy,
+                  session: requests.Session | None, progress, sleep) -> dict:
     records = _read_records(into)
     record = records.get(target.name) if records.get(target.name, {}).get("url") == url else None
-    download = _Download(url, target)
     own_session = session is None
     session = session or requests.Session()
     try:
@@ -225,7 +233,7 @@ def fetch_one(source: str, into: str | os.PathLike, *, policy: FetchPolicy = Fet
             except TransientError as err:
                 if attempt == policy.attempts:
                     raise TransferIncomplete(f"Downloading {url} failed after {attempt} attempts: {err}; "
-                                    f"run the fetch again to resume.") from err
+                                             f"run the fetch again to resume.") from err
                 sleep(min(policy.backoff_max_s, policy.backoff_s * 2 ** (attempt - 1)))
     finally:
         if own_session:
@@ -240,9 +248,10 @@ def fetch_one(source: str, into: str | os.PathLike, *, policy: FetchPolicy = Fet
     else:
         os.replace(download.part, target)
         download.meta_path.unlink(missing_ok=True)
-    records = _read_records(into)
-    records[target.name] = {"url": url, "sha256": sha, "bytes": target.stat().st_size, **validators}
-    _write_records(into, records)
+    with FileLock(str(into / (RECORD_NAME + ".lock"))):  # other files' fetches update the record too
+        records = _read_records(into)
+        records[target.name] = {"url": url, "sha256": sha, "bytes": target.stat().st_size, **validators}
+        _write_records(into, records)
     return {"path": str(target), "sha256": sha, "bytes": target.stat().st_size, "url": url,
             "skipped": skipped, "attempts": attempt}
 

@@ -67,7 +67,8 @@ def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, batches, s
                        batches=_ints(batches), sources=_list(sources))
     emit(out, as_json, lambda o: f"prior version {o['version']} "
          f"{'published' if o['published'] else 'already published (nothing new)'}: "
-         f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports")
+         f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports "
+         f"({o['mapped_reports']} mapped to an object)" + "".join(f"\nwarning: {w}" for w in o["warnings"]))
 
 
 @priors.command(name="list")

@@ -1,5 +1,6 @@
 -- report_objects: which vocabulary objects each selected report involves, by product code,
--- product-name keyword or narrative keyword (all keywords case-insensitive substrings).
+-- product-name keyword or narrative keyword (all keywords case-insensitive substrings; of two
+-- product keywords found in one name where one contains the other, only the longer counts).
 -- Grain: one row per (source, report_id, object): a report that maps twice to one object counts once.
 -- Reads the temp tables selected_reports and vocabulary (object, match, value).
 with
@@ -34,10 +35,21 @@ product_names as (         -- grain: one row per distinct product name
     where product_name is not null
 ),
 
-name_objects as (          -- grain: one row per (product_name, object)
-    select n.product_name, t.object
+name_terms as (            -- grain: one row per (product_name, object, term) where the term occurs
+    select n.product_name, t.object, t.term
     from product_names as n
     join product_terms as t on contains(lower(n.product_name), t.term)
+),
+
+name_objects as (          -- grain: one row per (product_name, object); the most specific term wins:
+                           -- a term is dropped when a longer term found in the same name contains it
+                           -- ('ovens, not specified' inside 'ranges or ovens, not specified')
+    select distinct m.product_name, m.object
+    from name_terms as m
+    anti join name_terms as longer
+      on longer.product_name = m.product_name
+     and length(longer.term) > length(m.term)
+     and contains(longer.term, m.term)
 ),
 
 by_code as (
