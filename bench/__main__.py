@@ -45,10 +45,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", action="append", choices=runner.SUITES, help="run only this suite (repeatable)")
     parser.add_argument("--out", help="also write the results to this file")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory subprocesses")
+    parser.add_argument("--update", action="store_true",
+                        help="full mode with --only: replace those suites in the newest results file")
     args = parser.parse_args(argv)
     size = SIZES["smoke" if args.smoke else "quick" if args.quick else "full"]
+    newest = runner.latest()
+    if args.update and (not args.only or not size.write_results or newest is None):
+        parser.error("--update needs full mode, --only SUITE and an earlier results file in bench/results/")
     results = runner.run(size, tuple(args.only or runner.SUITES), memory=False if args.no_memory else None)
-    if size.write_results and not args.only:
+    if args.update:
+        results = runner.merge(json.loads(newest.read_text()), results)
+        results["written_to"] = str(runner.write(results, newest))
+    elif size.write_results and not args.only:
         results["written_to"] = str(runner.write(results))
     if args.out:
         runner.write(results, Path(args.out))

@@ -40,6 +40,8 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
             if measure_memory:
                 _say(f"{name}: peak memory of each side")
                 figures["memory"] = memory_of(name, size.name)
+            figures["measured_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+            figures["code_version"] = results["machine"]["code_version"]
             results["suites"][name] = figures
             _say(f"{name}: ratio {figures['timing']['ratio']:.2f}")
         except Exception as err:  # one suite's failure must not hide the others' figures
@@ -67,6 +69,19 @@ def headlines(results: dict) -> dict:
     priors = results["suites"].get("priors")
     out["data_source"] = priors["facts"]["seed"] if priors else None
     return out
+
+
+def merge(previous: dict, fresh: dict) -> dict:
+    """``previous`` with the suites of ``fresh`` replacing theirs (each suite keeps its own
+    ``measured_at`` and ``code_version``); headlines recomputed."""
+    merged = dict(previous)
+    merged["suites"] = {**previous["suites"], **fresh["suites"]}
+    merged["errors"] = {k: v for k, v in previous.get("errors", {}).items() if k not in fresh["suites"]}
+    merged["errors"].update(fresh["errors"])
+    merged["machine"] = fresh["machine"]
+    merged["updated_at"] = fresh["finished_at"]
+    merged.update(headlines(merged))
+    return merged
 
 
 def write(results: dict, path: Path | None = None) -> Path:

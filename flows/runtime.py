@@ -25,6 +25,7 @@ import urllib.request
 from pathlib import Path
 from typing import Any, Callable
 
+from warehouse.errors import UserError
 from warehouse.home import Home
 
 SERVER_RECORD = "server.json"
@@ -124,12 +125,17 @@ def _stop_process() -> None:
     _process = None
 
 
-def _wait_launched(timeout_s: float) -> None:
+def _wait_launched(timeout_s: float, retries: int = 1) -> None:
+    """Wait until the launched server answers; relaunch once on a fresh port if it exited (a port race)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if _process.poll() is not None:
-            detail = (_process.stderr.read() or b"").decode(errors="replace").strip()[-300:]
-            raise RuntimeError(f"Prefect's temporary server exited at start (code {_process.returncode}): {detail}")
+            detail = (_process.stderr.read() or b"").decode(errors="replace").strip().splitlines()
+            if retries > 0:
+                _launch()
+                return _wait_launched(max(1.0, deadline - time.monotonic()), retries - 1)
+            raise UserError(f"Prefect's local API server exited at start (code {_process.returncode}"
+                            f"{': ' + detail[-1] if detail else ''}); see docs/orchestration.md.")
         try:
             with urllib.request.urlopen(f"{_process_url}/health", timeout=1) as response:
                 if response.status == 200:
@@ -138,7 +144,8 @@ def _wait_launched(timeout_s: float) -> None:
             pass
         time.sleep(0.1)
     _stop_process()
-    raise RuntimeError(f"Prefect's temporary server did not answer within {timeout_s:.0f} s.")
+    raise UserError(f"Prefect's local API server did not answer within {timeout_s:.0f} s; the machine may be "
+                    f"overloaded (raise PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS) or run `homerisk serve`.")
 
 
 def wait_ready() -> None:

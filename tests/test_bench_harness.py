@@ -82,3 +82,21 @@ def test_memory_of_one_side_in_its_own_process():
     assert "error" not in figures, figures
     assert figures["peak_rss_mb"] >= figures["rss_before_mb"] > 10
     assert figures["peak_rss_mb"] < 150
+
+
+def test_merge_replaces_only_the_suites_run_again():
+    from bench.run import merge
+
+    def suite(ratio):
+        return {"timing": {"ratio": ratio, "median_s": {"reference": ratio, "project": 1.0}},
+                "frames_per_second": {"project": 50.0, "reference": 5.0}}
+
+    old = {"mode": "full", "started_at": "2026-01-01T00:00:00+00:00", "machine": {"code_version": "a"},
+           "suites": {"score": suite(5.0), "batched": suite(30.0)}, "errors": {"priors": "boom"}}
+    new = {"machine": {"code_version": "b"}, "suites": {"score": suite(12.0)}, "errors": {},
+           "finished_at": "2026-01-02T00:00:00+00:00"}
+    merged = merge(old, new)
+    assert merged["score_speedup_vs_reference"] == 12.0 and merged["batched_propagation_speedup"] == 30.0
+    assert merged["targets"]["score_speedup_vs_reference"]["met"] is True
+    assert merged["priors_speedup_vs_pandas"] is None and merged["errors"] == {"priors": "boom"}
+    assert merged["updated_at"] == "2026-01-02T00:00:00+00:00" and old["suites"]["score"]["timing"]["ratio"] == 5.0
