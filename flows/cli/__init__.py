@@ -6,6 +6,7 @@ and quick commands do not pay for torch, OpenCV or Prefect.
 from __future__ import annotations
 
 import importlib
+import sys
 
 import click
 
@@ -48,4 +49,16 @@ def cli():
 
 
 def main():
-    cli(prog_name="homerisk")
+    """Run the CLI; a usage mistake is one sentence on stderr (exit 2), never a usage dump."""
+    from flows.cli.common import fail
+
+    try:
+        code = cli.main(prog_name="homerisk", standalone_mode=False)
+    except click.UsageError as err:
+        where = f"homerisk {err.ctx.command_path.partition(' ')[2]}".strip() if err.ctx else "homerisk"
+        fail(f"{err.format_message().rstrip('.')}; see '{where} --help'", code=2)
+    except click.Abort:
+        fail("Aborted", code=130)
+    except click.ClickException as err:
+        fail(err.format_message(), code=err.exit_code)
+    sys.exit(code if isinstance(code, int) else 0)
