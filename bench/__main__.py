@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.update and (not args.only or not size.write_results or newest is None):
         parser.error("--update needs full mode, --only SUITE and an earlier results file in bench/results/")
     results = runner.run(size, tuple(args.only or runner.SUITES), memory=False if args.no_memory else None)
-    if args.update:
+    if args.update and not results["errors"]:    # a failed re-measure leaves the file as it was
         results = runner.merge(json.loads(newest.read_text()), results)
         results["written_to"] = str(runner.write(results, newest))
     elif size.write_results and not args.only:

@@ -8,7 +8,8 @@ For every annotated scene of the run and every mode:
   ``score >= threshold``. The same *before* propagation uses the highest ``risk_initial`` of
   the scene's kept objects. ROC AUC sweeps the threshold.
 - type (scenes the humans found risky): the predicted type (a) by highest activation — the map
-  with the highest peak, ties broken by its mean, then by type order — and (b) by the paper's
+  with the highest peak, ties broken by its mean, then by type order
+  (``estimator.decisions.highest_activation``, the scorer's rule) — and (b) by the paper's
   rule, the type whose map centroid is closest to the human map's centroid (score ``1/d``);
   each before propagation (``heatmaps_initial``) and after (``heatmaps``).
 - centroid distance between the human map and the annotated type's map, Euclidean in pixels and
@@ -31,6 +32,7 @@ import pandas as pd
 
 from estimator import metrics
 from estimator.annotations import NONE, agreement, aggregate, read_annotations
+from estimator.decisions import highest_activation, map_mean
 from estimator.runs import heatmap_name
 from warehouse.errors import UserError
 
@@ -172,11 +174,9 @@ def _scene_row(mode: RunMode, ref, types, iou_threshold: float) -> dict:
 
 
 def _by_activation(maps: dict[str, np.ndarray], types) -> str | None:
-    present = [t for t in types if t in maps]
-    if not present:
-        return None
-    key = {t: (float(maps[t].max()), float(maps[t].mean())) for t in present}
-    return max(present, key=lambda t: (key[t][0], key[t][1], -types.index(t)))
+    """The type by highest activation, the rule of ``estimator.decisions`` (as the scorer's)."""
+    peak = {t: float(maps[t].max()) for t in types if t in maps}
+    return highest_activation(types, peak, lambda t: map_mean(maps[t]))
 
 
 def _mode_metrics(rows: list[dict], types, threshold: float, iou_threshold: float) -> dict:

@@ -8,6 +8,7 @@ absolute maps, so one threshold means the same in every scene).
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Sequence
 
 import cv2
@@ -36,16 +37,25 @@ class Canvas:
         self.shape = tuple(instance_map.shape) if instance_map is not None else tuple(shape)
         self.objects = objects
         self.boxes = list(boxes)
-        self._small = instance_map.astype(np.uint8) if instance_map is not None and objects < 256 else None
+        self._small = instance_map.astype(np.uint8, copy=False) if instance_map is not None and objects < 256 else None
+        self._lut = np.zeros(256 if self._small is not None else objects + 1, dtype=np.float32)
+        self._buffer: np.ndarray | None = None   # the painted image, reused by every map of this canvas
 
-    def paint(self, values) -> np.ndarray:
-        """``values[k]`` (one per object) on the pixels of object ``k``; background and NaN give 0."""
-        lut = np.zeros(256 if self._small is not None else self.objects + 1, dtype=np.float32)
-        lut[1:self.objects + 1] = np.nan_to_num(np.asarray(values, dtype=np.float32), nan=0.0)
+    def paint(self, values, out: np.ndarray | None = None) -> np.ndarray:
+        """``values[k]`` (one per object) on the pixels of object ``k``; background and NaN give 0.
+
+        ``out``: an H×W float32 array to paint into (default: a new one)."""
+        lut = self._lut
+        own = lut[1:self.objects + 1]
+        own[:] = values
+        own[np.isnan(own)] = 0.0
         if self._small is not None:
-            image = cv2.LUT(self._small, lut)
+            image = cv2.LUT(self._small, lut, dst=out)
         elif self.instance_map is not None:
-            image = np.take(lut, self.instance_map)
+            image = np.take(lut, self.instance_map, out=out)
+        elif out is not None:
+            out.fill(0.0)
+            image = out
         else:
             image = np.zeros(self.shape, dtype=np.float32)
         height, width = image.shape
@@ -58,7 +68,13 @@ class Canvas:
 
     def heatmap(self, values, how: str = "none", sigma: float = SIGMA) -> np.ndarray:
         """One smoothed, normalised H×W float32 map of per-object ``values``."""
-        return normalise(smooth(self.paint(values), sigma), how)
+        return self.heatmap_peak(values, how, sigma)[0]
+
+    def heatmap_peak(self, values, how: str = "none", sigma: float = SIGMA) -> tuple[np.ndarray, float]:
+        """:meth:`heatmap` and its maximum (one pass over the map finds both)."""
+        if self._buffer is None:
+            self._buffer = np.empty(self.shape, dtype=np.float32)
+        return normalise_peak(smooth(self.paint(values, out=self._buffer), sigma), how)
 
 
 def paint(instance_map: np.ndarray | None, values, *, shape: tuple[int, int] | None = None,
@@ -67,21 +83,57 @@ def paint(instance_map: np.ndarray | None, values, *, shape: tuple[int, int] | N
     return Canvas(instance_map, len(values), shape=shape, boxes=boxes).paint(values)
 
 
-def smooth(image: np.ndarray, sigma: float = SIGMA) -> np.ndarray:
-    """OpenCV Gaussian blur, σ in pixels (one channel at a time measured faster than three)."""
-    return cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, sigmaY=sigma, borderType=cv2.BORDER_REFLECT_101)
+@lru_cache(maxsize=16)
+def _gaussian_kernel(sigma: float, depth: int) -> np.ndarray:
+    """The 1-D kernel ``cv2.GaussianBlur(…, (0, 0), sigma)`` builds for an image of ``depth``
+    (size ``round(8σ + 1) | 1``, coefficients in float32 or float64)."""
+    size = int(round(sigma * 4 * 2 + 1)) | 1
+    return cv2.getGaussianKernel(size, sigma, max(depth, cv2.CV_32F))
+
+
+def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = None) -> np.ndarray:
+    """OpenCV Gaussian blur, σ in pixels, into a new array (or ``dst``).
+
+    The same separable filter as ``cv2.GaussianBlur(image, (0, 0), σ)`` (bit for bit in the tests)
+    through ``cv2.sepFilter2D`` with the kernel computed once per σ; one channel at a time
+    (blurring three types as one 3-channel image and splitting it was measured slower).
+    """
+    depth = cv2.CV_64F if image.dtype == np.float64 else cv2.CV_32F
+    kernel = _gaussian_kernel(float(sigma), depth)
+    return cv2.sepFilter2D(image, depth, kernel, kernel, dst=dst, borderType=cv2.BORDER_REFLECT_101)
 
 
 def normalise(heat: np.ndarray, how: str) -> np.ndarray:
     """In place: ``"max"`` divides by the map's maximum (when positive); both clip to [0, 1]."""
-    if how == "max":
-        top = float(heat.max()) if heat.size else 0.0
-        if top > 0:
-            heat *= np.float32(1.0 / top)
-    elif how != "none":
+    return normalise_peak(heat, how)[0]
+
+
+def normalise_peak(heat: np.ndarray, how: str) -> tuple[np.ndarray, float]:
+    """:func:`normalise`, also returning the normalised map's maximum (0 for an empty map).
+
+    The clip pass runs only when a value lies
+    outside [0, 1] (a blur of values in [0, 1] rarely leaves it). The division by the maximum is
+    exact at the peak (``x / x == 1``), so tied peaks compare equal.
+    """
+    if how not in NORMALISATIONS:
         raise ValueError(f"unknown heatmap normalisation {how!r}; choose one of {', '.join(NORMALISATIONS)}")
-    np.clip(heat, 0.0, 1.0, out=heat)
-    return heat
+    if not heat.size:
+        return heat, 0.0
+    low, top = _extremes(heat)
+    if how == "max" and top > 0:
+        np.divide(heat, heat.dtype.type(top), out=heat)
+        low, top = low / top, 1.0
+    if low < 0.0 or top > 1.0:
+        np.clip(heat, 0.0, 1.0, out=heat)
+        low, top = max(low, 0.0), min(max(top, 0.0), 1.0)
+    return heat, float(max(top, 0.0))
+
+
+def _extremes(heat: np.ndarray) -> tuple[float, float]:
+    low, top = float(heat.min()), float(heat.max())   # SIMD reductions: faster than cv2.minMaxLoc
+    if np.isnan(low) or np.isnan(top):
+        return float(np.nanmin(heat)), float(np.nanmax(heat))
+    return low, top
 
 
 def heatmap(instance_map: np.ndarray | None, values, how: str = "none", *,

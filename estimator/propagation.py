@@ -21,6 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 MODES = ("paper", "damped")
+# the default modes, primary first: damped decides (an absolute scale, so one threshold means the
+# same in every scene); paper is computed beside it so that every run measures both (docs/estimator.md)
+DEFAULT_MODES = ("damped", "paper")
 
 PAPER_EPSILON = 1e-8
 PAPER_TOLERANCE = 1e-4

@@ -13,10 +13,11 @@ from typing import Iterable, Iterator, Sequence
 import numpy as np
 
 from estimator import kernels
+from estimator.decisions import highest_activation, map_mean
 from estimator.graph import Prior, SceneGraph, build_graph
 from estimator.heatmaps import Canvas
-from estimator.propagation import (DAMPED_KAPPA, MODES, PAPER_EPSILON, PAPER_MAX_ITERATIONS,
-                                   PAPER_TOLERANCE, contributions, propagate_damped)
+from estimator.propagation import (DAMPED_KAPPA, DEFAULT_MODES, MODES, PAPER_EPSILON,
+                                   PAPER_MAX_ITERATIONS, PAPER_TOLERANCE, contributions, propagate_damped)
 from estimator.scene import Scene
 from warehouse.errors import UserError
 
@@ -220,12 +221,13 @@ class _Prepared:
 class Scorer:
     """Score scenes against one prior version: ``Scorer(prior).score(scene) -> SceneResult``.
 
-    ``modes``: propagation modes, the first is the primary one; ``threshold``: a scene is risky
+    ``modes``: propagation modes, the first is the primary one (default ``damped`` then ``paper``,
+    see docs/estimator.md); ``threshold``: a scene is risky
     for a type when its map (or, without maps, its riskiest object) exceeds it; ``maps``: which
     heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``).
     """
 
-    def __init__(self, prior: Prior, modes: Sequence[str] = ("paper", "damped"), threshold: float = 0.5, *,
+    def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold: float = 0.5, *,
                  maps: str = "all", epsilon: float = PAPER_EPSILON, tolerance: float = PAPER_TOLERANCE,
                  max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA):
         modes = tuple(dict.fromkeys(modes))
@@ -344,20 +346,13 @@ class Scorer:
             initial, final = p.prior.copy(), p.prior.copy()
             initial[g.nodes], final[g.nodes] = initial_n, final_n
             how = MAP_NORMALISATION[mode]
-            maps, maps_initial = {}, {}
+            maps, maps_initial, peaks = {}, {}, {}
             if canvas is not None:
                 for a, name in enumerate(self.types):
-                    maps[name] = canvas.heatmap(final[:, a], how)
+                    maps[name], peaks[name] = canvas.heatmap_peak(final[:, a], how)
                     if self.maps == "all":
                         maps_initial[name] = canvas.heatmap(initial[:, a], how)
-            max_risk = {}
-            for a, name in enumerate(self.types):
-                if has_maps and painted:
-                    max_risk[name] = float(maps[name].max())
-                else:
-                    max_risk[name] = float(np.nanmax(final[known, a])) if len(known) else 0.0
-            risky = {name: value > self.threshold for name, value in max_risk.items()}
-            scene_type = max(self.types, key=lambda name: max_risk[name]) if len(known) else None
+            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n)
             parts = []
             w = p.weights[mode]
             for a in range(t):
@@ -369,6 +364,27 @@ class Scorer:
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
                            p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids)
+
+    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
+        """``max_risk``, ``risky`` per type and the scene's type for one mode.
+
+        The activation of a type is its map's maximum, or without a painted map its riskiest
+        object's final risk. A scene with no object left to propagate (none, or all excluded or
+        unknown) has activation 0 for every type, is risky for none and has no type: the paper's
+        maps are divided by their maximum, so an excluded object alone would otherwise make it
+        "risky". The type follows ``estimator.decisions.highest_activation`` (ties: highest mean).
+        """
+        if nodes == 0 or not len(known):
+            return {name: 0.0 for name in self.types}, {name: False for name in self.types}, None
+        if maps:
+            max_risk = {name: peaks[name] for name in self.types}
+            mean = lambda name: map_mean(maps[name])   # noqa: E731 (asked only on a tied peak)
+        else:
+            kept = final[known]
+            max_risk = {name: float(np.nanmax(kept[:, a])) for a, name in enumerate(self.types)}
+            mean = lambda name: float(np.nanmean(kept[:, self.types.index(name)]))   # noqa: E731
+        risky = {name: value > self.threshold for name, value in max_risk.items()}
+        return max_risk, risky, highest_activation(self.types, max_risk, mean)
 
 
 def final_risks(result: SceneResult, mode: str, types: Sequence[str] | None = None) -> dict[str, list[float]]:

@@ -8,6 +8,7 @@ evaluation runs only when an annotation file is given. Prefect-free: the flows w
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -88,7 +89,8 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
                              params={"types": list(prior.types), "demo": True,
                                      "synthetic": synthetic_neiss or synthetic_scenes},
                              source=source_text))
-    out.update(run=run_dir.name, run_dir=str(run_dir), scenes=len(scenes))
+    modes = list(json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["modes"])
+    out.update(run=run_dir.name, run_dir=str(run_dir), scenes=len(scenes), modes=modes, primary_mode=modes[0])
 
     stage("annotations")
     if annotations is None and synthetic_scenes:
@@ -100,17 +102,31 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
         from estimator.evaluation import evaluate_run
 
         ev = evaluate_run(run_dir, annotations)
-        out["evaluation"] = {"binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
-                             "per_mode": {m: v["binary"]["annotated_type"]["accuracy"] for m, v in ev["per_mode"].items()},
+        # primary mode (run.json modes[0]) first, whatever order the scorer was given
+        out["evaluation"] = {"primary_mode": modes[0], "binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
+                             "per_mode": {m: ev["per_mode"][m]["binary"]["annotated_type"]["accuracy"]
+                                          for m in modes if m in ev["per_mode"]},
                              "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"]}
 
     stage("report")
     from reports.build import write_report
 
     report = write_report(home.priors, version, home.reports, run_dir=run_dir,
-                          synthetic=synthetic_neiss or synthetic_scenes)
+                          synthetic=synthetic_neiss or synthetic_scenes, warehouse=home.warehouse)
     out["report"] = str(report)
+    out["prior_quality"] = _quality_summary(report.with_name("quality.json"), prior.manifest)
     return out
+
+
+def _quality_summary(path: Path, manifest: dict) -> dict | None:
+    """Overall held-out log-loss of the version's smoothing mode and of the base rate (from the report's figures)."""
+    if not path.is_file():
+        return None
+    figures = json.loads(path.read_text(encoding="utf-8"))
+    mode = (manifest.get("params") or {}).get("smoothing") or "laplace"
+    log_loss = figures.get("log_loss") or {}
+    pick = lambda m: (log_loss.get(m) or {}).get("overall")
+    return {"mode": mode, "log_loss": pick(mode), "base_rate_log_loss": pick("base_rate"), "cases": figures.get("cases")}
 
 
 def _simulated_annotations(scenes, types, path: Path, seed: int) -> Path:

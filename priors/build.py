@@ -21,16 +21,29 @@ from warehouse.errors import UserError
 
 ALGORITHM = "homerisk-priors/2"   # bump when the counting or smoothing changes meaning
 DEFAULT_TYPES = ("cut", "fire", "fall")
+DEFAULT_MIN_SHARE = 0.0005  # 5 reports in 10,000: from there held-out priors beat the base rate (docs/priors.md)
 LOW_COVERAGE = 0.5   # below this share of mapped reports a build warns (the vocabulary probably misses the source)
 
 
-def normalise_params(k: float, min_share: float, types: Sequence[str], smoothing_mode: str, pair_mode: str) -> dict:
-    """Checked, canonical build parameters (what the version id and manifest record)."""
-    types = tuple(t.strip() for t in types if t and t.strip())
-    if not types:
+def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
+    """Accident type names from ``"cut,fire,fall"`` or a sequence: stripped; an empty name or a
+    repeated one is a UserError (``cut,,fire`` is a typo, not two types)."""
+    names = types.split(",") if isinstance(types, str) else list(types)
+    shown = types if isinstance(types, str) else ",".join(map(str, names))
+    stripped = tuple(str(t).strip() for t in names)
+    if not stripped or stripped == ("",):
         raise UserError("--types must name at least one accident type.")
-    if len(set(types)) != len(types):
-        raise UserError(f"--types repeats a type: {','.join(types)}.")
+    if "" in stripped:
+        raise UserError(f"--types '{shown}' has an empty type name; separate the types with single commas.")
+    repeated = sorted({t for t in stripped if stripped.count(t) > 1})
+    if repeated:
+        raise UserError(f"--types '{shown}' repeats {', '.join(repeated)}; name each accident type once.")
+    return stripped
+
+
+def normalise_params(k: float, min_share: float, types: str | Sequence[str], smoothing_mode: str, pair_mode: str) -> dict:
+    """Checked, canonical build parameters (what the version id and manifest record)."""
+    types = parse_types(types)
     if not (k > 0 and np.isfinite(k)):
         raise UserError(f"--k must be a positive number, not {k}.")
     if not (0 <= min_share < 1):
@@ -109,11 +122,13 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict) -> tuple[pa.Tab
     return object_risk, pair_risk, record
 
 
-def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0, min_share: float = 0.005,
-                 types: Sequence[str] = DEFAULT_TYPES, vocabulary: str | Path | Vocabulary | None = None,
+def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0, min_share: float = DEFAULT_MIN_SHARE,
+                 types: str | Sequence[str] = DEFAULT_TYPES, vocabulary: str | Path | Vocabulary | None = None,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
                  batches: Sequence[int] | None = None, sources: Sequence[str] | None = None) -> dict:
-    """Compute and publish one version: ``{version, published, objects, pairs, reports}``.
+    """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
+    created_at, warnings}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
+    ``warnings`` lists low coverage and requested types that no input report carries.
 
     The same inputs, vocabulary and parameters give the same version id; when that version is
     already published nothing is written and ``published`` is False.
@@ -128,7 +143,8 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         if reports == 0:
             raise UserError(f"The selected batches of {db_path} hold no loaded report.")
         mapped = con.execute("select count(*) from (select distinct source, report_id from report_objects)").fetchall()[0][0]
-        warnings = coverage_warnings(int(reports), int(mapped))
+        carried = dict(con.sql(sql("input_types")).fetchall())
+        warnings = coverage_warnings(int(reports), int(mapped)) + type_warnings(params["types"], carried)
         n_objects = len(vocab.objects)
         if manifest_path(Path(priors_dir), version).exists():
             return _result(priors_dir, version, False, mapped, warnings)
@@ -158,6 +174,15 @@ def coverage_warnings(reports: int, mapped: int) -> list[str]:
             "objects have no or few reports; the likely cause is a vocabulary that does not match the "
             "source's products (e.g. a decoded NEISS export ingested without --codes and a vocabulary "
             "without product labels): see 'homerisk priors vocabulary'."]
+
+
+def type_warnings(types: Sequence[str], carried: dict[str, int]) -> list[str]:
+    """One sentence per requested type that no input report carries (its counts are all 0 and its
+    risks only the prior). A warning, not an error: a build may keep one type set across sources
+    that lack some types, so that their tables line up."""
+    available = ", ".join(f"{t} ({n})" for t, n in sorted(carried.items())) or "none"
+    return [f"Accident type '{t}' is in no input report, so every count of it is 0 and its risk is the prior "
+            f"alone; the inputs carry: {available}." for t in types if t not in carried]
 
 
 def _result(priors_dir, version: str, published: bool, mapped: int, warnings: list[str]) -> dict:

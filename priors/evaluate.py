@@ -25,6 +25,8 @@ EPS = 1e-6            # predictions are clipped to [EPS, 1-EPS] for log-loss (th
 BINS = 10
 OBJECT_MODES = ("laplace", "empirical-bayes", "raw", "base_rate")
 PAIR_MODES = ("laplace", "shrunk", "shrunk/empirical-bayes", "singles", "raw", "base_rate")
+SUPPORT_EDGES = (0, 1, 3, 5, 10, 20, 40, 80, 160)   # bins of an object's training-fold total(o)
+SUPPORT_MODES = ("laplace", "empirical-bayes", "base_rate")
 
 
 def load_cases(con, types: tuple[str, ...], folds: int, seed: int):
@@ -80,7 +82,7 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     uniq_pairs, pair_id = np.unique(pair_key, return_inverse=True) if len(pair_key) else (np.empty(0, np.int64), np.empty(0, np.int64))
     out_obj = {m: [] for m in OBJECT_MODES}
     out_pair = {m: [] for m in PAIR_MODES}
-    y_obj, y_pair, fitted = [], [], []
+    y_obj, y_pair, fitted, support = [], [], [], []
     inc_fold, pair_fold = fold[inc_report], fold[pr]
     for f in range(folds):
         train, test = inc_fold != f, inc_fold == f
@@ -95,6 +97,7 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
         out_obj["raw"].append(np.where(n > 0, c / np.maximum(n, 1), base[None, :]))
         out_obj["base_rate"].append(np.broadcast_to(base, c.shape).copy())
         y_obj.append(y[inc_report[test]])
+        support.append(total[inc_object[test]])
         fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist()}
         if len(pair_key):
             ptrain, ptest = pair_fold != f, pair_fold == f
@@ -123,7 +126,8 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     stack = lambda parts, width: np.concatenate(parts) if parts else np.empty((0, width))
     return {"objects": {m: stack(v, n_types) for m, v in out_obj.items()},
             "pairs": {m: stack(v, n_types) for m, v in out_pair.items()},
-            "y_objects": stack(y_obj, n_types), "y_pairs": stack(y_pair, n_types), "fitted": fitted}
+            "y_objects": stack(y_obj, n_types), "y_pairs": stack(y_pair, n_types), "fitted": fitted,
+            "support": np.concatenate(support) if support else np.empty(0)}
 
 
 def log_loss(p: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -141,6 +145,22 @@ def scores(predictions: dict[str, np.ndarray], y: np.ndarray, types: tuple[str, 
         ll, br = log_loss(p, y), (p - y) ** 2
         out["log_loss"][mode] = {"overall": float(ll.mean()), **{t: float(ll[:, i].mean()) for i, t in enumerate(types)}}
         out["brier"][mode] = {"overall": float(br.mean()), **{t: float(br[:, i].mean()) for i, t in enumerate(types)}}
+    return out
+
+
+def by_support(predictions: dict[str, np.ndarray], y: np.ndarray, support: np.ndarray,
+               edges: Sequence[int] = SUPPORT_EDGES) -> list[dict]:
+    """Mean log-loss (all types) of the held-out object cases, binned by the object's total(o) in
+    the training folds: from how many reports an object's prior beats the base rate (what
+    ``min_share`` should keep). Empty bins are left out; the last bin is open."""
+    bounds = list(edges) + [None]
+    out = []
+    for low, high in zip(bounds[:-1], bounds[1:]):
+        chosen = (support >= low) & ((support < high) if high is not None else True)
+        if not chosen.any():
+            continue
+        out.append({"total_from": int(low), "total_below": None if high is None else int(high), "cases": int(chosen.sum()),
+                    "log_loss": {m: float(log_loss(predictions[m][chosen], y[chosen]).mean()) for m in SUPPORT_MODES}})
     return out
 
 
@@ -213,5 +233,6 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
         "pairs": {"log_loss": pair_scores["log_loss"], "brier": pair_scores["brier"],
                   "calibration": calibration(cv["pairs"], cv["y_pairs"])},
         "calibration": calibration(cv["objects"], cv["y_objects"]),
+        "support": by_support(cv["objects"], cv["y_objects"], cv["support"]),
         "fitted": cv["fitted"],
     }

@@ -30,6 +30,7 @@ import pyarrow.parquet as pq
 from filelock import FileLock
 
 from warehouse.errors import UserError
+from warehouse.files import sha256_file
 
 TABLES = ("object_risk", "pair_risk")
 DATA_FILE = "data.parquet"
@@ -45,14 +46,6 @@ PAIR_SCHEMA = pa.schema([
 ])
 SCHEMAS = {"object_risk": OBJECT_SCHEMA, "pair_risk": PAIR_SCHEMA}
 UNKNOWN_REASON = "not in prior vocabulary"
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _fsync_file(path: Path) -> None:
@@ -266,7 +259,8 @@ class PriorStore:
         changed, added, removed = [], [], []
         for table, keys, values in (("object_risk", ["object", "accident_type"], ["count", "total", "risk", "excluded"]),
                                     ("pair_risk", ["object_a", "object_b", "accident_type"], ["count", "total", "phi"])):
-            left, right = getattr(va, table), getattr(vb, table)
+            # nullable dtypes: an outer merge must not turn int64 counts into floats (absent → null)
+            left, right = (_nullable(getattr(v, table)[keys + values]) for v in (va, vb))
             merged = left[keys + values].merge(right[keys + values], on=keys, how="outer", suffixes=("_a", "_b"), indicator=True)
             for row in merged[merged["_merge"] == "left_only"][keys].to_dict("records"):
                 removed.append({"table": table, **row})
@@ -275,8 +269,8 @@ class PriorStore:
             both = merged[merged["_merge"] == "both"]
             differs = np.zeros(len(both), dtype=bool)
             for col in values:
-                x, y = both[f"{col}_a"].to_numpy(), both[f"{col}_b"].to_numpy()
-                differs |= ~np.isclose(x.astype(float), y.astype(float), rtol=0, atol=1e-12)
+                x, y = (both[f"{col}_{side}"].to_numpy(dtype=float, na_value=np.nan) for side in "ab")
+                differs |= ~np.isclose(x, y, rtol=0, atol=1e-12)
             for row in both[differs].to_dict("records"):
                 changed.append({"table": table, **{k: row[k] for k in keys},
                                 "a": {c: _plain(row[f"{c}_a"]) for c in values},
@@ -284,7 +278,16 @@ class PriorStore:
         return {"a": va.version, "b": vb.version, "params": params, "changed": changed, "added": added, "removed": removed}
 
 
+def _nullable(frame: pd.DataFrame) -> pd.DataFrame:
+    """Integer and boolean columns as pandas' nullable Int64/boolean, so that missing rows stay null."""
+    return frame.astype({c: ("Int64" if pd.api.types.is_integer_dtype(t) else "boolean")
+                         for c, t in frame.dtypes.items()
+                         if pd.api.types.is_integer_dtype(t) or pd.api.types.is_bool_dtype(t)})
+
+
 def _plain(value):
+    if value is pd.NA or (isinstance(value, float) and np.isnan(value)):
+        return None
     return value.item() if hasattr(value, "item") else value
 
 

@@ -12,35 +12,45 @@ from pathlib import Path
 
 import jinja2
 
-from reports import prior_section
+from reports import prior_section, quality_section
 from reports.prior_section import Picture
 
 TEMPLATES = Path(__file__).with_name("templates")
 
 
 def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_quality: dict | None = None,
-                 synthetic: bool | None = None) -> Path:
+                 synthetic: bool | None = None, warehouse=None, quality_origin: str | None = None) -> Path:
     """Render the report of ``version`` (an id or ``latest``) and return the path of ``index.html``.
 
-    ``prior_quality`` is the output of ``homerisk priors evaluate`` (else the manifest's, if any);
-    ``synthetic`` forces the synthetic-data notice (default: detected from the manifest and the run).
+    ``warehouse``: the DuckDB warehouse the version was built from; the prior quality is then computed
+    by ``priors.evaluate.evaluate_priors`` (or reused from the report folder's ``quality.json``).
+    ``prior_quality``: figures of ``homerisk priors evaluate V --json`` to show instead; they must be
+    of this version (``quality_origin`` names where they came from in the error). ``synthetic``
+    forces the synthetic-data notice (default: detected from the manifest and the run).
     The folder is replaced as a whole, so a reader never sees half a report.
     """
     from priors.store import PriorStore
 
     return render_report(PriorStore(priors_dir), version, reports_dir, run_dir=run_dir,
-                         prior_quality=prior_quality, synthetic=synthetic)
+                         prior_quality=prior_quality, synthetic=synthetic, warehouse=warehouse,
+                         quality_origin=quality_origin)
 
 
-def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=None, synthetic=None) -> Path:
+def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=None, synthetic=None,
+                  warehouse=None, quality_origin=None) -> Path:
     """:func:`write_report` on any object with the ``PriorStore`` methods (``resolve``, ``load``, ``list``, ``diff``)."""
     version = store.resolve(version)
     prior = store.load(version)
     manifest = prior.manifest
     types = list(prior.types)
+    target = Path(reports_dir) / version
+    figures, note = _quality(store, version, manifest, target, prior_quality, warehouse,
+                             quality_origin or "The prior quality figures given")
     objects = prior_section.top_objects(prior.object_risk, types)
     pairs = prior_section.top_pairs(prior.pair_risk, types)
     pictures = prior_section.prior_pictures(objects, pairs)
+    quality, quality_pictures = quality_section.content(figures, manifest, note)
+    pictures.extend(quality_pictures)
     previous = _previous_version(store, version)
     run = None
     if run_dir is not None:
@@ -48,7 +58,6 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
 
         run, run_pictures = run_content(Path(run_dir))
         pictures.extend(run_pictures)
-    quality = prior_quality if prior_quality is not None else (manifest.get("evaluation") or manifest.get("quality"))
     flagged = synthetic if synthetic is not None else (
         prior_section.is_synthetic(manifest) or bool(run and "synthetic" in str(run.get("source", "")).lower()))
     context = {
@@ -56,12 +65,30 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
         "synthetic": flagged, "types": types, "lineage": prior_section.lineage(manifest),
         "previous": previous, "diff": prior_section.diff_rows(store.diff(previous, version)) if previous else None,
         "objects": objects, "pairs": pairs, "excluded": prior_section.excluded(prior.object_risk),
-        "quality": prior_section.quality_rows(quality), "run": run,
+        "quality": quality, "run": run,
         "counts": {"objects": int(prior.object_risk["object"].nunique()),
                    "kept": int(prior.object_risk.loc[~prior.object_risk["excluded"].astype(bool), "object"].nunique()),
                    "pairs": int(prior.pair_risk[["object_a", "object_b"]].drop_duplicates().shape[0])},
     }
-    return _publish(Path(reports_dir) / version, context, pictures)
+    return _publish(target, context, pictures, figures)
+
+
+def _quality(store, version: str, manifest: dict, target: Path, given, warehouse, origin: str):
+    """The prior quality figures to show and, when there are none, why: the given ones (checked to be
+    of this version), else computed from the warehouse, else the manifest's own entry."""
+    if given is not None:
+        quality_section.check_version(given, version, origin)
+        return given, None
+    if warehouse is not None:
+        figures, note = quality_section.compute(warehouse, getattr(store, "dir", None), version, manifest, target)
+        if figures is not None:
+            return figures, None
+    else:
+        note = None
+    own = manifest.get("evaluation") or manifest.get("quality")
+    if own and own.get("version") in (None, version):
+        return own, None
+    return None, note
 
 
 def _previous_version(store, version: str) -> str | None:
@@ -73,7 +100,7 @@ def _previous_version(store, version: str) -> str | None:
 
 
 def _environment() -> jinja2.Environment:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=jinja2.select_autoescape(["html"]),
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=jinja2.select_autoescape(["html", "html.j2"]),
                              trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
     env.filters["num"] = _num
     env.filters["cell"] = lambda v: str(_num(v)).replace("|", "\\|").replace("\n", " ")
@@ -92,7 +119,7 @@ def _num(value, digits: int = 3):
     return value
 
 
-def _publish(target: Path, context: dict, pictures: list[Picture]) -> Path:
+def _publish(target: Path, context: dict, pictures: list[Picture], quality: dict | None = None) -> Path:
     env = _environment()
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
@@ -107,6 +134,7 @@ def _publish(target: Path, context: dict, pictures: list[Picture]) -> Path:
         markdown = env.get_template("index.md.j2").render(**context, picture=files, caption=captions)
         (staging / "index.html").write_text(html, encoding="utf-8")
         (staging / "index.md").write_text(markdown, encoding="utf-8")
+        quality_section.save(quality, staging)
         os.chmod(staging, 0o755)
         old = None
         if target.exists():

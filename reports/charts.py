@@ -26,17 +26,31 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def bar_panels(panels: dict[str, list[tuple[str, float]]], xlabel: str, title: str) -> bytes:
-    """One horizontal bar chart per accident type (``panels[type] = [(name, value), ...]``, best first)."""
+EXCLUDED_COLOUR = "#c4c8cf"
+
+
+def bar_panels(panels: dict[str, list[tuple]], xlabel: str, title: str) -> bytes:
+    """One horizontal bar chart per accident type (``panels[type] = [(name, value), ...]``, best first).
+    An item ``(name, value, True)`` is an excluded object: a grey hatched bar, its name marked."""
     kinds = list(panels)
     rows = max((len(v) for v in panels.values()), default=1)
-    fig, axes = plt.subplots(1, max(len(kinds), 1), figsize=(4.2 * max(len(kinds), 1), 0.32 * rows + 1.3), squeeze=False)
+    marked = any(len(item) > 2 and item[2] for items in panels.values() for item in items)
+    fig, axes = plt.subplots(1, max(len(kinds), 1), figsize=(4.2 * max(len(kinds), 1), 0.32 * rows + 1.3 + 0.3 * marked),
+                             squeeze=False)
     for i, (ax, kind) in enumerate(zip(axes[0], kinds)):
         items = panels[kind][::-1]
-        names = [n for n, _ in items]
-        values = [v for _, v in items]
-        ax.barh(range(len(items)), values, color=_colour(kind, i))
+        names = [f"{item[0]} (excluded)" if len(item) > 2 and item[2] else item[0] for item in items]
+        values = [item[1] for item in items]
+        grey = [len(item) > 2 and bool(item[2]) for item in items]
+        bars = ax.barh(range(len(items)), values, color=[EXCLUDED_COLOUR if g else _colour(kind, i) for g in grey])
+        for bar, g in zip(bars, grey):
+            if g:
+                bar.set_hatch("///")
+                bar.set_edgecolor("#8a909b")
         ax.set_yticks(range(len(items)), names, fontsize=8)
+        for label, g in zip(ax.get_yticklabels(), grey):
+            if g:
+                label.set_color("#6b7280")
         ax.set_xlim(0, max([1e-9, *values]) * 1.15)
         ax.set_title(kind, fontsize=11)
         ax.set_xlabel(xlabel, fontsize=8)
@@ -44,8 +58,44 @@ def bar_panels(panels: dict[str, list[tuple[str, float]]], xlabel: str, title: s
         for spine in ("top", "right"):
             ax.spines[spine].set_visible(False)
         if not items:
-            ax.text(0.5, 0.5, "nothing kept", ha="center", va="center", transform=ax.transAxes, color="grey")
+            ax.text(0.5, 0.5, "nothing to show", ha="center", va="center", transform=ax.transAxes, color="grey")
     fig.suptitle(title, fontsize=12)
+    if marked:
+        fig.text(0.5, 0.01, "grey hatched bars: excluded objects (e.g. share below min_share), kept in the prior "
+                 "but not propagated", ha="center", va="bottom", fontsize=8, color="#4b5563")
+        fig.tight_layout(rect=(0, 0.05, 1, 1))
+    else:
+        fig.tight_layout()
+    return _png(fig)
+
+
+def calibration_chart(panels: dict[str, dict[str, list[dict]]], chosen: dict[str, str] | None = None,
+                      baselines=()) -> bytes:
+    """Predicted vs observed rate per bin, one line per mode, with the diagonal of perfect calibration:
+    ``panels[title][mode] = [{"mean_predicted", "observed", "cases"}, ...]`` (``priors evaluate``)."""
+    chosen = chosen or {}
+    titles = list(panels)
+    fig, axes = plt.subplots(1, max(len(titles), 1), figsize=(5.2 * max(len(titles), 1), 4.6), squeeze=False)
+    for ax, title in zip(axes[0], titles):
+        ax.plot([0, 1], [0, 1], color="#9aa0a6", linestyle="--", linewidth=1, label="perfect calibration")
+        for i, (mode, bins) in enumerate(panels[title].items()):
+            if not bins:
+                continue
+            x = [b["mean_predicted"] for b in bins]
+            y = [b["observed"] for b in bins]
+            mine = mode == chosen.get(title)
+            ax.plot(x, y, marker="o", markersize=4 if mine else 3, linewidth=2.4 if mine else 1.2,
+                    linestyle=":" if mode in baselines else "-", color=plt.get_cmap("tab10")(i % 10),
+                    label=f"{mode} (this version)" if mine else (f"{mode} (baseline)" if mode in baselines else mode))
+        ax.set_xlim(0, 1); ax.set_ylim(0, 1)
+        ax.set_xlabel("mean predicted probability in the bin", fontsize=8)
+        ax.set_ylabel("observed rate of the type", fontsize=8)
+        ax.set_title(title, fontsize=10)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=7, loc="upper left")
+        for spine in ("top", "right"):
+            ax.spines[spine].set_visible(False)
+    fig.suptitle("Calibration of held-out predictions (all accident types pooled, ten bins)", fontsize=11)
     fig.tight_layout()
     return _png(fig)
 

@@ -64,12 +64,21 @@ def lineage(manifest: dict) -> dict:
 
 
 def top_objects(object_risk: pd.DataFrame, types) -> dict[str, list[dict]]:
-    """Per type, the kept objects with the highest smoothed risk (ties: more reports first)."""
-    kept = object_risk[~object_risk["excluded"].astype(bool)]
+    """Per type, the objects seen in at least one report with the highest smoothed risk (ties: more
+    reports first), excluded ones included and marked (``excluded``, ``exclusion_reason``), so that a
+    reader sees the real hazards and why some of them do not propagate."""
+    seen = object_risk[object_risk["total"] > 0]
     out = {}
     for kind in types:
-        rows = kept[kept["accident_type"] == kind].sort_values(["risk", "total", "object"], ascending=[False, False, True])
-        out[kind] = rows.head(TOP_OBJECTS)[["object", "count", "total", "share", "risk_raw", "risk"]].to_dict("records")
+        rows = seen[seen["accident_type"] == kind].sort_values(["risk", "total", "object"], ascending=[False, False, True])
+        rows = rows.head(TOP_OBJECTS)[["object", "count", "total", "share", "risk_raw", "risk", "excluded",
+                                        "exclusion_reason"]]
+        records = rows.to_dict("records")
+        for r in records:
+            r["excluded"] = bool(r["excluded"])
+            reason = r["exclusion_reason"]
+            r["exclusion_reason"] = (str(reason) if isinstance(reason, str) and reason else "excluded") if r["excluded"] else None
+        out[kind] = records
     return out
 
 
@@ -112,25 +121,10 @@ def _short(value) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def quality_rows(quality: dict | None) -> list[dict]:
-    """``priors evaluate`` figures flattened to (measure, value) rows."""
-    rows: list[dict] = []
-
-    def walk(prefix: str, value) -> None:
-        if isinstance(value, dict):
-            for k, v in value.items():
-                walk(f"{prefix} / {k}" if prefix else str(k), v)
-        elif isinstance(value, (int, float, str)) or value is None:
-            rows.append({"measure": prefix, "value": value})
-
-    walk("", quality or {})
-    return rows
-
-
 def prior_pictures(objects: dict[str, list[dict]], pairs: dict[str, list[dict]]) -> list[Picture]:
     """Bar charts of the top objects and top pairs per type."""
     pictures = [Picture("top_objects", charts.bar_panels(
-        {k: [(r["object"], float(r["risk"])) for r in v] for k, v in objects.items()},
+        {k: [(r["object"], float(r["risk"]), bool(r.get("excluded"))) for r in v] for k, v in objects.items()},
         "smoothed risk R(o, a)", "Objects most prone to each accident type"), "Top objects per accident type")]
     if any(pairs.values()):
         pictures.append(Picture("top_pairs", charts.bar_panels(

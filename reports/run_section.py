@@ -210,12 +210,15 @@ def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: P
 
 def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     rows, pictures, curves, panels_by_mode = [], [], {}, {}
-    for mode, m in ev["per_mode"].items():
+    primary = ev.get("primary_mode") or (ev.get("modes") or [None])[0]
+    order = [primary, *(k for k in ev["per_mode"] if k != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
+    for mode in order:
+        m = ev["per_mode"][mode]
         b = m["binary"]["annotated_type"]
         a = m["binary"]["any_type"]
         t = m["type"]
         rows.append({
-            "mode": mode, "accuracy": b["accuracy"], "precision": b["precision"], "recall": b["recall"],
+            "mode": mode, "primary": mode == primary, "accuracy": b["accuracy"], "precision": b["precision"], "recall": b["recall"],
             "f1": b["f1"], "roc_auc": b["roc_auc"], "accuracy_any": a["accuracy"],
             "accuracy_before": m["binary"]["before_propagation"]["annotated_type"]["accuracy"],
             "type_centroid_before": t["centroid"]["before"]["accuracy"], "type_centroid_after": t["centroid"]["after"]["accuracy"],

@@ -151,3 +151,18 @@ def test_resample_gives_new_unique_ids(tmp_path):
     rows = pd.read_csv(out, dtype=str)
     assert len(rows) == 50 and rows["CPSC_Case_Number"].is_unique
     assert set(rows["Narrative"]) <= {"A", "B"}
+
+
+def test_pandas_product_keywords_longest_wins():
+    from bench.references import profile_pandas
+
+    export = {
+        "products": pd.DataFrame({"report_id": ["r1", "r2", "r3"], "position": [1, 1, 1],
+                                  "product_name": ["RANGES OR OVENS, NOT SPECIFIED", "OVENS, NOT SPECIFIED", "KNIVES"],
+                                  "product_code": pd.array([pd.NA, pd.NA, 464], dtype="Int64")}),
+        "reports": pd.DataFrame({"report_id": ["r1", "r2", "r3"], "narrative": ["", "CUT WITH SCISSORS", ""]}),
+    }
+    vocab = [("stove", "product_keyword", "ranges or ovens"), ("oven", "product_keyword", "ovens"),
+             ("knife", "product_code", "464"), ("scissor", "narrative_keyword", "Scissors")]
+    got = set(map(tuple, profile_pandas.report_objects(export, vocab).to_numpy()))
+    assert got == {("r1", "stove"), ("r2", "oven"), ("r3", "knife"), ("r2", "scissor")}

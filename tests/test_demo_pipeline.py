@@ -33,11 +33,31 @@ def test_demo_on_generated_data(home):
     assert report == home / "reports" / out["version"] / "index.html"
     html = report.read_text()
     assert "Synthetic data." in html and "Evaluation against human annotation" in html
-    assert html.count("data:image/png;base64,") == 2 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6
+    # 2 prior charts + calibration + confusion + ROC; the 6 scenes
+    assert html.count("data:image/png;base64,") == 2 + 1 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6
+    assert 'id="quality"' in html and "laplace (this version)" in html and (report.parent / "quality.json").is_file()
+    primary = json.loads((run_dir / "run.json").read_text())["modes"][0]
+    assert out["primary_mode"] == primary == out["evaluation"]["primary_mode"]
+    assert list(out["evaluation"]["per_mode"])[0] == primary
+    assert f"(pictures and tables below: <b>{primary}</b>)" in html and f"<td><b>{primary}</b> (primary)</td>" in html
     assert "towel" in html and "stove" in html and "shown without the RGB" not in html
     text = render(out)
     assert text.startswith("Note: this demo runs on SYNTHETIC data")
     assert text.splitlines()[-1] == f"Report: {report}"
+    assert f"primary {primary})" in text and f"annotations: {primary} " in text and "(primary)" in text
+    assert "prior quality (5-fold cross-validation" in text
+
+
+def test_demo_summary_names_the_runs_primary_mode():
+    """The summary follows run.json's ``modes[0]``, not the order of the evaluation's figures."""
+    out = {"synthetic": {"neiss": True, "scenes": True, "annotations": True}, "version": "v1", "published": True,
+           "batches": [{"rows_loaded": 10, "rows_rejected": 1}], "scenes": 6, "run": "r1", "report": "/x/index.html",
+           "modes": ["damped", "paper"], "primary_mode": "damped",
+           "evaluation": {"primary_mode": "damped", "per_mode": {"paper": 0.5, "damped": 0.83}}}
+    lines = render(out).splitlines()
+    assert lines[3] == "scored 6 scenes: run r1 (modes damped, paper; primary damped)"
+    assert lines[4] == "binary accuracy against the annotations: damped 0.83 (primary), paper 0.50"
+    assert lines[-1] == "Report: /x/index.html"
 
 
 def test_demo_on_real_samples(home, neiss_1000, neiss_100, neiss_codes, nyu_frames):

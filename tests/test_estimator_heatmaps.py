@@ -80,3 +80,44 @@ def test_canvas_lookup_paths_agree():
     img = paint(many, values)
     assert img[0, 2] == np.float32(values[299]) and img[0, 0] == np.float32(values[297])
     assert img[small == 3][-1] == np.float32(values[2])
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_smooth_is_opencv_gaussian_blur_bit_for_bit(dtype):
+    import cv2
+
+    from estimator.heatmaps import smooth
+
+    image = np.random.default_rng(5).random((48, 64)).astype(dtype)
+    expected = cv2.GaussianBlur(image, (0, 0), sigmaX=3.0, sigmaY=3.0, borderType=cv2.BORDER_REFLECT_101)
+    got = smooth(image)
+    assert got.dtype == dtype and got is not image
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_normalise_peak_returns_the_maximum_and_clips_only_outside_the_unit_interval():
+    from estimator.heatmaps import normalise_peak
+
+    heat = np.array([[0.25, 0.5], [0.0, 0.125]], np.float32)
+    out, peak = normalise_peak(heat.copy(), "max")
+    assert peak == 1.0 and out.max() == 1.0 and out[0, 0] == np.float32(0.5)
+    out, peak = normalise_peak(heat.copy(), "none")
+    assert peak == 0.5 and np.array_equal(out, heat)
+    out, peak = normalise_peak(np.array([[-0.5, 1.5]], np.float32), "none")
+    assert peak == 1.0 and out.tolist() == [[0.0, 1.0]]
+    out, peak = normalise_peak(np.zeros((0, 3), np.float32), "max")
+    assert peak == 0.0 and out.size == 0
+
+
+def test_a_canvas_reuses_its_paint_buffer_without_touching_earlier_maps():
+    from estimator.heatmaps import Canvas
+
+    rng = np.random.default_rng(6)
+    inst = instance_map(rng)
+    canvas = Canvas(inst, 6)
+    values = rng.random((3, 6))
+    maps = [canvas.heatmap_peak(v, "none") for v in values]
+    for (m, peak), v in zip(maps, values):
+        np.testing.assert_array_equal(m, heatmap(inst, v, "none"))   # a fresh canvas gives the same map
+        assert peak == float(m.max())
+    assert len({id(m) for m, _ in maps}) == 3

@@ -182,3 +182,54 @@ def test_scored_risks_and_maps_stay_in_unit_interval_and_batched_agrees(seed, n)
         np.testing.assert_allclose(one.modes[mode].risk_final, ref.modes[mode].risk_final, atol=1e-7)
         d = ref.modes["damped"]
         assert np.all(np.nan_to_num(d.risk_final - d.risk_initial) >= -1e-15)
+
+
+def test_damped_is_the_primary_mode_by_default_and_paper_is_scored_beside_it():
+    from estimator.propagation import DEFAULT_MODES
+    from flows.cli.score import parse_modes
+
+    assert DEFAULT_MODES == ("damped", "paper") and parse_modes(()) == DEFAULT_MODES
+    result = Scorer(KITCHEN).score(kitchen_scene())
+    assert list(result.modes) == ["damped", "paper"] and result.primary.mode == "damped"
+    assert result.params["modes"] == ["damped", "paper"]
+
+
+@pytest.mark.parametrize("maps", ["all", "none"])
+def test_a_scene_of_excluded_objects_only_is_never_risky(maps):
+    inst = np.zeros((24, 32), np.int32)
+    inst[4:12, 4:12] = 1
+    inst[14:20, 20:30] = 2
+    scene = Scene("lamps", 32, 24, [SceneObject(1, "lamp", centroid_m=(0.0, 0.0, 1.0), pixels=64),
+                                    SceneObject(2, "unicorn", centroid_m=(0.5, 0.0, 1.0), pixels=60)],
+                  instance_map=inst)
+    result = Scorer(KITCHEN, threshold=0.0, maps=maps).score(scene)   # threshold 0: anything painted would count
+    assert result.excluded.tolist() == [True, True]
+    for m in result.modes.values():
+        assert m.max_risk == {"cut": 0.0, "fire": 0.0, "fall": 0.0}
+        assert not any(m.risky.values()) and m.scene_type is None
+        assert all(r["risky"] is False and r["max_risk"] == 0.0 for r in result.scene_rows(m.mode))
+    if maps == "all":   # the excluded lamp is still painted with its prior, for the picture
+        assert result.modes["paper"].heatmaps["fall"].max() == pytest.approx(1.0)
+        assert 0 < result.modes["damped"].heatmaps["fall"][8, 8] <= 0.5   # absolute: at most its prior
+
+
+def test_a_scene_with_one_kept_object_is_still_decided():
+    scene = Scene("one", 32, 24, [SceneObject(1, "chair", bbox=(2, 2, 20, 20), centroid_m=(0.0, 0.0, 1.0))])
+    d = Scorer(KITCHEN, modes=("damped",), threshold=0.5).score(scene).primary
+    assert d.risky == {"cut": False, "fire": False, "fall": True} and d.scene_type == "fall"
+
+
+def test_paper_ties_at_the_peak_go_to_the_highest_mean_as_in_the_evaluation():
+    from estimator.decisions import highest_activation, map_mean
+    from estimator.evaluation import _by_activation
+
+    rng = np.random.default_rng(11)
+    for k in range(5):
+        scene = random_scene(rng, ["knife", "stove", "towel", "chair", "cutting board"], scene_id=f"t{k}")
+        p = Scorer(KITCHEN, modes=("paper",)).score(scene).primary
+        assert all(v == 1.0 for v in p.max_risk.values())            # every paper map peaks at exactly 1
+        means = {t: map_mean(p.heatmaps[t]) for t in p.heatmaps}
+        assert all(abs(means[t] - float(p.heatmaps[t].mean())) < 1e-6 for t in means)
+        assert p.scene_type == max(means, key=means.get)
+        assert p.scene_type == _by_activation(p.heatmaps, list(p.heatmaps))
+        assert p.scene_type == highest_activation(p.heatmaps, p.max_risk, means)

@@ -71,6 +71,9 @@ def test_verify_fails_on_a_changed_byte(data_home):
     (["build", "--vocabulary", "/absent.csv"], "Vocabulary file /absent.csv does not exist"),
     (["build", "--batches", "x"], "--batches takes comma-separated batch ids"),
     (["show", "latest"], "No prior version in"),
+    (["build", "--types", "cut,,fire"], "--types 'cut,,fire' has an empty type name"),
+    (["build", "--types", "cut,fire,cut"], "repeats cut"),
+    (["evaluate", "--types", "cut,fire,"], "has an empty type name"),
 ])
 def test_errors_are_one_sentence_and_exit_1(data_home, args, message):
     result = CliRunner().invoke(cli, ["priors", *args, "--home", str(data_home)])
@@ -92,14 +95,24 @@ def test_build_warns_when_few_reports_map(home, tmp_path):
         {"id": "c", "products": ["GAS RANGES OR OVENS"], "types": ["fire"]},
     ])
     vocab = write_vocabulary(tmp_path / "v.csv", [("knife", "product_code", "464"), ("stove", "product_code", "279")])
-    result = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json", "--vocabulary", str(vocab)])
+    result = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json", "--vocabulary", str(vocab),
+                                 "--types", "cut,fire"])   # both carried: only the coverage warning
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
     assert {"version", "published", "objects", "pairs"} <= set(out)
     assert out["mapped_reports"] == 1 and len(out["warnings"]) == 1
     assert "1 of 3 reports" in out["warnings"][0] and "--codes" in out["warnings"][0]
-    human = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--vocabulary", str(vocab)])
+    human = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--vocabulary", str(vocab), "--types", "cut,fire"])
     assert human.exit_code == 0 and "already published" in human.output
     assert "warning: Only 1 of 3 reports (33.3%) map to a scene object" in human.output
-    fine = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json"])
+    fine = CliRunner().invoke(cli, ["priors", "build", "--home", str(home), "--json", "--types", "cut,fire"])
     assert json.loads(fine.output)["warnings"] == []
+
+
+def test_build_warns_about_a_type_no_report_carries_and_defaults_min_share(data_home):
+    h = ["--home", str(data_home)]
+    _, built = run_json("build", *h, "--types", "cut,fire,fall,poison")
+    assert built["published"] and len(built["warnings"]) == 1 and "'poison' is in no input report" in built["warnings"][0]
+    assert "warning: Accident type 'poison'" in run("build", *h, "--types", "cut,fire,fall,poison").output
+    _, shown = run_json("show", built["version"], *h)
+    assert shown["manifest"]["params"]["min_share"] == 0.0005

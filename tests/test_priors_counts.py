@@ -135,3 +135,38 @@ def test_bad_parameters_and_missing_warehouse(tmp_path, vocab):
                     ({"pair_smoothing": "x"}, "--pair-smoothing")):
         with pytest.raises(UserError, match=msg):
             build_priors(tmp_path / "w.duckdb", tmp_path / "p", vocabulary=vocab, **kw)
+
+
+@pytest.mark.parametrize("types, message", [
+    ("cut,,fire", "empty type name"), ("cut,fire,", "empty type name"), (("cut", " ", "fire"), "empty type name"),
+    ("cut,fire,cut", "repeats cut"), (" fire ,fire", "repeats fire"), ("", "at least one"), ((), "at least one")])
+def test_types_with_empty_or_repeated_names_are_user_errors(tmp_path, vocab, types, message):
+    make_warehouse(tmp_path / "w.duckdb", [{"id": "a", "products": [464], "types": ["cut"]}])
+    with pytest.raises(UserError, match=message):
+        build_priors(tmp_path / "w.duckdb", tmp_path / "p", vocabulary=vocab, types=types)
+    assert not (tmp_path / "p" / "manifests").exists() or not any((tmp_path / "p" / "manifests").iterdir())
+
+
+def test_types_string_and_sequence_give_the_same_version(tmp_path, vocab):
+    make_warehouse(tmp_path / "w.duckdb", [{"id": "a", "products": [464], "types": ["cut"]}])
+    text = build_priors(tmp_path / "w.duckdb", tmp_path / "p", vocabulary=vocab, types=" cut, fire ,fall")
+    seq = build_priors(tmp_path / "w.duckdb", tmp_path / "p", vocabulary=vocab, types=("cut", "fire", "fall"))
+    assert text["version"] == seq["version"] and seq["published"] is False
+    assert PriorStore(tmp_path / "p").manifest(text["version"])["params"]["types"] == ["cut", "fire", "fall"]
+
+
+def test_a_type_no_input_report_carries_is_a_warning(tmp_path, vocab):
+    reports = [{"id": "a", "products": [464], "types": ["cut"]}, {"id": "b", "products": [618], "types": ["fall"]},
+               {"id": "c", "products": [618], "types": ["fall", "cut"]}]
+    prior, out = build(tmp_path, reports, vocab, min_share=0.0, types="cut,fire,fall,poison")
+    missing = [w for w in out["warnings"] if w.startswith("Accident type")]
+    assert len(missing) == 2 and out["warnings"] == missing      # coverage is fine: no other warning
+    assert "'fire' is in no input report" in missing[0] and "'poison' is in no input report" in missing[1]
+    assert missing[0].endswith("the inputs carry: cut (2), fall (2).")
+    poison = prior.object_risk[prior.object_risk["accident_type"] == "poison"]
+    assert (poison["count"] == 0).all() and len(poison) == len(VOCAB) - 1     # still published, every object
+    again = build_priors(tmp_path / "w.duckdb", tmp_path / "priors", vocabulary=vocab, min_share=0.0,
+                         types="cut,fire,fall,poison")
+    assert again["published"] is False and again["warnings"] == out["warnings"]
+    _, fine = build(tmp_path, reports, vocab, min_share=0.0, types="cut,fall")
+    assert fine["warnings"] == []

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from priors.build import build_priors
-from priors.evaluate import calibration, evaluate_priors, log_loss, pair_incidence, scores
+from priors.evaluate import by_support, calibration, evaluate_priors, log_loss, pair_incidence, scores
 from priors.smoothing import fit_strength
 from priors.store import PriorStore
 from test_priors_support import make_warehouse, write_vocabulary
@@ -125,3 +125,22 @@ def test_pair_incidence_and_strength_fit():
     n = np.full(4000, 30)
     c = rng.binomial(n, p)
     assert 12 < fit_strength(c, n, 0.1) < 30
+
+
+def test_support_bins_by_hand():
+    p = {m: np.array([[0.5], [0.5], [0.9]]) for m in ("laplace", "empirical-bayes", "base_rate")}
+    p["base_rate"] = np.array([[0.5], [0.5], [0.5]])
+    out = by_support(p, np.array([[1.0], [0.0], [1.0]]), np.array([0.0, 2.0, 500.0]), edges=(0, 1, 10))
+    assert [(b["total_from"], b["total_below"], b["cases"]) for b in out] == [(0, 1, 1), (1, 10, 1), (10, None, 1)]
+    assert out[2]["log_loss"]["laplace"] == pytest.approx(-np.log(0.9))
+    assert out[2]["log_loss"]["base_rate"] == pytest.approx(np.log(2))
+
+
+def test_support_shows_well_observed_objects_beat_the_base_rate(synthetic_home):
+    db, vocab, _ = synthetic_home
+    out = evaluate_priors(db, vocabulary=vocab, folds=3)
+    support = out["support"]
+    assert sum(b["cases"] for b in support) == out["cases"]
+    assert support[-1]["total_below"] is None and [b["total_from"] for b in support] == sorted(b["total_from"] for b in support)
+    well = [b for b in support if b["total_from"] >= 20]
+    assert well and all(b["log_loss"]["laplace"] < b["log_loss"]["base_rate"] for b in well)

@@ -38,8 +38,21 @@ def test_real_samples_give_plausible_orderings(real_prior):
         assert fall.index(obj) < len(fall) // 5
         assert prior.risk(obj, "fall") > max(prior.risk(obj, "cut"), prior.risk(obj, "fire"))
     assert prior.risk("floor", "fall") > prior.risk("knife", "fall")
-    assert not prior.is_excluded("knife")[0] and prior.is_excluded("stove")[0]   # 41 of 10,000 < 0.5 %
+    # default min_share 0.0005 = 5 of 10,000 reports: stove (41), towel (9), candle (5) are kept, rarer ones not
+    for obj in ("knife", "stove", "towel", "candle", "heater", "microwave", "pot"):
+        assert not prior.is_excluded(obj)[0], obj
+    rows = prior.object_risk[prior.object_risk["accident_type"] == "fire"]
+    assert (rows["excluded"] == (rows["total"] < 5)).all()
     assert prior.manifest["reports"] == 10000
+
+
+def test_the_design_share_filter_stays_available(real_prior):
+    db, priors, _ = real_prior
+    strict_dir = priors.parent / "strict"          # its own store: `latest` of the fixture's stays the default build
+    strict = PriorStore(strict_dir).load(build_priors(db, strict_dir, min_share=0.005)["version"])
+    assert strict.manifest["params"]["min_share"] == 0.005
+    assert not strict.is_excluded("knife")[0] and strict.is_excluded("stove")[0]   # 41 of 10,000 < 0.5 %
+    assert strict.is_excluded("stove")[1] == "share 0.004100 below min_share 0.005"
 
 
 def test_real_pairs_and_evaluation(real_prior):

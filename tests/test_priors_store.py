@@ -52,7 +52,7 @@ def test_layout_columns_manifest_and_metadata(setup):
     manifest = json.loads((priors / "manifests" / f"{v}.json").read_text())
     assert {"version", "created_at", "params", "inputs", "vocabulary", "tables", "code_version"} <= set(manifest)
     assert manifest["created_at"].endswith("Z")
-    assert manifest["params"] == {"k": 1.0, "min_share": 0.005, "types": ["cut", "fire", "fall"],
+    assert manifest["params"] == {"k": 1.0, "min_share": 0.0005, "types": ["cut", "fire", "fall"],
                                   "smoothing": "laplace", "pair_smoothing": "laplace"}
     assert manifest["inputs"][0]["rows_loaded"] == 60 and len(manifest["inputs"][0]["sha256"]) == 64
     assert manifest["tables"]["object_risk"] == {"path": f"object_risk/version={v}/data.parquet",
@@ -221,3 +221,29 @@ def test_two_builds_at_once_publish_once(setup, tmp_path):
     assert outs[0]["version"] == outs[1]["version"]
     assert sorted(o["published"] for o in outs) == [False, True]
     assert PriorStore(priors).verify(outs[0]["version"])["ok"]
+
+
+def test_diff_keeps_int64_counts_and_nulls_for_absent_rows(setup, tmp_path):
+    """An outer merge must not turn counts into floats: both sides keep ints, absent values are None."""
+    db, priors, vocab = setup
+    a = build_priors(db, priors, vocabulary=vocab, min_share=0.0)["version"]
+    more = write_vocabulary(tmp_path / "more.csv", VOCAB + [("bed", "product_code", "4076")])
+    b = build_priors(db, priors, vocabulary=more, min_share=0.0, k=2.0)["version"]
+    d = PriorStore(priors).diff(a, b)
+    assert {(r["table"], r["object"]) for r in d["added"]} == {("object_risk", "bed")} and d["removed"] == []
+    assert d["changed"]
+    for row in d["changed"]:
+        for side in ("a", "b"):
+            assert type(row[side]["count"]) is int and type(row[side]["total"]) is int, row
+            value = "risk" if row["table"] == "object_risk" else "phi"
+            assert type(row[side][value]) is float
+            if row["table"] == "object_risk":
+                assert type(row[side]["excluded"]) is bool
+    json.dumps(d)   # plain JSON types only
+
+
+def test_store_hashes_files_with_the_warehouse_helper():
+    import priors.store
+    import warehouse.files
+
+    assert priors.store.sha256_file is warehouse.files.sha256_file

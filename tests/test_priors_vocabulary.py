@@ -164,3 +164,21 @@ def test_official_labels_alone_map_every_product_as_its_code_does(tmp_path, neis
     names = sorted(expected)
     mapped = _objects_by_name(tmp_path, vocab, names)
     assert {n: o for n, o in mapped.items() if o != expected[n]} == {}
+
+
+def test_ovens_showers_and_oven_mitts_map_one_object_per_product(tmp_path):
+    """A product that is a range OR an oven stays `stove`; oven-only products are `oven`, and
+    microwaves and toaster ovens their own NYU classes. NEISS never separates a shower from a
+    bathtub, so those products stay `bathtub`; the NYU shower classes come from Japanese names."""
+    vocab = load_vocabulary()
+    codes = {v: o for o, m, v in vocab.rows if m == "product_code"}
+    assert {c: codes[c] for c in ("279", "281", "259", "261", "266", "264", "216", "611", "4030", "617", "436")} == {
+        "279": "stove", "281": "stove", "259": "stove", "261": "oven", "266": "oven", "264": "microwave",
+        "216": "toaster oven", "611": "bathtub", "4030": "bathtub", "617": "curtain", "436": "oven mitt"}
+    names = ["RANGES OR OVENS, NOT SPECIFIED", "OVENS, NOT SPECIFIED", "MICROWAVE OVENS", "BATHTUBS OR SHOWERS",
+             "POTHOLDERS, OVEN MITTS OR HOT PADS", "シャワーカーテン", "カーテン", "シャワーヘッド", "鍋つかみ", "鍋"]
+    assert _objects_by_name(tmp_path, vocab, names) == {
+        "RANGES OR OVENS, NOT SPECIFIED": {"stove"}, "OVENS, NOT SPECIFIED": {"oven"}, "MICROWAVE OVENS": {"microwave"},
+        "BATHTUBS OR SHOWERS": {"bathtub"}, "POTHOLDERS, OVEN MITTS OR HOT PADS": {"oven mitt"},
+        "シャワーカーテン": {"shower curtain"}, "カーテン": {"curtain"}, "シャワーヘッド": {"shower head"},
+        "鍋つかみ": {"oven mitt"}, "鍋": {"pot"}}

@@ -37,14 +37,18 @@ def test_report_renders_in_headless_chromium(tmp_path, browser):
     publish_fake_prior(priors, FAKE_REPORTS)
     run_dir, annotations = standard_case(tmp_path)
     evaluate_run(run_dir, annotations)
-    path = write_report(priors, "latest", tmp_path / "reports", run_dir=run_dir)
+    from priors.store import PriorStore
+    from test_reports_build import fake_quality
+
+    version = PriorStore(priors).resolve("latest")
+    path = write_report(priors, version, tmp_path / "reports", run_dir=run_dir, prior_quality=fake_quality(version))
 
     browser.get(path.as_uri())
     assert browser.execute_script("return document.readyState") == "complete"
     assert "Household risk priors" in browser.title or "homerisk" in browser.title
     sizes = browser.execute_script(
         "return Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.naturalHeight, i.alt]);")
-    assert len(sizes) == 2 + 1 + 1 + 3      # prior charts, confusion, ROC, three scenes
+    assert len(sizes) == 2 + 1 + 1 + 1 + 3      # prior charts, calibration, confusion, ROC, three scenes
     broken = [alt for complete, w, h, alt in sizes if not (complete and w > 0 and h > 0)]
     assert not broken, f"pictures that did not load: {broken}"
     errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]

@@ -11,6 +11,19 @@ from reports.build import write_report
 from warehouse.errors import UserError
 
 
+def fake_quality(version, laplace=0.61, base=0.69):
+    """Figures shaped as ``homerisk priors evaluate V --json`` prints them."""
+    per = lambda x: {"overall": x, "cut": x + 0.01, "fire": x - 0.01, "fall": x}
+    bins = [{"bin": [0.0, 0.1], "cases": 9, "mean_predicted": 0.05, "observed": 0.06},
+            {"bin": [0.5, 0.6], "cases": 4, "mean_predicted": 0.55, "observed": 0.5}]
+    return {"version": version, "folds": 5, "seed": 0, "params": {"k": 1.0, "types": ["cut", "fire", "fall"]},
+            "reports": 23, "cases": 30, "pair_cases": 0,
+            "log_loss": {"laplace": per(laplace), "base_rate": per(base)},
+            "brier": {"laplace": per(laplace / 3), "base_rate": per(base / 3)},
+            "pairs": {"log_loss": {"laplace": None}, "brier": {"laplace": None}, "calibration": {}},
+            "calibration": {"laplace": bins, "base_rate": bins[:1]}}
+
+
 def _pictures_in_md(md_path):
     return re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md_path.read_text())
 
@@ -38,14 +51,14 @@ def test_report_with_run_evaluation_and_diff(tmp_path):
     run_dir, annotations = standard_case(tmp_path)
     evaluate_run(run_dir, annotations)
     path = write_report(priors, second, tmp_path / "reports", run_dir=run_dir,
-                        prior_quality={"log_loss": {"laplace": 0.61, "baseline": 0.69}})
+                        prior_quality=fake_quality(second))
     html = path.read_text()
     assert "Synthetic data." not in html                       # real-looking inputs, real-looking run
     assert f"Compared with <b>{first}</b>" in html and "count 7 → 10" in html
     assert "Scene s1" in html and "Scene s3" in html and "Evaluation against human annotation" in html
-    assert "log_loss / laplace" in html
-    # PNG: 2 prior charts + the confusion figure + ROC; JPEG: the 3 scenes
-    assert html.count("data:image/png;base64,") == 2 + 1 + 1 and html.count("data:image/jpeg;base64,") == 3
+    assert "laplace (this version)" in html and "0.6100" in html and "0.2300" in html and "0.6900" in html
+    # PNG: 2 prior charts + calibration + the confusion figure + ROC; JPEG: the 3 scenes
+    assert html.count("data:image/png;base64,") == 2 + 1 + 1 + 1 and html.count("data:image/jpeg;base64,") == 3
     assert "stove (+0.200)" in html                            # the fake fire edge: stove raised the towel
     md = path.with_name("index.md").read_text()
     assert "## Evaluation against human annotation" in md and "| paper |" in md

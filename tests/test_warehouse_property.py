@@ -70,6 +70,15 @@ def test_every_malformed_row_is_accounted_for(rows):
             except UserError as err:
                 assert "no data rows" in str(err)
             return
+        if expected["rows_rejected"] == expected["rows_read"]:      # nothing fits: refused, nothing recorded
+            try:
+                ingest_files(db, [path], "neiss")
+            except UserError as err:
+                assert str(path) in str(err) and "does not fit profile 'neiss'" in str(err)
+            else:
+                raise AssertionError("a file whose every row is rejected must be refused")
+            assert not db.exists()
+            return
         [batch] = ingest_files(db, [path], "neiss")
         assert {k: batch[k] for k in expected} == expected
         assert batch["line_numbers_exact"]

@@ -21,11 +21,12 @@ import pyarrow as pa
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
-from warehouse.profiles import PROFILE_DIR, Profile, Rule, load_profile
+from warehouse.profiles import PROFILE_DIR, Profile, Rule, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 
 NEVER = r"[^\s\S]"                     # an RE2 pattern that matches nothing
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
+MISFIT_SHARE = 0.1                     # see _refuse_misfit: a stray bad value does not hide a wrong profile
 CODE_TABLE_COLUMNS = ("Format name", "Starting value for format", "Format value label")
 
 
@@ -201,10 +202,15 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile) -> di
     summary = {"file": str(path), "sha256": sha, "bytes": path.stat().st_size, "source": prof.source,
                "profile": _profile_label(prof)}
     earlier = con.execute(read_sql("ingest/batch_by_sha.sql"), {"sha256": sha}).fetchone()
-    if earlier:
+    if earlier:                            # one batch per file content: see docs/warehouse.md, "Re-ingesting"
+        batch_id, loaded_at, earlier_profile = earlier
+        message = f"already loaded as batch {batch_id} at {loaded_at:%Y-%m-%d %H:%M:%S}"
+        if earlier_profile != summary["profile"]:
+            message += (f" with profile '{earlier_profile}'; to load it with '{summary['profile']}' instead, "
+                        f"drop that batch first (homerisk ingest --drop-batch {batch_id})")
         return {**summary, "rows_read": 0, "rows_loaded": 0, "rows_rejected": 0, "rows_duplicate": 0,
-                "products_without_code": 0, "skipped": True, "batch_id": earlier[0],
-                "message": f"already loaded as batch {earlier[0]} at {earlier[1]:%Y-%m-%d %H:%M:%S}; nothing loaded"}
+                "products_without_code": 0, "skipped": True, "batch_id": batch_id,
+                "message": message + "; nothing loaded"}
     with tempfile.TemporaryDirectory(prefix="homerisk-ingest-") as tmp:
         prepared = _prepare(path, prof, Path(tmp))
         if not prepared.header:
@@ -256,6 +262,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     })
     con.execute("drop table rec")
     rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
+    _refuse_misfit(con, path, prof, rows_read, rejected)
     _rule_hits(con, prof, fields)
     _checked_raw(con, prepared)
     with transaction(con):
@@ -274,6 +281,45 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "products_without_code": without_code, "skipped": False,
             "line_numbers_exact": scanned == rows_read}
+
+
+def _refuse_misfit(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, rows_read: int, rejected: int) -> None:
+    """Refuse a batch that does not fit its profile, before anything is written.
+
+    Misfits: every data record rejected; a profile with product codes where at most
+    ``MISFIT_SHARE`` of the codes present are numbers (decoded labels read as codes); a profile with
+    product names only where all but ``MISFIT_SHARE`` of the names are numbers (codes read as labels). Nothing is recorded, so the right profile can load it next.
+    """
+    codes_present, codes_numeric, names_present, names_numeric = \
+        con.execute(read_sql("ingest/product_fit.sql")).fetchone()
+    if rows_read and rejected == rows_read:
+        kind, n, example = con.execute(read_sql("ingest/top_rejection.sql")).fetchone()
+        rows = "its only data row was" if rows_read == 1 else f"all {rows_read:,} data rows were"
+        problem = f"{rows} rejected ({n:,} for {kind}" + (f", e.g. {example})" if example != kind else ")")
+    elif codes_present and codes_numeric <= MISFIT_SHARE * codes_present:
+        problem = (f"{codes_present - codes_numeric:,} of its {codes_present:,} product codes are not numbers "
+                   "(are they decoded labels?)")
+    elif names_present and names_numeric >= (1 - MISFIT_SHARE) * names_present:
+        problem = (f"{names_numeric:,} of its {names_present:,} product names are numbers "
+                   "(are they numeric codes?)")
+    else:
+        return
+    raise UserError(f"File {path} does not fit profile '{_profile_label(prof)}': {problem}; "
+                    f"nothing was loaded, {_other_profiles_hint(prof)}.")
+
+
+def _other_profiles_hint(prof: Profile) -> str:
+    """Suggest the shipped profiles of the same source that read products the other way."""
+    style = (any(prof.product_codes), any(prof.product_names))
+    others = []
+    for name in shipped_profiles():
+        other = load_profile(name)
+        if name != prof.name and other.source == prof.source and (any(other.product_codes),
+                                                                   any(other.product_names)) != style:
+            others.append(f"--profile {name}")
+    if others:
+        return "try " + " or ".join(others)
+    return "check the profile (or pass your own with --profile my.toml)"
 
 
 def _checked_raw(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> None:

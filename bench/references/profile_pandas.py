@@ -117,25 +117,39 @@ def _types(frame, ids, narrative, profile) -> pd.DataFrame:
 
 def report_objects(export: dict[str, pd.DataFrame], vocabulary_rows) -> pd.DataFrame:
     """One row per (report, object) by product code, product-name keyword or narrative keyword
-    (keywords are case-insensitive substrings)."""
+    (keywords are case-insensitive substrings; of two product keywords found in one name where
+    one contains the other, only the longer counts)."""
     vocab = pd.DataFrame(list(vocabulary_rows), columns=["object", "match", "value"])
     products, reports = export["products"], export["reports"]
     found = []
     by_code = vocab[vocab["match"] == "product_code"].assign(product_code=lambda v: v["value"].astype("int64"))
     coded = products.dropna(subset=["product_code"]).astype({"product_code": "int64"})
     found.append(coded.merge(by_code[["object", "product_code"]], on="product_code")[["report_id", "object"]])
-    names = pd.Series(products["product_name"].dropna().unique())
-    lowered = names.str.lower()
-    for obj, term in vocab.loc[vocab["match"] == "product_keyword", ["object", "value"]].itertuples(index=False):
-        matched = set(names[lowered.str.contains(term.lower(), regex=False)])
-        if matched:
-            hits = products[products["product_name"].isin(matched)]
-            found.append(pd.DataFrame({"report_id": hits["report_id"], "object": obj}))
+    found.append(_by_name(products, vocab))
     text = reports["narrative"].str.lower()
     for obj, term in vocab.loc[vocab["match"] == "narrative_keyword", ["object", "value"]].itertuples(index=False):
         hits = reports.loc[text.str.contains(term.lower(), regex=False).to_numpy(), "report_id"]
         found.append(pd.DataFrame({"report_id": hits, "object": obj}))
     return pd.concat(found, ignore_index=True).drop_duplicates(ignore_index=True)
+
+
+def _by_name(products: pd.DataFrame, vocab: pd.DataFrame) -> pd.DataFrame:
+    """(report, object) pairs from product-name keywords, the most specific keyword winning."""
+    names = pd.Series(products["product_name"].dropna().unique())
+    lowered = names.str.lower()
+    terms = vocab.loc[vocab["match"] == "product_keyword", ["object", "value"]].drop_duplicates()
+    hits = []
+    for obj, term in terms.itertuples(index=False):
+        term = term.lower()
+        matched = names[lowered.str.contains(term, regex=False).to_numpy()]
+        hits.append(pd.DataFrame({"product_name": matched.to_numpy(), "object": obj, "term": term}))
+    found = pd.concat(hits, ignore_index=True).drop_duplicates()
+    pairs = found.merge(found[["product_name", "term"]], on="product_name", suffixes=("", "_other"))
+    dominated = [len(other) > len(term) and term in other for term, other in zip(pairs["term"], pairs["term_other"])]
+    beaten = pairs.loc[dominated, ["product_name", "object", "term"]].drop_duplicates()
+    kept = found.merge(beaten, how="left", indicator=True).query("_merge == 'left_only'")
+    name_objects = kept[["product_name", "object"]].drop_duplicates()
+    return products.merge(name_objects, on="product_name")[["report_id", "object"]]
 
 
 def code_table(path) -> dict[str, int]:

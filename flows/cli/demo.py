@@ -18,11 +18,21 @@ def render(out: dict) -> str:
     rejected = sum(b.get("rows_rejected") or 0 for b in out["batches"])
     lines.append(f"ingested {len(out['batches'])} file(s): {loaded} reports loaded, {rejected} rows quarantined")
     lines.append(f"prior version {out['version']}" + ("" if out["published"] else " (already published)"))
-    lines.append(f"scored {out['scenes']} scenes: run {out['run']}")
+    primary = out.get("primary_mode")
+    modes = out.get("modes") or []
+    lines.append(f"scored {out['scenes']} scenes: run {out['run']}"
+                 + (f" (modes {', '.join(modes)}; primary {primary})" if primary else ""))
     ev = out.get("evaluation")
     if ev:
-        modes = ", ".join(f"{m} {a:.2f}" if a is not None else f"{m} n/a" for m, a in ev["per_mode"].items())
-        lines.append(f"binary accuracy against the annotations: {modes}")
+        primary = ev.get("primary_mode", primary)
+        order = [primary, *(m for m in ev["per_mode"] if m != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
+        accuracy = lambda m: f"{ev['per_mode'][m]:.2f}" if ev["per_mode"][m] is not None else "n/a"
+        lines.append("binary accuracy against the annotations: "
+                     + ", ".join(f"{m} {accuracy(m)}" + (" (primary)" if m == primary else "") for m in order))
+    q = out.get("prior_quality")
+    if q and q.get("log_loss") is not None:
+        lines.append(f"prior quality (5-fold cross-validation, {q['cases']} held-out cases): log-loss {q['log_loss']:.3f} "
+                     f"({q['mode']}) against {q['base_rate_log_loss']:.3f} for the base rate alone")
     lines.append(f"Report: {out['report']}")
     return "\n".join(lines)
 

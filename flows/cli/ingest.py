@@ -19,17 +19,29 @@ def _human(payload: dict) -> str:
 
 
 @click.command()
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--profile", "profile", required=True, metavar="NAME|PATH",
+@click.argument("files", nargs=-1, type=click.Path(dir_okay=False))
+@click.option("--profile", "profile", metavar="NAME|PATH",
               help="Source profile: neiss, neiss-decoded, nite, jikojoho, or a .toml file.")
 @click.option("--codes", type=click.Path(dir_okay=False), default=None,
               help="The official NEISS_FMT code table (CSV), to recover product codes from labels.")
+@click.option("--drop-batch", "drop_batch", type=int, default=None, metavar="ID",
+              help="Instead of loading: remove batch ID (its reports, products, types, quarantine rows).")
 @command_options()
-def ingest(files, profile, codes, home, as_json):
+def ingest(files, profile, codes, home, as_json, drop_batch):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
+    from warehouse.errors import UserError
     from warehouse.ingest import ingest_files
     from warehouse.profiles import load_profile
 
+    if drop_batch is not None:
+        from warehouse.batches import drop_batch as drop
+        if files or profile or codes:
+            raise UserError("--drop-batch takes no FILE, --profile or --codes.")
+        emit(drop(home.warehouse, drop_batch), as_json,
+             lambda d: f"dropped  batch {d['batch_id']} ({d['file']}, profile {d['profile']}): {d['removed']['reports']:,} reports")
+        return
+    if not files or not profile:
+        raise UserError("Give the FILE(s) to ingest and --profile NAME|PATH (or --drop-batch ID).")
     prof = load_profile(profile)
     with progress(as_json, f"ingest ({prof.name})", total=len(files)) as advance:
         batches = ingest_files(home.warehouse, files, prof, codes=codes, progress=advance)

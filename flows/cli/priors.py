@@ -51,7 +51,7 @@ def priors():
 
 @priors.command()
 @click.option("--k", "k", type=float, default=1.0, show_default=True, help="Laplace pseudo-count k.")
-@click.option("--min-share", type=float, default=0.005, show_default=True, help="Exclude objects below this share of all reports.")
+@click.option("--min-share", type=float, default=0.0005, show_default=True, help="Exclude objects below this share of all reports.")
 @click.option("--types", default="cut,fire,fall", show_default=True, help="Comma-separated accident types.")
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
 @click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
@@ -62,7 +62,7 @@ def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, batches, s
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from priors.build import build_priors
 
-    out = build_priors(home.warehouse, home.priors, k=k, min_share=min_share, types=_list(types) or [],
+    out = build_priors(home.warehouse, home.priors, k=k, min_share=min_share, types=types,
                        vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
                        batches=_ints(batches), sources=_list(sources))
     emit(out, as_json, lambda o: f"prior version {o['version']} "
@@ -187,7 +187,7 @@ def evaluate(version, folds, seed, k, types, vocabulary, batches, sources, home,
     from priors.evaluate import evaluate_priors
 
     out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
-                          types=_list(types) or [], vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources))
+                          types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources))
 
     def human(o):
         types_ = o["params"]["types"]

@@ -14,7 +14,7 @@ from warehouse.errors import UserError
 @click.option("--prior", "prior", default="latest", show_default=True, help="Prior version id or `latest`.")
 @click.option("--run", "run", default=None, help="A score run to include: id under $HOME/scores, `latest`, or a folder.")
 @click.option("--quality", type=click.Path(dir_okay=False), default=None,
-              help="JSON output of `homerisk priors evaluate --json` to show as prior quality.")
+              help="JSON output of `homerisk priors evaluate V --json` for this version (default: computed from the warehouse).")
 @command_options()
 def report(prior, run, quality, home, as_json):
     """Write $HOME/reports/<V>/index.html (self-contained) and index.md."""
@@ -28,6 +28,7 @@ def report(prior, run, quality, home, as_json):
             figures = json.loads(Path(quality).read_text(encoding="utf-8"))
         except (OSError, json.JSONDecodeError, UnicodeDecodeError):
             raise UserError(f"--quality {quality} is not a readable JSON file.") from None
-    path = write_report(home.priors, prior, home.reports, run_dir=run_dir, prior_quality=figures)
+    path = write_report(home.priors, prior, home.reports, run_dir=run_dir, prior_quality=figures,
+                        warehouse=home.warehouse, quality_origin=f"The figures in --quality {quality}")
     emit({"path": str(path), "markdown": str(path.with_name("index.md")), "run": run_dir.name if run_dir else None},
          as_json, lambda out: f"Report: {out['path']}")

@@ -9,13 +9,13 @@ from warehouse.errors import UserError
 
 def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
     """``--mode damped --mode paper`` or ``--mode damped,paper``; the first is the primary mode."""
-    from estimator.propagation import MODES
+    from estimator.propagation import DEFAULT_MODES, MODES
 
     modes = tuple(dict.fromkeys(m.strip() for v in values for m in v.split(",") if m.strip()))
     unknown = [m for m in modes if m not in MODES]
     if unknown:
         raise UserError(f"--mode {', '.join(unknown)} is not a propagation mode; choose from {', '.join(MODES)}.")
-    return modes or ("paper", "damped")
+    return modes or DEFAULT_MODES
 
 
 def _human(out: dict) -> str:
@@ -30,7 +30,7 @@ def _human(out: dict) -> str:
 @click.option("--prior", "prior", default="latest", show_default=True, help="Prior version id or `latest`.")
 @click.option("--frames", default=None, help="1-based NYU frame numbers, e.g. 1-20 or 1,5,9 (default: all).")
 @click.option("--mode", "mode", multiple=True, metavar="MODE[,MODE]",
-              help="Propagation modes, the first is the primary one (default: paper,damped).")
+              help="Propagation modes, the first is the primary one (default: damped,paper).")
 @click.option("--threshold", type=float, default=0.5, show_default=True,
               help="A scene is risky for a type when its heatmap exceeds this.")
 @click.option("--depth", type=click.Choice(["filled", "raw"]), default=None,

@@ -1,0 +1,2 @@
+-- The number of reports of batch $batch_id. Grain: one row.
+select count(*) from reports where batch_id = $batch_id
