@@ -44,7 +44,8 @@ class Canvas:
     def paint(self, values, out: np.ndarray | None = None) -> np.ndarray:
         """``values[k]`` (one per object) on the pixels of object ``k``; background and NaN give 0.
 
-        ``out``: an H×W float32 array to paint into (default: a new one)."""
+        ``out``: an H×W float32 array to paint into where that saves an allocation (the 8-bit
+        lookup, the blank canvas); the painted image is returned either way."""
         lut = self._lut
         own = lut[1:self.objects + 1]
         own[:] = values
@@ -52,7 +53,7 @@ class Canvas:
         if self._small is not None:
             image = cv2.LUT(self._small, lut, dst=out)
         elif self.instance_map is not None:
-            image = np.take(lut, self.instance_map, out=out)
+            image = np.take(lut, self.instance_map)   # into a new array: measured faster than out=
         elif out is not None:
             out.fill(0.0)
             image = out
