@@ -49,7 +49,7 @@ def section(results: dict, source: str) -> str:
         f"`{source}` by `python -m bench.readme`; do not edit by hand.",
         "",
         *([f"Suites re-measured later (`python -m bench --only SUITE --update`): " + "; ".join(
-            f"{name} at {fig.get('measured_at', '?')}, code {fig.get('code_version') or 'unknown'}"
+            f"{name} at {fig.get('measured_at') or 'the first full run'}, code {fig.get('code_version') or 'unknown'}"
             for name, fig in results["suites"].items()) + ".", ""] if results.get("updated_at") else []),
         "| workload | reference | homerisk | speed-up | target |",
         "|---|---:|---:|---:|---:|",

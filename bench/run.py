@@ -75,7 +75,10 @@ def merge(previous: dict, fresh: dict) -> dict:
     """``previous`` with the suites of ``fresh`` replacing theirs (each suite keeps its own
     ``measured_at`` and ``code_version``); headlines recomputed."""
     merged = dict(previous)
-    merged["suites"] = {**previous["suites"], **fresh["suites"]}
+    kept = {name: {"measured_at": previous.get("finished_at"),
+                   "code_version": previous.get("machine", {}).get("code_version"), **figures}
+            for name, figures in previous["suites"].items()}
+    merged["suites"] = {**kept, **fresh["suites"]}
     merged["errors"] = {k: v for k, v in previous.get("errors", {}).items() if k not in fresh["suites"]}
     merged["errors"].update(fresh["errors"])
     merged["machine"] = fresh["machine"]
