@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import kernels
 from .scene import Intrinsics, Scene
 
 # Official NYU toolbox camera_params.m, RGB camera (LAYOUT.md).
@@ -77,45 +78,43 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     """Robust 3D centroid of objects 1..n: per-axis median of the back-projected valid pixels.
 
     Returns ``centroids`` (n, 3) float64 (NaN rows where an object has no valid depth) and
-    ``valid_pixels`` (n,) int64. All objects at once: the points of each object are made
-    disjoint by adding ``object * span`` to each coordinate, then one sort per axis puts every
-    object's values in order and the medians are read at the group offsets.
+    ``valid_pixels`` (n,) int64. The values equal a per-object ``np.median`` of
+    ``X = (u + 1 - cx) * z / fx``, ``Y = (v + 1 - cy) * z / fy``, ``Z = z`` in float64. O(pixels), no
+    sort: one compiled pass groups the values by object (:func:`estimator.kernels.bucket_by_object`),
+    then each group's median by selection (:func:`_median_inplace`).
     """
     centroids = np.full((n_objects, 3), np.nan)
     if depth_m is None or intr is None or n_objects == 0:
         return centroids, np.zeros(n_objects, dtype=np.int64)
     if depth_m.shape != instance_map.shape:
         raise ValueError(f"depth {depth_m.shape} and instance map {instance_map.shape} differ in size")
-    h, w = depth_m.shape
-    keep = (depth_m > 0) & (depth_m < np.inf)   # NaN compares False: missing
-    keep &= instance_map > 0
-    obj = instance_map[keep]
-    counts = np.bincount(obj, minlength=n_objects + 1)[1:n_objects + 1]
-    if obj.size == 0:
-        return centroids, counts
-    fu, fv = _ray_factors(w, h, intr)
-    depth32 = depth_m.astype(np.float32, copy=False)
-    z = depth32[keep]
-    xs = (depth32 * fu[None, :].astype(np.float32))[keep]
-    ys = (depth32 * fv[:, None].astype(np.float32))[keep]
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    has = counts > 0
-    lo = (starts + (counts - 1) // 2)[has]
-    hi = (starts + counts // 2)[has]
-    grp = (np.nonzero(has)[0] + 1).astype(np.float64)
-    obj32 = obj.astype(np.float32)
-    for axis, values in enumerate((xs, ys, z)):
-        # groups [vmin + g*span, vmax + g*span] are disjoint, so one sort orders every object's values;
-        # float32 keys while their ulp stays <= 61 µm (key < 1024), else float64
-        span = float(values.max() - values.min()) + 1.0
-        if (n_objects + 1) * span + abs(float(values.min())) < 1024:
-            key = np.multiply(obj32, np.float32(span))
-        else:
-            key = obj.astype(np.float64) * span
-        key += values
-        key.sort()
-        centroids[has, axis] = 0.5 * (key[lo].astype(np.float64) + key[hi]) - grp * span
+    values, starts, counts, bad = kernels.bucket_by_object(
+        instance_map, depth_m, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy), int(n_objects))
+    if bad:
+        raise ValueError(f"instance map holds {int(bad)} but the scene has {n_objects} objects")
+    for k in np.flatnonzero(counts):
+        group = values[:, starts[k]:starts[k] + counts[k]]
+        for axis in range(3):
+            centroids[k, axis] = _median_inplace(group[axis])
     return centroids, counts
+
+
+def _median_inplace(a: np.ndarray) -> float:
+    """``np.median`` of a non-empty NaN-free 1-D array, reordering it: one in-place selection
+    (numpy's SIMD partition; measured faster than a numba quickselect) for the upper middle value,
+    and for an even size the largest value below it, averaged as numpy's mean of the two."""
+    n = a.size
+    a.partition(n // 2)
+    upper = a[n // 2]
+    if n % 2:
+        return float(upper)
+    return float((a[:n // 2].max() + upper) / 2.0)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the grouping kernel for the frame dtypes of
+    ``estimator.scene`` (int32 instances, float32 depth), so no first frame pays for it."""
+    object_centroids(np.ones((1, 1), np.int32), np.ones((1, 1), np.float32), NYU_RGB, 1)
 
 
 def attach_geometry(scene: Scene) -> Scene:

@@ -21,10 +21,9 @@ import pyarrow as pa
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
-from warehouse.profiles import PROFILE_DIR, Profile, Rule, load_profile, shipped_profiles
+from warehouse.profiles import PROFILE_DIR, Profile, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 
-NEVER = r"[^\s\S]"                     # an RE2 pattern that matches nothing
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
 MISFIT_SHARE = 0.1                     # see _refuse_misfit: a stray bad value does not hide a wrong profile
 CODE_TABLE_COLUMNS = ("Format name", "Starting value for format", "Format value label")
@@ -256,14 +255,14 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
     fields = _fields(prof)
     con.execute(read_sql("ingest/classify.sql"), {
-        "source": prof.source, "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
+        "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
         "date_required": date_required, "absent": list(prof.product_absent),
         "code_idx": _positions(fields, prof.product_codes), "name_idx": _positions(fields, prof.product_names),
     })
     con.execute("drop table rec")
+    con.execute(read_sql("ingest/classify_duplicates.sql"), {"source": prof.source})
     rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
     _refuse_misfit(con, path, prof, rows_read, rejected)
-    _rule_hits(con, prof, fields)
     _checked_raw(con, prepared)
     with transaction(con):
         batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
@@ -271,10 +270,9 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate,
         }).fetchone()[0]
-        con.execute(read_sql("ingest/insert_reports.sql"), {
-            "source": prof.source, "batch_id": batch_id, "text_idx": _positions(fields, prof.text_columns)})
+        _insert_reports(con, prof, fields, batch_id)
         con.execute(read_sql("ingest/insert_products.sql"), {"source": prof.source})
-        con.execute(read_sql("ingest/insert_types.sql"), {"source": prof.source})
+        _insert_types(con, prof, fields)
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
         without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
         con.execute(read_sql("ingest/set_products_without_code.sql"), {"n": without_code, "batch_id": batch_id})
@@ -332,23 +330,51 @@ def _checked_raw(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> None:
     con.unregister("checked_raw_rows")
 
 
-def _rule_hits(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str]) -> None:
-    """rule_hits (which rule fires for which new report) and rules, rule by rule."""
-    con.execute(read_sql("ingest/rule_hits.sql"))
-    con.execute(read_sql("ingest/rules.sql"))
-    for i, rule in enumerate(prof.rules, 1):
-        con.execute(read_sql("ingest/add_rule.sql"), {"i": i, "type": rule.type, "rule": rule.name})
-        _apply_rule(con, i, rule, _positions(fields, rule.columns))
+def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int) -> None:
+    """reports for the batch's new reports (``insert_reports.sql``); text positions are bound."""
+    params: dict = {"source": prof.source, "batch_id": batch_id}
+    parts = []
+    for t, position in enumerate(_positions(fields, prof.text_columns), 1):
+        params[f"text_{t}"] = position
+        parts.append(f"nullif(trim(fields[$text_{t}]), '')")
+    narrative = f"concat_ws(' | ', {', '.join(parts)})" if parts else "null::varchar"
+    con.execute(read_sql("ingest/insert_reports.sql").format(narrative_expr=narrative), params)
 
 
-def _apply_rule(con: duckdb.DuckDBPyConnection, i: int, rule: Rule, idx: list[int]) -> None:
-    if rule.kind == "in":
-        con.execute(read_sql("ingest/rule_in.sql"), {"i": i, "idx": idx, "values": list(rule.values)})
-    elif rule.kind == "keywords":
-        con.execute(read_sql("ingest/rule_keywords.sql"),
-                    {"i": i, "idx": idx, "values": list(rule.values), "upper": not rule.case_sensitive})
-    else:
-        con.execute(read_sql("ingest/rule_pattern.sql"), {
-            "i": i, "idx": idx, "pattern": rule.pattern, "unless": rule.unless or NEVER,
-            "flags": "" if rule.case_sensitive else "i",
-        })
+def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str]) -> None:
+    """report_types for the batch's new reports: all rules in one statement (``insert_types.sql``).
+
+    Per type, a CASE tries its rules in profile order and yields the first that fires; the SQL
+    structure comes from the rule fragments, every value (type, rule name, columns, values,
+    regexes) is a bound parameter.
+    """
+    params: dict = {"source": prof.source}
+    by_type: dict[str, list[str]] = {}
+    for n, rule in enumerate(prof.rules, 1):
+        params[f"rule_{n}"], params[f"idx_{n}"] = rule.name, _positions(fields, rule.columns)
+        if rule.kind == "in":
+            fragment, params[f"values_{n}"] = "rule_in.sql", list(rule.values)
+        elif rule.kind == "keywords":
+            fragment = "rule_keywords.sql"
+            params[f"values_{n}"], params[f"upper_{n}"] = list(rule.values), not rule.case_sensitive
+        else:
+            flags = "" if rule.case_sensitive else "i"
+            params[f"pattern_{n}"], params[f"flags_{n}"] = rule.pattern, flags
+            fragment = "rule_pattern.sql"
+            if rule.unless:
+                fragment = "rule_pattern_unless.sql"
+                params[f"unless_{n}"], params[f"replace_flags_{n}"] = rule.unless, "g" + flags
+        expression = _sql_body(read_sql(f"ingest/{fragment}")).format(n=n)
+        by_type.setdefault(rule.type, []).append(f"when {expression} then $rule_{n}")
+    if not by_type:
+        return
+    type_rules = []
+    for t, (accident_type, cases) in enumerate(by_type.items(), 1):
+        params[f"type_{t}"] = accident_type
+        type_rules.append(f"struct_pack(accident_type := $type_{t}, rule := case {' '.join(cases)} end)")
+    con.execute(read_sql("ingest/insert_types.sql").format(type_rules=", ".join(type_rules)), params)
+
+
+def _sql_body(text: str) -> str:
+    """A SQL fragment without its comment lines."""
+    return " ".join(line for line in text.splitlines() if not line.lstrip().startswith("--"))

@@ -1,7 +1,10 @@
--- classified: every accepted record checked and classified as new, duplicate or rejected.
+-- classified: every accepted record checked and classified as new or rejected (duplicates are
+-- marked next, by classify_duplicates.sql).
 -- Grain: one row per accepted record. Rejected: a missing report id, a missing (when required) or
 -- unparseable date, a product code that is not a number. Duplicate: a report id seen earlier in
 -- this file or already in the warehouse for this source (each duplicate record counts once).
+-- Only the record's own fields are read here, so the chain is one pass (no self-join that would
+-- materialise every record's fields twice).
 -- $source, $date_formats, $date_required, $absent (upper-cased values that mean "no product"),
 -- $code_idx / $name_idx (positions in fields of each product's code / name column, 0 for none).
 create or replace temp table classified as
@@ -42,28 +45,9 @@ reasoned as (              -- grain: one row per accepted record
             when len(bad_codes) > 0 then 'product code ''' || bad_codes[1] || ''' is not a number'
         end as reason
     from checked
-),
-
-first_seen as (            -- grain: one row per report id among the valid records: where it first occurs
-    select report_id, min(rec) as first_rec
-    from reasoned
-    where reason is null
-    group by report_id
-),
-
-known as (                 -- grain: one row per report id already loaded for this source
-    select report_id
-    from reports
-    where source = $source
 )
 
 select
-    r.*,
-    case
-        when r.reason is not null then 'rejected'
-        when r.rec > f.first_rec or k.report_id is not null then 'duplicate'
-        else 'new'
-    end as status
-from reasoned as r
-left join first_seen as f on f.report_id = r.report_id and r.reason is null
-left join known as k on k.report_id = r.report_id and r.reason is null
+    *,
+    case when reason is not null then 'rejected' else 'new' end as status
+from reasoned

@@ -1,7 +1,5 @@
 -- The batch's temporary tables.
 drop table if exists checked_raw;
-drop table if exists rules;
-drop table if exists rule_hits;
 drop table if exists classified;
 drop table if exists rec;
 drop table if exists good_lines;

@@ -1,4 +1,8 @@
--- reports: the batch's new reports; narrative = the free-text fields (positions $text_idx) joined.
+-- reports: the batch's new reports; narrative = the free-text fields, each trimmed, the empty
+-- ones left out, joined with ' | ' (null when none is left).
+-- Brace placeholder narrative_expr: concat_ws(' | ', nullif(trim(fields[$text_1]), ''), ...) over
+-- the text columns' positions (bound), or null without text columns; plain functions rather than
+-- list lambdas, several times faster per row.
 -- Grain: one row per (source, report_id).
 insert into reports (source, report_id, batch_id, line_no, report_date, narrative)
 select
@@ -7,6 +11,6 @@ select
     $batch_id,
     line_no,
     report_date,
-    nullif(array_to_string(list_filter(list_transform(list_select(fields, $text_idx), lambda t: nullif(trim(t), '')), lambda t: t is not null), ' | '), '')
+    nullif({narrative_expr}, '')
 from classified
 where status = 'new'

@@ -1,8 +1,19 @@
 -- report_types: the accident types of the batch's new reports, with the first rule (in profile
--- order) that assigned each. Reads rule_hits and rules (rule_no, accident_type, rule). $source.
+-- order) that assigned each. Every rule is evaluated in one pass over the new reports: per type,
+-- one CASE over its rules in profile order (a later rule is only tried where the earlier ones did
+-- not fire). Brace placeholder type_rules (in braces below): per type with rules,
+-- struct_pack(accident_type := $type_T, rule := case when <rule fragment> then $rule_N ... end),
+-- built from rule_in.sql / rule_keywords.sql / rule_pattern*.sql; values are bound. $source.
 -- Grain: one row per (source, report_id, accident_type).
 insert into report_types (source, report_id, accident_type, rule)
-select $source, h.report_id, r.accident_type, arg_min(r.rule, r.rule_no)
-from rule_hits as h
-join rules as r on r.rule_no = h.rule_no
-group by h.report_id, r.accident_type
+with
+
+typed as (                 -- grain: one row per (new report, profile type that has rules)
+    select report_id, unnest([{type_rules}]) as t
+    from classified
+    where status = 'new'
+)
+
+select $source, report_id, t.accident_type, t.rule
+from typed
+where t.rule is not null

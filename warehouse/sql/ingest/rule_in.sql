@@ -1,7 +1,4 @@
--- rule_hits from an "in" rule ($i, over the fields at positions $idx): a rule column's value (trimmed, upper-cased) is in $values.
--- Grain: one row per new report the rule fires for.
-insert into rule_hits
-select report_id, $i
-from classified
-where status = 'new'
-  and list_has_any($values, list_transform(list_select(fields, $idx), lambda v: upper(trim(v))))
+-- An "in" rule, as an expression over one record's fields (a fragment of insert_types.sql, {n} =
+-- the rule's number): a rule column's value (trimmed, upper-cased) is in $values_{n}; $idx_{n} =
+-- the rule columns' positions in fields.
+list_has_any($values_{n}, list_transform(list_select(fields, $idx_{n}), lambda v: upper(trim(v))))

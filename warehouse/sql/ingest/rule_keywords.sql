@@ -1,15 +1,6 @@
--- rule_hits from a "keywords" rule ($i, over the fields at positions $idx): a rule column contains one of $values (both upper-cased
--- unless the rule is case-sensitive: $upper).
--- Grain: one row per new report the rule fires for.
-insert into rule_hits
-with
-
-texts as (                 -- grain: one row per new report
-    select report_id, array_to_string(list_select(fields, $idx), chr(10)) as txt
-    from classified
-    where status = 'new'
-)
-
-select report_id, $i
-from texts
-where list_bool_or(list_transform($values, lambda k: contains(case when $upper then upper(txt) else txt end, k)))
+-- A "keywords" rule, as an expression over one record's fields (a fragment of insert_types.sql,
+-- {n} = the rule's number): a rule column (positions $idx_{n}) contains one of $values_{n}, both
+-- upper-cased unless the rule is case-sensitive ($upper_{n}).
+list_bool_or(list_transform($values_{n}, lambda k: contains(
+    case when $upper_{n} then upper(array_to_string(list_select(fields, $idx_{n}), chr(10)))
+         else array_to_string(list_select(fields, $idx_{n}), chr(10)) end, k)))

@@ -1,15 +1,5 @@
--- rule_hits from a "pattern" rule ($i, over the fields at positions $idx): the rule columns match $pattern once the spans matching
--- $unless are removed ($flags: RE2 options, 'i' for case-insensitive).
--- Grain: one row per new report the rule fires for.
-insert into rule_hits
-with
-
-texts as (                 -- grain: one row per new report
-    select report_id, array_to_string(list_select(fields, $idx), chr(10)) as txt
-    from classified
-    where status = 'new'
-)
-
-select report_id, $i
-from texts
-where regexp_matches(regexp_replace(txt, $unless, ' ', 'g' || $flags), $pattern, $flags)
+-- A "pattern" rule without `unless`, as an expression over one record's fields (a fragment of
+-- insert_types.sql, {n} = the rule's number): the rule columns (positions $idx_{n}, joined by
+-- newlines) match $pattern_{n} ($flags_{n}: RE2 options, 'i' for case-insensitive). The pattern
+-- is a constant of the statement, so DuckDB compiles it once.
+regexp_matches(array_to_string(list_select(fields, $idx_{n}), chr(10)), $pattern_{n}, $flags_{n})
