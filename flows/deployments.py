@@ -69,6 +69,7 @@ def build_deployments(specs: list[DeploymentSpec]) -> list:
         flow = getattr(importlib.import_module(module), attr)
         deployments.append(flow.to_deployment(
             name=spec.name, parameters=spec.parameters, description=spec.description, tags=["homerisk"],
+            paused=False,  # serve pauses it at shutdown (no late runs pile up); serving again resumes it
             schedule=Cron(spec.cron, timezone=spec.timezone) if spec.cron else None,
             entrypoint_type=EntrypointType.MODULE_PATH))  # importable from any working directory
     return deployments

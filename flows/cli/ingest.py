@@ -30,7 +30,7 @@ def _human(payload: dict) -> str:
 def ingest(files, profile, codes, home, as_json, drop_batch):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
     from warehouse.errors import UserError
-    from warehouse.ingest import ingest_files
+    from flows import commands
     from warehouse.profiles import load_profile
 
     if drop_batch is not None:
@@ -44,5 +44,5 @@ def ingest(files, profile, codes, home, as_json, drop_batch):
         raise UserError("Give the FILE(s) to ingest and --profile NAME|PATH (or --drop-batch ID).")
     prof = load_profile(profile)
     with progress(as_json, f"ingest ({prof.name})", total=len(files)) as advance:
-        batches = ingest_files(home.warehouse, files, prof, codes=codes, progress=advance)
+        batches = commands.ingest(home, files, profile, codes=codes, progress=advance)  # a Prefect flow run
     emit({"batches": batches}, as_json, _human)

@@ -60,11 +60,11 @@ def priors():
 @command_options()
 def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, batches, sources, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
-    from priors.build import build_priors
+    from flows import commands
 
-    out = build_priors(home.warehouse, home.priors, k=k, min_share=min_share, types=types,
-                       vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
-                       batches=_ints(batches), sources=_list(sources))
+    out = commands.build_priors(home, k=k, min_share=min_share, types=types,  # a Prefect flow run
+                                vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
+                                batches=_ints(batches), sources=_list(sources))
     emit(out, as_json, lambda o: f"prior version {o['version']} "
          f"{'published' if o['published'] else 'already published (nothing new)'}: "
          f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports "

@@ -19,7 +19,7 @@ from warehouse.errors import UserError
 def report(prior, run, quality, home, as_json):
     """Write $HOME/reports/<V>/index.html (self-contained) and index.md."""
     from estimator.run_folders import resolve_run
-    from reports.build import write_report
+    from flows import commands
 
     run_dir = resolve_run(home.scores, run) if run else None
     figures = None
@@ -28,7 +28,7 @@ def report(prior, run, quality, home, as_json):
             figures = json.loads(Path(quality).read_text(encoding="utf-8"))
         except (OSError, json.JSONDecodeError, UnicodeDecodeError):
             raise UserError(f"--quality {quality} is not a readable JSON file.") from None
-    path = write_report(home.priors, prior, home.reports, run_dir=run_dir, prior_quality=figures,
-                        warehouse=home.warehouse, quality_origin=f"The figures in --quality {quality}")
+    path = commands.report(home, prior, run_dir, prior_quality=figures,  # a Prefect flow run
+                           warehouse=home.warehouse, quality_origin=f"The figures in --quality {quality}")
     emit({"path": str(path), "markdown": str(path.with_name("index.md")), "run": run_dir.name if run_dir else None},
          as_json, lambda out: f"Report: {out['path']}")

@@ -38,14 +38,14 @@ def _human(out: dict) -> str:
 @click.option("--runner", default=None, metavar="threads|processes|dask[=ADDRESS]",
               help="Score in chunks on a Prefect task runner (recorded as a flow run).")
 @click.option("--workers", type=int, default=None, help="Workers for --runner.")
+@click.option("--chunk-size", type=int, default=None, help="Scenes per task with --runner (default 64).")
 @command_options()
-def score(source, prior, frames, mode, threshold, depth, runner, workers, home, as_json):
+def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_size, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
     from pathlib import Path
 
-    from estimator.runs import read_run, write_run
-    from estimator.scoring import Scorer
-    from estimator.sources import load_scenes, parse_frames
+    from estimator.runs import read_run
+    from estimator.sources import parse_frames
     from priors.store import PriorStore
 
     modes = parse_modes(mode)
@@ -55,26 +55,13 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, home, 
     store = PriorStore(home.priors)
     version = store.resolve(prior)
     params = {"frames": frames, "depth": depth}
-    if runner:
-        from flows import commands
+    from flows import commands
 
-        run_dir = commands.score(home, source, version, wanted, options={"modes": list(modes), "threshold": threshold},
+    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
+        run_dir = commands.score(home, source, version, frames, options={"modes": list(modes), "threshold": threshold},
                                  source_options={"depth": depth} if depth else None, batch={}, params=params,
-                                 runner=runner, workers=workers, run_source=str(Path(source).resolve()))
-    else:
-        scorer = Scorer(store.load(version), modes=modes, threshold=threshold)
-        scenes = load_scenes(source, wanted, depth=depth)
-        with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
-            def results():
-                count = 0
-                for count, result in enumerate(scorer.iter_score_many(scenes), start=1):
-                    advance()
-                    yield result
-                if count == 0:   # refused before anything is published
-                    raise UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
-
-            run_dir = write_run(home.scores, results(), prior_version=version, params=params,
-                                source=str(Path(source).resolve()))
+                                 runner=runner, workers=workers, chunk_size=chunk_size,
+                                 run_source=str(Path(source).resolve()), progress=advance)  # a Prefect flow run
     run = read_run(run_dir)
     risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
