@@ -20,7 +20,6 @@ annotated scene) into the run folder.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -35,6 +34,7 @@ from estimator.annotations import NONE, agreement, aggregate, read_annotations
 from estimator.decisions import highest_activation, map_mean
 from estimator.runs import heatmap_name
 from warehouse.errors import UserError
+from warehouse.files import sha256_file
 
 STAGES = ("before", "after")
 
@@ -74,7 +74,7 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float = 0.5, iou_thres
     result = {
         "run": run.get("run", run_dir.name),
         "prior_version": run.get("prior_version"),
-        "annotations": {"path": str(Path(annotations_path).resolve()), "sha256": _sha256(annotations_path)},
+        "annotations": {"path": str(Path(annotations_path).resolve()), "sha256": sha256_file(Path(annotations_path))},
         "threshold": threshold,
         "iou_threshold": iou_threshold,
         "types": list(types),
@@ -235,14 +235,6 @@ def _read_parquet(path: Path, run_dir: Path) -> pd.DataFrame:
     if not path.is_file():
         raise UserError(f"Run {run_dir.name} is incomplete: {path.name} is missing from {path.parent}.")
     return pd.read_parquet(path)
-
-
-def _sha256(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _write_outputs(run_dir: Path, result: dict, scenes: pd.DataFrame) -> None:

@@ -18,6 +18,7 @@ import json
 import re
 import shutil
 import uuid
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -83,13 +84,10 @@ def _save_maps(path: Path, maps: dict[str, np.ndarray]) -> None:
     np.savez_compressed(path, **{name: np.asarray(m, dtype=np.float32) for name, m in maps.items()})
 
 
-def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str, params: dict | None, source,
-              run_id: str | None = None) -> Path:
-    """Write scored scenes as one run under ``scores_dir`` (atomically) and return its folder.
-
-    ``results`` may be a generator: maps are written scene by scene, tables at the end.
-    ``run.json``'s ``params`` are the Scorer's parameters updated with ``params``.
-    """
+@contextmanager
+def staged_run(scores_dir, run_id: str | None = None):
+    """Yield ``(run_id, staging)``: a run is built in ``.staging-<RUN>/`` and renamed into place only
+    when the block completes; on any failure the staging folder is removed (readers never see half a run)."""
     scores_dir = Path(scores_dir)
     run_id = run_id or new_run_id()
     final = scores_dir / run_id
@@ -98,6 +96,34 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
     staging = scores_dir / f".staging-{run_id}"
     staging.mkdir(parents=True)
     try:
+        yield run_id, staging
+        staging.rename(final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def check_unique(scene_id: str, seen: set[str]) -> None:
+    """Scene ids name heatmap files and table rows: one run may hold each only once."""
+    if scene_id in seen:
+        raise UserError(f"Scene id {scene_id!r} occurs twice in one run; scene ids must be unique.")
+    seen.add(scene_id)
+
+
+def write_run_json(folder: Path, meta: dict) -> None:
+    """``run.json``, stamped with ``created_at`` (UTC)."""
+    meta = {**meta, "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    (folder / "run.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False, default=str) + "\n", encoding="utf-8")
+
+
+def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str, params: dict | None, source,
+              run_id: str | None = None) -> Path:
+    """Write scored scenes as one run under ``scores_dir`` (atomically) and return its folder.
+
+    ``results`` may be a generator: maps are written scene by scene, tables at the end.
+    ``run.json``'s ``params`` are the Scorer's parameters updated with ``params``.
+    """
+    with staged_run(scores_dir, run_id) as (run_id, staging):
         modes: list[str] | None = None
         tables: dict[str, _Tables] = {}
         scene_ids: list[str] = []
@@ -111,9 +137,7 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
                 tables = {m: _Tables() for m in modes}
             if list(result.modes) != modes:
                 raise UserError(f"Scene {result.scene_id} was scored with modes {list(result.modes)}, the run with {modes}.")
-            if result.scene_id in seen:
-                raise UserError(f"Scene id {result.scene_id!r} occurs twice in one run; scene ids must be unique.")
-            seen.add(result.scene_id)
+            check_unique(result.scene_id, seen)
             scene_ids.append(result.scene_id)
             all_ids_int &= all(isinstance(o.id, (int, np.integer)) and not isinstance(o.id, bool) for o in result.objects)
             name = heatmap_name(result.scene_id)
@@ -138,16 +162,11 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
             pq.write_table(_table(t.edges, EDGE_COLUMNS, id_type), where / "edges.parquet")
             if mode == modes[0]:
                 n_objects = len({(r["scene_id"], r["object_id"]) for r in t.objects})
-        meta = {"run": run_id, "prior_version": prior_version, "params": {**scorer_params, **(params or {})}, "source": str(source),
-                "modes": modes, "types": types, "scenes": len(scene_ids), "objects": n_objects,
-                "scene_ids": scene_ids, "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-        (staging / "run.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False, default=str) + "\n",
-                                          encoding="utf-8")
-        staging.rename(final)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return final
+        write_run_json(staging, {"run": run_id, "prior_version": prior_version,
+                                 "params": {**scorer_params, **(params or {})}, "source": str(source),
+                                 "modes": modes, "types": types, "scenes": len(scene_ids), "objects": n_objects,
+                                 "scene_ids": scene_ids})
+    return Path(scores_dir) / run_id
 
 
 @dataclass

@@ -14,8 +14,6 @@ import functools
 import json
 import os
 import pickle
-import shutil
-from datetime import datetime, timezone
 from itertools import islice
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -104,7 +102,7 @@ def merge_runs(parts: list[str | Path], scores_dir: str | Path, run_id: str | No
     Maps are moved (renamed), the Parquet tables concatenated, ``run.json`` recomputed: the result
     is the run ``write_run`` would have written from all the scenes at once.
     """
-    from estimator.runs import new_run_id
+    from estimator.runs import check_unique, staged_run, write_run_json
 
     from warehouse.errors import UserError
 
@@ -117,15 +115,8 @@ def merge_runs(parts: list[str | Path], scores_dir: str | Path, run_id: str | No
     scene_ids = [sid for meta in metas for sid in meta["scene_ids"]]
     seen: set[str] = set()
     for sid in scene_ids:
-        if sid in seen:
-            raise UserError(f"Scene id {sid!r} occurs twice in one run; scene ids must be unique.")
-        seen.add(sid)
-    run_id = run_id or new_run_id()
-    scores_dir = Path(scores_dir)
-    final = scores_dir / run_id
-    staging = scores_dir / f".staging-{run_id}"
-    staging.mkdir(parents=True)
-    try:
+        check_unique(sid, seen)
+    with staged_run(scores_dir, run_id) as (run_id, staging):
         tables: dict[Path, list[pa.Table]] = {}
         for part in parts:
             for path in sorted(part.rglob("*")):
@@ -143,12 +134,6 @@ def merge_runs(parts: list[str | Path], scores_dir: str | Path, run_id: str | No
         objects = tables.get(Path("objects.parquet"))
         n_objects = len({(s, o) for t in objects for s, o in zip(t["scene_id"].to_pylist(), t["object_id"].to_pylist())}) \
             if objects else 0
-        meta = {**first, "run": run_id, "scenes": len(scene_ids), "objects": n_objects, "scene_ids": scene_ids,
-                "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-        (staging / "run.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False, default=str) + "\n",
-                                          encoding="utf-8")
-        staging.rename(final)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return final
+        write_run_json(staging, {**first, "run": run_id, "scenes": len(scene_ids), "objects": n_objects,
+                                 "scene_ids": scene_ids})
+    return Path(scores_dir) / run_id

@@ -31,6 +31,7 @@ import requests
 from filelock import FileLock
 
 from warehouse.errors import UserError
+from warehouse.files import sha256_file
 
 #: The CPSC NEISS yearly export ("archived data", numeric codes), one file per year.
 NEISS_URL_TEMPLATE = "https://www.cpsc.gov/cgibin/NEISSQuery/Data/Archived%20Data/{year}/neiss{year}.xlsx"
@@ -82,14 +83,6 @@ def target_name(url: str) -> str:
     name = unquote(Path(urlparse(url).path).name)
     name = re.sub(r"[^\w.\-]+", "_", name).strip("._")
     return name or "download"
-
-
-def sha256_of(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(CHUNK), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _read_records(into: Path) -> dict:
@@ -242,7 +235,7 @@ def _fetch_locked(download: "_Download", url: str, into: Path, target: Path, *, 
         return {"path": str(target), "sha256": record["sha256"], "bytes": target.stat().st_size,
                 "url": url, "skipped": True, "attempts": attempt}
     sha, validators = outcome
-    skipped = target.exists() and sha256_of(target) == sha
+    skipped = target.exists() and sha256_file(target) == sha
     if skipped:
         download.discard()
     else:
