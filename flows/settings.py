@@ -16,7 +16,7 @@ timezone = "UTC"
 
 [priors]                          # build parameters used by rebuild (priors.build.build_priors)
 k = 1.0
-min_share = 0.005
+min_share = 0.0005               # any build_priors keyword; unset ones take its defaults
 ```
 
 Environment: ``HOMERISK_NEISS_URL`` (the ``{year}`` template), ``HOMERISK_REBUILD_CRON``,
