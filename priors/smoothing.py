@@ -59,16 +59,20 @@ def object_priors(types: tuple[str, ...], k: float, mode: str, counts: pa.Table 
         return {t: {"prior_mean": 1.0 / n_types, "strength": k * n_types} for t in types}
     if mode != "empirical-bayes":
         raise ValueError(f"unknown smoothing mode {mode!r}")
-    cols = counts.select(["accident_type", "count", "total"]).to_pydict()
-    kind = np.asarray(cols["accident_type"], dtype=object)
-    c = np.asarray(cols["count"], dtype=np.float64)
-    n = np.asarray(cols["total"], dtype=np.float64)
+    kind, c, n = _count_arrays(counts)
     out = {}
     for t in types:
         sel = kind == t
         p = pooled_rate(c[sel], n[sel])
         out[t] = {"prior_mean": p, "strength": fit_strength(c[sel], n[sel], p)}
     return out
+
+
+def _count_arrays(counts: pa.Table) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``accident_type``, ``count`` and ``total`` of a counts table as numpy arrays."""
+    cols = counts.select(["accident_type", "count", "total"]).to_pydict()
+    return (np.asarray(cols["accident_type"], dtype=object), np.asarray(cols["count"], dtype=np.float64),
+            np.asarray(cols["total"], dtype=np.float64))
 
 
 def pair_priors(types: tuple[str, ...], k: float, mode: str, counts: pa.Table | None = None,
@@ -81,10 +85,7 @@ def pair_priors(types: tuple[str, ...], k: float, mode: str, counts: pa.Table | 
         return {t: {"prior_mean": 1.0 / n_types, "strength": k * n_types, "shrink_to_objects": False} for t in types}
     if mode != "shrunk":
         raise ValueError(f"unknown pair smoothing mode {mode!r}")
-    cols = counts.select(["accident_type", "count", "total"]).to_pydict()
-    kind = np.asarray(cols["accident_type"], dtype=object)
-    c = np.asarray(cols["count"], dtype=np.float64)
-    n = np.asarray(cols["total"], dtype=np.float64)
+    kind, c, n = _count_arrays(counts)
     q = np.asarray(prior_means, dtype=np.float64)
     out = {}
     for t in types:
