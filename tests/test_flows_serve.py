@@ -10,12 +10,12 @@ import socket
 import subprocess
 import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 
 from conftest import SHARED_DATA
+from flows.cli.serve import healthy
 
 pytestmark = [pytest.mark.slow, pytest.mark.prefect]
 CLI = str(Path(sys.executable).with_name("homerisk"))
@@ -27,14 +27,6 @@ def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
-
-
-def _up(url: str) -> bool:
-    try:
-        with urllib.request.urlopen(f"{url}/health", timeout=1) as response:
-            return response.status == 200
-    except OSError:
-        return False
 
 
 def test_serve_list_prints_the_schedule_without_starting_anything(tmp_path):
@@ -77,7 +69,7 @@ def test_serve_runs_the_rebuild_deployment_and_stops_cleanly(tmp_path):
             while deployment is None:
                 assert serve.poll() is None, serve.stderr.read()
                 assert time.monotonic() < deadline, "serve did not register its deployment in time"
-                if _up(api):
+                if healthy(api):
                     with get_client(sync_client=True) as client:
                         try:
                             deployment = client.read_deployment_by_name("rebuild/rebuild")
@@ -102,4 +94,4 @@ def test_serve_runs_the_rebuild_deployment_and_stops_cleanly(tmp_path):
             raise
     assert serve.returncode == 0, serve.stderr.read()
     assert not (home / "prefect" / "server.json").exists()
-    assert not _up(api)
+    assert not healthy(api)

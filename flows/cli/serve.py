@@ -26,7 +26,8 @@ def _port_free(port: int) -> bool:
         return sock.connect_ex(("127.0.0.1", port)) != 0
 
 
-def _healthy(api_url: str) -> bool:
+def healthy(api_url: str) -> bool:
+    """Whether a Prefect API answers its health check."""
     try:
         with urllib.request.urlopen(f"{api_url}/health", timeout=1) as response:
             return response.status == 200
@@ -50,7 +51,7 @@ def start_server(prefect_home, port: int, timeout_s: float = 120.0) -> tuple[sub
         if process.poll() is not None:
             raise UserError(f"The Prefect server on port {port} exited at start (code {process.returncode}): "
                             f"{(process.stderr.read() or b'').decode(errors='replace').strip()[-300:]}")
-        if _healthy(api_url):
+        if healthy(api_url):
             return process, api_url
         time.sleep(0.25)
     stop_server(process)
