@@ -35,7 +35,7 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     stage("export")
     if synthetic_neiss:
-        from warehouse.synthetic import write_neiss_export
+        from demo_data.neiss import write_neiss_export
 
         home.inbox.mkdir(parents=True, exist_ok=True)
         export = home.inbox / f"synthetic_neiss_{n_reports}_seed{seed}.csv"
@@ -68,7 +68,7 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     sources: list[Path] = []
     if synthetic_scenes:
-        from estimator.synthetic import write_demo_mat
+        from demo_data.scenes import write_demo_mat
 
         home.inbox.mkdir(parents=True, exist_ok=True)
         sources.append(write_demo_mat(home.inbox / "synthetic_nyu_depth_v2_labeled.mat"))
@@ -99,7 +99,7 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     stage("evaluate")
     if annotations:
-        from estimator.evaluation import evaluate_run
+        from evaluation.evaluate import evaluate_run
 
         ev = evaluate_run(run_dir, annotations)
         # primary mode (run.json modes[0]) first, whatever order the scorer was given
@@ -130,9 +130,10 @@ def _quality_summary(path: Path, manifest: dict) -> dict | None:
 
 
 def _simulated_annotations(scenes, types, path: Path, seed: int) -> Path:
-    """Simulated annotators from the synthetic scenes' ground truth (see estimator.annotations)."""
-    from estimator.annotations import simulate_annotators, write_annotations
-    from estimator.synthetic import demo_hazards
+    """Simulated annotators from the synthetic scenes' ground truth (see evaluation.annotations)."""
+    from demo_data.annotators import simulate_annotators
+    from evaluation.annotations import write_annotations
+    from demo_data.scenes import demo_hazards
 
     truths = [demo_hazards(scene.scene_id) for scene in scenes]
     return write_annotations(path, simulate_annotators(truths, types, annotators=DEMO_ANNOTATORS, seed=seed))

@@ -22,7 +22,7 @@ from pathlib import Path
 def _big_mat(path: Path, scenes: int) -> Path:
     """The demo's frames repeated to ``scenes`` frames, in the NYU labeled layout."""
     import numpy as np
-    from estimator import synthetic
+    from demo_data import scenes as synthetic
     from estimator.nyu_mat import LabeledFrame, write_labeled_mat
 
     names = synthetic.demo_names()
@@ -44,7 +44,7 @@ def runners(scenes: int, chunk: int, workers: int, which: list[str]) -> dict:
     from priors.build import build_priors
     from warehouse.home import Home
     from warehouse.ingest import ingest_files
-    from warehouse.synthetic import write_neiss_export
+    from demo_data.neiss import write_neiss_export
 
     from flows import commands, runtime
 
@@ -89,7 +89,7 @@ def overhead(repeats: int) -> dict:
     from priors.build import build_priors
     from warehouse.home import Home
     from warehouse.ingest import ingest_files
-    from warehouse.synthetic import write_neiss_export
+    from demo_data.neiss import write_neiss_export
 
     from flows.cli.serve import start_server, stop_server
     from flows.runtime import write_server_record

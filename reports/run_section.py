@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from estimator.annotations import aggregate, read_annotations
+from evaluation.annotations import aggregate, read_annotations
 from estimator.runs import heatmap_name
 from reports import charts
 from reports.prior_section import Picture

@@ -221,7 +221,7 @@ def test_a_scene_with_one_kept_object_is_still_decided():
 
 def test_paper_ties_at_the_peak_go_to_the_highest_mean_as_in_the_evaluation():
     from estimator.decisions import highest_activation, map_mean
-    from estimator.evaluation import _by_activation
+    from evaluation.evaluate import _by_activation
 
     rng = np.random.default_rng(11)
     for k in range(5):

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from estimator import metrics
-from estimator.annotations import aggregate, fleiss_kappa, rasterise, read_annotations
-from estimator.evaluation import evaluate_run
+from evaluation import metrics
+from evaluation.annotations import aggregate, fleiss_kappa, rasterise, read_annotations
+from evaluation.evaluate import evaluate_run
 from evaluation_fakes import standard_case, write_jsonl
 from warehouse.errors import UserError
 
@@ -142,7 +142,8 @@ def test_centroid_and_iou_helpers():
 
 
 def test_simulated_annotators_disagree_a_little_but_keep_the_truth():
-    from estimator.annotations import agreement, simulate_annotators
+    from demo_data.annotators import simulate_annotators
+    from evaluation.annotations import agreement
 
     square = [[10, 10], [50, 10], [50, 50], [10, 50]]
     truths = [{"scene_id": f"s{i}", "risk": i % 3 != 0, "type": ("cut", "fire", "fall")[i % 3] if i % 3 else "none",

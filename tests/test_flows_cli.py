@@ -36,7 +36,7 @@ def _runs(home: Path, expected: list) -> list[tuple[str, str]]:
 
 
 def test_work_commands_are_recorded_as_flow_runs(tmp_path):
-    from warehouse.synthetic import write_neiss_export
+    from demo_data.neiss import write_neiss_export
 
     home = tmp_path / "home"
     export = write_neiss_export(tmp_path / "export.csv", 400, 5, style="yearly")

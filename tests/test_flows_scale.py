@@ -15,10 +15,10 @@ pytest.importorskip("priors.build")
 @pytest.fixture(scope="module")
 def scored_home(tmp_path_factory, prefect_harness):
     """A data home with a prior from a synthetic NEISS export, the demo's .mat and a default run."""
-    from estimator.synthetic import write_demo_mat
+    from demo_data.scenes import write_demo_mat
     from flows import commands
     from warehouse.home import Home
-    from warehouse.synthetic import write_neiss_export
+    from demo_data.neiss import write_neiss_export
 
     h = Home.resolve(tmp_path_factory.mktemp("scale") / "home")
     h.inbox.mkdir(parents=True)

@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from estimator.evaluation import evaluate_run
+from evaluation.evaluate import evaluate_run
 from evaluation_fakes import FAKE_REPORTS, publish_fake_prior, standard_case
 from reports.build import write_report
 

@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from estimator.evaluation import evaluate_run
+from evaluation.evaluate import evaluate_run
 from evaluation_fakes import FAKE_REPORTS, publish_fake_prior, standard_case
 from reports.build import write_report
 from warehouse.errors import UserError

@@ -20,7 +20,7 @@ from warehouse.errors import UserError
 def built(tmp_path_factory):
     """A real warehouse (400 synthetic NEISS reports) and a version built from it."""
     from warehouse.ingest import ingest_files
-    from warehouse.synthetic import write_neiss_export
+    from demo_data.neiss import write_neiss_export
 
     root = tmp_path_factory.mktemp("quality")
     export = root / "synthetic_neiss_400.csv"
@@ -113,7 +113,7 @@ def test_top_objects_include_excluded_ones_marked(tmp_path):
 
 def test_report_follows_the_runs_primary_mode(tmp_path):
     """run.json ``modes[0]`` is the primary mode, whatever it is: here damped before paper."""
-    from estimator.evaluation import evaluate_run
+    from evaluation.evaluate import evaluate_run
     from evaluation_fakes import write_fake_run
 
     priors = tmp_path / "priors"

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from estimator import synthetic
+from demo_data import scenes as synthetic
 from estimator.geometry import NYU_RGB, back_project
 from estimator.sources import load_scenes
 

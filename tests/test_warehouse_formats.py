@@ -9,7 +9,7 @@ import pytest
 from tests.warehouse_helpers import identity_holds, query, snapshot, write_rows
 from warehouse.errors import UserError
 from warehouse.ingest import ingest_files
-from warehouse.synthetic import HEADER
+from demo_data.neiss import HEADER
 
 NITE_HEADER = ["品名", "品目", "被害の種類", "事故通知内容", "事故原因", "事故原因区分", "再発防止措置"]
 NITE_ROWS = [

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from tests.warehouse_helpers import neiss_row, query
 from warehouse.errors import UserError
 from warehouse.ingest import ingest_files
-from warehouse.synthetic import HEADER
+from demo_data.neiss import HEADER
 
 TEXT = st.text(alphabet=st.sampled_from(list("ABC xyz019,;\"'\t\n|/#*-.") + ["é", "①", "包", "丁"]), max_size=30)
 KINDS = ("valid", "valid", "valid", "no_id", "bad_date", "bad_code", "short", "long", "blank")

@@ -7,7 +7,7 @@ import pytest
 
 from tests.warehouse_helpers import identity_holds, query
 from warehouse.ingest import ingest_files
-from warehouse.synthetic import (DIAGNOSES, DX_WORDS, OUTCOMES, PAIRS, PRODUCTS, SAMPLE_MIX, WORDS,
+from demo_data.neiss import (DIAGNOSES, DX_WORDS, OUTCOMES, PAIRS, PRODUCTS, SAMPLE_MIX, WORDS,
                                  write_neiss_export)
 
 
@@ -157,7 +157,7 @@ def test_mix_matches_the_real_sample(tmp_path, neiss_10000, neiss_codes):
 @pytest.mark.parametrize("style, profile", [("yearly", "neiss"), ("decoded", "neiss-decoded")])
 def test_the_profile_rules_give_back_the_outcome_drawn(tmp_path, monkeypatch, style, profile):
     """Diagnosis, fire involvement and narrative agree: every report gets exactly the types drawn for it."""
-    import warehouse.synthetic as synthetic
+    import demo_data.neiss as synthetic
 
     drawn, event = [], synthetic._event
     monkeypatch.setattr(synthetic, "_event", lambda s, outcome, *a: drawn.append(outcome) or event(s, outcome, *a))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import duckdb
 
-from warehouse.synthetic import HEADER
+from demo_data.neiss import HEADER
 
 
 def neiss_row(case="190000001", date="01/15/2019", diagnosis="57", fire="0", products=("1842", "0", "0"),

@@ -33,7 +33,7 @@ def seed(scratch: Path) -> Seed:
         codes = SHARED_NEISS / CODES
         return Seed(real, "neiss-decoded", codes if codes.exists() else None,
                     f"real NEISS sample ({REAL_SAMPLE}, 10,000 reports)")
-    from warehouse.synthetic import write_neiss_export
+    from demo_data.neiss import write_neiss_export
 
     path = scratch / "seed_synthetic_neiss.csv"
     write_neiss_export(path, n_reports=10_000, seed=20250101, style="yearly", malformed=False)

@@ -39,7 +39,7 @@ def render(out: dict) -> str:
 @command_options()
 def evaluate(run, annotations, threshold, iou_threshold, home, as_json):
     """Metrics of a score run against human annotation, per propagation mode."""
-    from estimator.evaluation import evaluate_run
+    from evaluation.evaluate import evaluate_run
     from estimator.run_folders import resolve_run
 
     run_dir = resolve_run(home.scores, run)

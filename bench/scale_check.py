@@ -1,6 +1,6 @@
 """Measure ingest time and peak memory on large synthetic NEISS yearly files.
 
-    python -m warehouse.scale_check [--rows 250000,1000000] [--dir /tmp/homerisk-scale]
+    python -m bench.scale_check [--rows 250000,1000000] [--dir /tmp/homerisk-scale]
 
 For each size it writes (once) a yearly-style export with :func:`write_neiss_export`, then ingests it
 into a fresh warehouse in a child process and prints rows, wall seconds, the child's CPU seconds
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from warehouse.synthetic import write_neiss_export
+from demo_data.neiss import write_neiss_export
 
 CHILD = """
 import json, sys

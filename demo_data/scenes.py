@@ -19,9 +19,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .geometry import NYU_RGB, NYU_SIZE, attach_geometry
-from .nyu_mat import LabeledFrame, objects_from_maps, write_labeled_mat
-from .scene import Scene, SceneObject
+from estimator.geometry import NYU_RGB, NYU_SIZE, attach_geometry
+from estimator.nyu_mat import LabeledFrame, objects_from_maps, write_labeled_mat
+from estimator.scene import Scene, SceneObject
 
 # NYU-894 label ids of the classes the demo uses (line k of the toolbox's names = id k).
 DEMO_CLASSES = {

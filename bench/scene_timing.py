@@ -1,4 +1,4 @@
-"""Times the scene loaders (docs/scenes.md, "Speed"): ``python -m estimator.scene_timing [FRAME_DIR]``.
+"""Times the scene loaders (docs/scenes.md, "Speed"): ``python -m bench.scene_timing [FRAME_DIR]``.
 
 Uses the real NYU frame #1 when ``../shared/data`` is beside the project, else demo scene 0001.
 """
@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import synthetic
-from .frames import components_per_class, load_frame_folder
-from .geometry import object_centroids
-from .nyu_mat import NyuLabeledFile, objects_from_maps
-from .sources import scene_from_arrays
+from demo_data import scenes as synthetic
+from estimator.frames import components_per_class, load_frame_folder
+from estimator.geometry import object_centroids
+from estimator.nyu_mat import NyuLabeledFile, objects_from_maps
+from estimator.sources import scene_from_arrays
 
 REAL_FRAME = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "nyu" / "frames" / "0001"
 

@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from estimator import metrics
-from estimator.annotations import NONE, agreement, aggregate, read_annotations
+from evaluation import metrics
+from evaluation.annotations import NONE, agreement, aggregate, read_annotations
 from estimator.decisions import highest_activation, map_mean
 from estimator.runs import heatmap_name
 from warehouse.errors import UserError

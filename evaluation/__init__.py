@@ -1,0 +1,1 @@
+"""Evaluation against human annotation: annotation files, reference maps, agreement, metrics."""
