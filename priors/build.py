@@ -14,6 +14,7 @@ import pyarrow as pa
 
 from priors import smoothing
 from priors.inputs import connect_warehouse, register_table, select_inputs
+from priors.populations import ALL, Population, from_manifest, load_populations, names_of
 from priors.queries import sql
 from priors.store import manifest_path, publish
 from priors.vocabulary import Vocabulary, load_vocabulary
@@ -41,8 +42,10 @@ def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
     return stripped
 
 
-def normalise_params(k: float, min_share: float, types: str | Sequence[str], smoothing_mode: str, pair_mode: str) -> dict:
-    """Checked, canonical build parameters (what the version id and manifest record)."""
+def normalise_params(k: float, min_share: float, types: str | Sequence[str], smoothing_mode: str, pair_mode: str,
+                     populations: Sequence[Population] | None = None) -> dict:
+    """Checked, canonical build parameters (what the version id and manifest record); ``populations``
+    (default ``[all]``) is recorded as the list of their definitions."""
     types = parse_types(types)
     if not (k > 0 and np.isfinite(k)):
         raise UserError(f"--k must be a positive number, not {k}.")
@@ -53,7 +56,8 @@ def normalise_params(k: float, min_share: float, types: str | Sequence[str], smo
     if pair_mode not in smoothing.PAIR_MODES:
         raise UserError(f"--pair-smoothing must be one of {', '.join(smoothing.PAIR_MODES)}, not '{pair_mode}'.")
     return {"k": float(k), "min_share": float(min_share), "types": list(types),
-            "smoothing": smoothing_mode, "pair_smoothing": pair_mode}
+            "smoothing": smoothing_mode, "pair_smoothing": pair_mode,
+            "populations": [p.to_dict() for p in (populations or load_populations())]}
 
 
 def version_id(inputs: list[dict], vocabulary_sha: str, params: dict) -> str:
@@ -79,61 +83,177 @@ def code_version() -> str:
     return version
 
 
-def compute_tables(con: duckdb.DuckDBPyConnection, params: dict) -> tuple[pa.Table, pa.Table, dict]:
-    """Object and pair tables from the temp tables of :func:`priors.inputs.select_inputs`,
-    plus the ``smoothing`` record (mode, per-type prior and strength, missing_phi)."""
+UNSTABLE_MIN_REPORTS = 20       # CPSC: an estimate resting on fewer reports is unstable (DESIGN §1b)
+UNSTABLE_MIN_ESTIMATE = 1200.0  # ... or one below 1,200
+UNSTABLE_MAX_CV = 0.33          # ... or one with a coefficient of variation above 33 %
+
+
+def _register_populations(con: duckdb.DuckDBPyConnection, populations: Sequence[Population]) -> None:
+    strings = pa.list_(pa.string())
+    register_table(con, "populations", pa.table({
+        "population": pa.array([p.name for p in populations], pa.string()),
+        "position": pa.array(range(len(populations)), pa.int64()),
+        "locations": pa.array([list(p.locations) if p.locations is not None else None for p in populations], strings),
+        "age_min": pa.array([p.age_min for p in populations], pa.float64()),
+        "age_max": pa.array([p.age_max for p in populations], pa.float64()),
+        "sexes": pa.array([list(p.sexes) if p.sexes is not None else None for p in populations], strings),
+    }))
+
+
+def prepare_facts(con: duckdb.DuckDBPyConnection, types: Sequence[str], populations: Sequence[Population]) -> None:
+    """Temp tables ``populations``, ``type_priors`` (accident_type, position), ``report_facts``,
+    ``design_strata`` and ``population_sizes`` over the temp tables of :func:`select_inputs`."""
+    _register_populations(con, populations)
+    register_table(con, "type_priors", pa.table({"accident_type": list(types), "position": list(range(len(types)))}))
+    for name in ("report_facts", "design_strata", "population_sizes"):
+        con.execute(f"create or replace temp table {name} as " + sql(name))   # name: a fixed identifier
+
+
+def _national(con: duckdb.DuckDBPyConnection, cells: str, target: str) -> None:
+    """``target`` = national.sql over the temp table ``cells`` (object_cells or pair_cells)."""
+    con.execute(f"create or replace temp view cells as select * from {cells}")   # fixed identifiers
+    con.execute(f"create or replace temp table {target} as " + sql("national"))
+
+
+def _object_priors(counts: pa.Table, types: tuple[str, ...], k: float, mode: str,
+                   names: tuple[str, ...]) -> tuple[pa.Table, dict[str, dict]]:
+    """Per row of ``object_counts`` (population, object, accident_type, count, total; every population
+    has every object × type in the same order) its ``prior_mean`` and ``strength``, and per population
+    the smoothing record. ``all`` is smoothed on its own; in empirical-bayes mode every other
+    population shrinks towards the ``all`` population's smoothed risk of the same object (a
+    hierarchy), with a strength fitted per type by marginal likelihood; laplace stays the paper's
+    formula within the population."""
+    cols = counts.to_pydict()
+    pop = np.asarray(cols["population"], dtype=object)
+    kind = np.asarray(cols["accident_type"], dtype=object)
+    c = np.asarray(cols["count"], dtype=np.float64)
+    n = np.asarray(cols["total"], dtype=np.float64)
+    prior = np.empty(len(c))
+    strength = np.empty(len(c))
+    records: dict[str, dict] = {}
+    base = pop == ALL
+    parent_risk = None
+    for name in names:
+        sel = pop == name
+        rows = counts.filter(pa.array(sel))
+        if name == ALL or mode == "laplace":
+            fitted = smoothing.object_priors(types, k, mode, rows)
+            for t in types:
+                m = sel & (kind == t)
+                prior[m], strength[m] = fitted[t]["prior_mean"], fitted[t]["strength"]
+            records[name] = {"types": fitted}
+            if name == ALL:
+                parent_risk = smoothing.smooth(c[base], n[base], prior[base], strength[base])
+            continue
+        fitted = {}
+        for t in types:
+            m = sel & (kind == t)
+            parent = parent_risk[(kind[base] == t)]
+            fitted[t] = {"prior": "population all", "prior_mean": smoothing.pooled_rate(c[m], n[m]),
+                         "strength": smoothing.fit_strength(c[m], n[m], parent)}
+            prior[m], strength[m] = parent, fitted[t]["strength"]
+        records[name] = {"types": fitted}
+    table = pa.table({"population": cols["population"], "object": cols["object"], "accident_type": cols["accident_type"],
+                      "prior_mean": prior, "strength": strength})
+    return table, records
+
+
+def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
+                   populations: Sequence[Population] | None = None) -> tuple[pa.Table, pa.Table, dict]:
+    """Object and pair tables (every population, ``all`` first) from the temp tables of
+    :func:`priors.inputs.select_inputs`, plus the smoothing record: ``{mode, types, pairs,
+    missing_phi}`` of ``all`` with ``populations: {name: the same keys}``."""
     types = tuple(params["types"])
     k = params["k"]
-    register_table(con, "type_priors", pa.table({"accident_type": list(types), "position": list(range(len(types))),
-                                                 "prior_mean": [1.0 / len(types)] * len(types),
-                                                 "strength": [k * len(types)] * len(types)}))
+    populations = list(populations or from_manifest(params))
+    names = names_of(populations)
+    prepare_facts(con, types, populations)
+    has_design = bool(con.execute("select count(*) > 0 from design_strata").fetchall()[0][0])
+    rules = [UNSTABLE_MIN_REPORTS, UNSTABLE_MIN_ESTIMATE, UNSTABLE_MAX_CV]
+
+    con.execute("create or replace temp table object_cells as " + sql("object_cells"))
     con.execute("create or replace temp table object_counts as " + sql("object_counts"))
-    counts = con.sql("select accident_type, count, total from object_counts").to_arrow_table()
-    obj = smoothing.object_priors(types, k, params["smoothing"], counts)
-    register_table(con, "type_priors", pa.table({
-        "accident_type": list(types), "position": list(range(len(types))),
-        "prior_mean": [obj[t]["prior_mean"] for t in types], "strength": [obj[t]["strength"] for t in types]}))
-    con.execute("create or replace temp table object_risk as " + sql("object_risk"), [params["min_share"]])
+    counts = con.sql("select population, object, accident_type, count, total from object_counts "
+                     "order by population_position, object, position").to_arrow_table()
+    priors_table, obj_records = _object_priors(counts, types, k, params["smoothing"], names)
+    register_table(con, "object_priors", priors_table)
+    _national(con, "object_cells", "national_objects")
+    con.execute("create or replace temp table object_risk as " + sql("object_risk"), [params["min_share"], has_design, *rules])
     object_risk = con.sql("select * from object_risk").to_arrow_table()
 
+    con.execute("create or replace temp table pair_cells as " + sql("pair_cells"))
     con.execute("create or replace temp table pair_counts as " + sql("pair_counts"))
     pair_rows = con.sql("""
-        select c.accident_type, c.count, c.total, (ra.risk + rb.risk) / 2 as prior
+        select c.population, c.accident_type, c.count, c.total, (ra.risk + rb.risk) / 2 as prior
         from pair_counts c
-        join object_risk ra on ra.object = c.object_a and ra.accident_type = c.accident_type
-        join object_risk rb on rb.object = c.object_b and rb.accident_type = c.accident_type
+        join object_risk ra on ra.population = c.population and ra.object = c.object_a and ra.accident_type = c.accident_type
+        join object_risk rb on rb.population = c.population and rb.object = c.object_b and rb.accident_type = c.accident_type
     """).to_arrow_table()
-    pair = smoothing.pair_priors(types, k, params["pair_smoothing"], pair_rows,
-                                 pair_rows.column("prior").to_numpy(zero_copy_only=False))
-    register_table(con, "pair_priors", pa.table({
-        "accident_type": list(types),
-        "prior_mean": pa.array([pair[t]["prior_mean"] for t in types], pa.float64()),
-        "strength": [pair[t]["strength"] for t in types],
-        "shrink_to_objects": [pair[t]["shrink_to_objects"] for t in types]}))
-    pair_risk = con.sql(sql("pair_risk")).to_arrow_table()
-    record = {
-        "mode": params["smoothing"],
-        "types": obj,
-        "pairs": {"mode": params["pair_smoothing"], "types": pair},
-        # φ for a pair the table lacks (shrunk: this is for unknown labels; known ones use their mean risk)
-        "missing_phi": {t: (k / (k * len(types)) if params["pair_smoothing"] == "laplace" else obj[t]["prior_mean"])
-                        for t in types},
-    }
-    return object_risk, pair_risk, record
+    pair_pop = np.asarray(pair_rows.column("population").to_pylist(), dtype=object)
+    pair_prior = pair_rows.column("prior").to_numpy(zero_copy_only=False)
+    pair_records, prior_rows = {}, []
+    for name in names:
+        sel = pair_pop == name
+        fitted = smoothing.pair_priors(types, k, params["pair_smoothing"], pair_rows.filter(pa.array(sel)), pair_prior[sel])
+        pair_records[name] = fitted
+        prior_rows += [{"population": name, "accident_type": t, "prior_mean": fitted[t]["prior_mean"],
+                        "strength": fitted[t]["strength"], "shrink_to_objects": fitted[t]["shrink_to_objects"]} for t in types]
+    register_table(con, "pair_priors", pa.Table.from_pylist(prior_rows, schema=pa.schema([
+        ("population", pa.string()), ("accident_type", pa.string()), ("prior_mean", pa.float64()),
+        ("strength", pa.float64()), ("shrink_to_objects", pa.bool_())])))
+    _national(con, "pair_cells", "national_pairs")
+    pair_risk = con.sql(sql("pair_risk"), params=[has_design, *rules]).to_arrow_table()
+
+    def record(name: str) -> dict:
+        obj = obj_records[name]["types"]
+        return {
+            "mode": params["smoothing"],
+            "types": obj,
+            "pairs": {"mode": params["pair_smoothing"], "types": pair_records[name]},
+            # φ for a pair the table lacks (shrunk: this is for unknown labels; known ones use their mean risk)
+            "missing_phi": {t: (k / (k * len(types)) if params["pair_smoothing"] == "laplace" else obj[t]["prior_mean"])
+                            for t in types},
+        }
+
+    out = record(ALL)
+    out["populations"] = {name: record(name) for name in names if name != ALL}
+    return object_risk, pair_risk, out
+
+
+def national_summary(con: duckdb.DuckDBPyConnection) -> dict:
+    """Per population its reports, mapped reports and those left out of the national figures, and the
+    design (strata, PSUs), from the temp tables of :func:`prepare_facts`."""
+    sizes = con.sql("select population, reports, mapped_reports, without_design, mapped_without_design "
+                    "from population_sizes order by position").to_arrow_table().to_pylist()
+    objects = dict(con.sql("select population, count(distinct object) from object_counts group by all").fetchall())
+    pairs = dict(con.sql("select population, count(distinct (object_a, object_b)) from pair_counts group by all").fetchall())
+    for r in sizes:
+        r["objects"], r["pairs"] = objects.get(r["population"], 0), pairs.get(r["population"], 0)
+    strata, psus = con.execute("select count(*), coalesce(sum(n_h), 0) from design_strata").fetchall()[0]
+    return {"design": {"strata": int(strata), "psus": int(psus),
+                       "variance": "with-replacement Taylor linearisation, PSUs nested in strata",
+                       "unstable": {"min_reports": UNSTABLE_MIN_REPORTS, "min_estimate": UNSTABLE_MIN_ESTIMATE,
+                                    "max_cv": UNSTABLE_MAX_CV}},
+            "populations": {r.pop("population"): {k: int(v) for k, v in r.items()} for r in sizes}}
 
 
 def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0, min_share: float = DEFAULT_MIN_SHARE,
                  types: str | Sequence[str] = DEFAULT_TYPES, vocabulary: str | Path | Vocabulary | None = None,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
-                 batches: Sequence[int] | None = None, sources: Sequence[str] | None = None) -> dict:
+                 batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
+                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None) -> dict:
     """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
-    created_at, warnings}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
+    created_at, warnings, populations}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
     ``warnings`` lists low coverage and requested types that no input report carries.
+    ``populations`` (names, or ``"all,home"``) and ``populations_file`` (TOML) choose the populations
+    (:func:`priors.populations.load_populations`; default ``all`` only); ``populations`` in the result
+    lists, per population, ``name, reports, mapped_reports, without_design``.
 
     The same inputs, vocabulary and parameters give the same version id; when that version is
     already published nothing is written and ``published`` is False.
     """
-    params = normalise_params(k, min_share, types, smoothing, pair_smoothing)
+    chosen = load_populations(populations, populations_file)
+    params = normalise_params(k, min_share, types, smoothing, pair_smoothing, chosen)
     vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
     con = connect_warehouse(db_path)
     try:
@@ -148,13 +268,22 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         n_objects = len(vocab.objects)
         if manifest_path(Path(priors_dir), version).exists():
             return _result(priors_dir, version, False, mapped, warnings)
-        object_risk, pair_risk, record = compute_tables(con, params)
+        object_risk, pair_risk, record = compute_tables(con, params, chosen)
+        national = national_summary(con)
     finally:
         con.close()
+    by_population = record.pop("populations")
     manifest = {
         "version": version,
         "params": params,
         "smoothing": record,
+        "populations": {name: dict(national["populations"][name],
+                                   smoothing=record if name == ALL else by_population[name])
+                        for name in names_of(chosen)},
+        "national": {**national["design"],
+                     "reports_without_design": national["populations"][ALL]["without_design"],
+                     "note": "reports without a valid weight, stratum or PSU count in the unweighted figures "
+                             "and are left out of the national ones"},
         "inputs": [{"batch_id": b["batch_id"], "file": b["file"], "sha256": b["sha256"], "source": b["source"],
                     "profile": b["profile"], "rows_loaded": b["rows_loaded"]} for b in inputs],
         "reports": int(reports),
@@ -188,6 +317,10 @@ def type_warnings(types: Sequence[str], carried: dict[str, int]) -> list[str]:
 def _result(priors_dir, version: str, published: bool, mapped: int, warnings: list[str]) -> dict:
     m = json.loads(manifest_path(Path(priors_dir), version).read_text(encoding="utf-8"))
     t = len(m["params"]["types"])
-    return {"version": version, "published": published, "objects": m["tables"]["object_risk"]["rows"] // t,
-            "pairs": m["tables"]["pair_risk"]["rows"] // t, "reports": m["reports"], "mapped_reports": mapped,
-            "created_at": m["created_at"], "warnings": warnings}
+    pops = m.get("populations") or {ALL: {"objects": m["tables"]["object_risk"]["rows"] // t,
+                                          "pairs": m["tables"]["pair_risk"]["rows"] // t}}
+    return {"version": version, "published": published, "objects": pops[ALL]["objects"],
+            "pairs": pops[ALL]["pairs"], "reports": m["reports"], "mapped_reports": mapped,
+            "created_at": m["created_at"], "warnings": warnings,
+            "populations": [{"name": name, **{k: v for k, v in entry.items() if k != "smoothing"}}
+                            for name, entry in pops.items()]}

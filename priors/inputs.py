@@ -11,9 +11,11 @@ import pyarrow as pa
 
 from priors.queries import sql
 from priors.vocabulary import Vocabulary
+from warehouse.db import upgrade
 from warehouse.errors import UserError
 
 REQUIRED_TABLES = ("batches", "reports", "report_products", "report_types")
+REPORT_FIELDS = ("age_years", "sex", "location", "weight", "stratum", "psu")
 
 
 def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
@@ -31,6 +33,12 @@ def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
     if missing:
         con.close()
         raise UserError(f"The warehouse {db_path} lacks the table(s) {', '.join(missing)}; is it a homerisk warehouse?")
+    columns = {r[0] for r in con.sql("select column_name from information_schema.columns "
+                                     "where table_name = 'reports'").fetchall()}
+    if not set(REPORT_FIELDS) <= columns:     # a warehouse of the schema before the report fields
+        con.close()
+        upgrade(db_path)
+        return connect_warehouse(db_path)
     return con
 
 

@@ -44,8 +44,19 @@ PAIR_SCHEMA = pa.schema([
     ("object_a", pa.string()), ("object_b", pa.string()), ("accident_type", pa.string()),
     ("count", pa.int64()), ("total", pa.int64()), ("phi", pa.float64()),
 ])
+# DESIGN §1b/§4: both tables also carry the population and the national (survey-weighted) figures
+NATIONAL_FIELDS = [
+    ("population", pa.string()),
+    ("national_estimate", pa.float64()), ("national_estimate_cv", pa.float64()),
+    ("national_total", pa.float64()), ("national_total_cv", pa.float64()),
+    ("share_weighted", pa.float64()), ("share_weighted_se", pa.float64()),
+    ("unstable", pa.bool_()), ("unstable_reason", pa.string()),
+]
+OBJECT_SCHEMA = pa.schema(list(OBJECT_SCHEMA) + [pa.field(n, t) for n, t in NATIONAL_FIELDS])
+PAIR_SCHEMA = pa.schema(list(PAIR_SCHEMA) + [pa.field(n, t) for n, t in NATIONAL_FIELDS])
 SCHEMAS = {"object_risk": OBJECT_SCHEMA, "pair_risk": PAIR_SCHEMA}
 UNKNOWN_REASON = "not in prior vocabulary"
+ALL_POPULATION = "all"
 
 
 def _fsync_file(path: Path) -> None:
@@ -250,17 +261,20 @@ class PriorStore:
             problems.append(f"vocabularies/{vocab.name} does not match its sha256")
         return {"version": version, "ok": not problems, "problems": problems}
 
-    def diff(self, a: str, b: str) -> dict:
-        """What changed from version ``a`` to ``b``: parameter changes and every row whose values differ."""
+    def diff(self, a: str, b: str, population: str | None = None) -> dict:
+        """What changed from version ``a`` to ``b``: parameter changes and every row whose values differ,
+        per population (rows are keyed by ``population`` too; ``population`` names one to compare)."""
         va, vb = self.load(a), self.load(b)
+        if population is not None:
+            va, vb = va.population(population), vb.population(population)
         params = {key: {"a": va.manifest["params"].get(key), "b": vb.manifest["params"].get(key)}
                   for key in sorted(set(va.manifest["params"]) | set(vb.manifest["params"]))
                   if va.manifest["params"].get(key) != vb.manifest["params"].get(key)}
         changed, added, removed = [], [], []
-        for table, keys, values in (("object_risk", ["object", "accident_type"], ["count", "total", "risk", "excluded"]),
-                                    ("pair_risk", ["object_a", "object_b", "accident_type"], ["count", "total", "phi"])):
+        for table, keys, values in (("object_risk", ["population", "object", "accident_type"], ["count", "total", "risk", "excluded"]),
+                                    ("pair_risk", ["population", "object_a", "object_b", "accident_type"], ["count", "total", "phi"])):
             # nullable dtypes: an outer merge must not turn int64 counts into floats (absent → null)
-            left, right = (_nullable(getattr(v, table)[keys + values]) for v in (va, vb))
+            left, right = (_nullable(v.rows(table, every_population=population is None)[keys + values]) for v in (va, vb))
             merged = left[keys + values].merge(right[keys + values], on=keys, how="outer", suffixes=("_a", "_b"), indicator=True)
             for row in merged[merged["_merge"] == "left_only"][keys].to_dict("records"):
                 removed.append({"table": table, **row})
@@ -291,12 +305,41 @@ def _plain(value):
     return value.item() if hasattr(value, "item") else value
 
 
-class PriorVersion:
-    """One loaded version: the tables plus fast, vectorised lookups for the estimator."""
+def _by_population(frame: pd.DataFrame, names: tuple[str, ...]) -> dict[str, pd.DataFrame]:
+    """One frame per population (a table without the column is the ``all`` population's)."""
+    if "population" not in frame.columns:
+        return {ALL_POPULATION: frame.assign(population=ALL_POPULATION)}
+    groups = {name: part.reset_index(drop=True) for name, part in frame.groupby("population", sort=False)}
+    return {name: groups.get(name, frame.iloc[0:0].reset_index(drop=True)) for name in names}
 
-    def __init__(self, version: str, manifest: dict, object_risk: pd.DataFrame, pair_risk: pd.DataFrame):
+
+class PriorVersion:
+    """One loaded version: the tables plus fast, vectorised lookups for the estimator.
+
+    A version may hold several populations (DESIGN §1b); this object is the view of one of them
+    (``population_name``, ``all`` unless asked otherwise): ``object_risk``/``pair_risk`` hold that
+    population's rows only. :meth:`population` gives the view of another one, from memory.
+    """
+
+    def __init__(self, version: str, manifest: dict, object_risk: pd.DataFrame, pair_risk: pd.DataFrame,
+                 population: str = ALL_POPULATION, *, _family: dict | None = None):
         self.version = version
         self.manifest = manifest
+        if _family is None:
+            defs = manifest.get("params", {}).get("populations") or [{"name": ALL_POPULATION, "locations": None,
+                                                                      "age_min": None, "age_max": None, "sexes": None}]
+            names = tuple(d["name"] for d in defs)
+            _family = {"defs": {d["name"]: dict(d) for d in defs}, "names": names,
+                       "object_risk": _by_population(object_risk, names), "pair_risk": _by_population(pair_risk, names),
+                       "views": {}}
+        self._family = _family
+        if population not in _family["names"]:
+            raise UserError(f"Prior version {version} has no population '{population}'; "
+                            f"it holds: {', '.join(_family['names'])}.")
+        _family["views"].setdefault(population, self)
+        self.population_name = population
+        object_risk = _family["object_risk"][population]
+        pair_risk = _family["pair_risk"][population]
         self.object_risk = object_risk
         self.pair_risk = pair_risk
         self.types: tuple[str, ...] = tuple(manifest["params"]["types"])
@@ -315,7 +358,8 @@ class PriorVersion:
             i = self._object_index[obj]
             self._excluded[i] = True
             self._reason[i] = reason
-        smoothing = manifest.get("smoothing", {})
+        smoothing = ((manifest.get("populations") or {}).get(population) or {}).get("smoothing") \
+            or manifest.get("smoothing", {})
         self._missing = np.array([float(smoothing.get("missing_phi", {}).get(ty, 1.0 / t)) for ty in self.types])
         self._shrunk = smoothing.get("pairs", {}).get("mode") == "shrunk"
         # pairs: key = index(a) * n + index(b), sorted, with a T-wide row of phi
@@ -331,6 +375,29 @@ class PriorVersion:
         else:
             self._pair_keys = np.empty(0, dtype=np.int64)
             self._pair_phi = np.empty((0, t))
+
+    def rows(self, table: str, every_population: bool = False) -> pd.DataFrame:
+        """``object_risk`` or ``pair_risk`` of this view, or of every population of the version."""
+        if not every_population:
+            return getattr(self, table)
+        return pd.concat([self._family[table][name] for name in self.populations], ignore_index=True)
+
+    @property
+    def populations(self) -> tuple[str, ...]:
+        """The populations this version holds, ``all`` first."""
+        return self._family["names"]
+
+    @property
+    def population_defs(self) -> dict[str, dict]:
+        """``{name: {"name", "locations", "age_min", "age_max", "sexes"}}`` as the manifest records them."""
+        return {name: dict(d) for name, d in self._family["defs"].items()}
+
+    def population(self, name: str) -> "PriorVersion":
+        """The view of population ``name`` (cached; no disk I/O). An absent name is a UserError."""
+        view = self._family["views"].get(name)
+        if view is None:
+            view = PriorVersion(self.version, self.manifest, None, None, name, _family=self._family)
+        return view
 
     def _t(self, accident_type: str) -> int:
         try:

@@ -53,14 +53,20 @@ def test_layout_columns_manifest_and_metadata(setup):
     assert {"version", "created_at", "params", "inputs", "vocabulary", "tables", "code_version"} <= set(manifest)
     assert manifest["created_at"].endswith("Z")
     assert manifest["params"] == {"k": 1.0, "min_share": 0.0005, "types": ["cut", "fire", "fall"],
-                                  "smoothing": "laplace", "pair_smoothing": "laplace"}
+                                  "smoothing": "laplace", "pair_smoothing": "laplace",
+                                  "populations": [{"name": "all", "locations": None, "age_min": None, "age_max": None,
+                                                   "sexes": None}]}
     assert manifest["inputs"][0]["rows_loaded"] == 60 and len(manifest["inputs"][0]["sha256"]) == 64
     assert manifest["tables"]["object_risk"] == {"path": f"object_risk/version={v}/data.parquet",
                                                  "sha256": manifest["tables"]["object_risk"]["sha256"], "rows": 15}
     schema = pq.read_schema(obj)
-    assert schema.names == ["object", "accident_type", "count", "total", "share", "risk_raw", "risk", "excluded", "exclusion_reason"]
-    assert [str(t) for t in schema.types] == ["string", "string", "int64", "int64", "double", "double", "double", "bool", "string"]
-    assert pq.read_schema(pair).names == ["object_a", "object_b", "accident_type", "count", "total", "phi"]
+    national = ["population", "national_estimate", "national_estimate_cv", "national_total", "national_total_cv",
+                "share_weighted", "share_weighted_se", "unstable", "unstable_reason"]
+    assert schema.names == ["object", "accident_type", "count", "total", "share", "risk_raw", "risk", "excluded",
+                            "exclusion_reason"] + national
+    assert [str(t) for t in schema.types] == ["string", "string", "int64", "int64", "double", "double", "double", "bool",
+                                              "string", "string"] + ["double"] * 6 + ["bool", "string"]
+    assert pq.read_schema(pair).names == ["object_a", "object_b", "accident_type", "count", "total", "phi"] + national
     meta = read_key_metadata(obj)
     assert meta["version"] == v and meta["table"] == "object_risk"
     assert json.loads(meta["params"])["k"] == 1.0 and meta["vocabulary_sha256"] == manifest["vocabulary"]["sha256"]

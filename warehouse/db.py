@@ -75,3 +75,10 @@ def transaction(con: duckdb.DuckDBPyConnection) -> Iterator[duckdb.DuckDBPyConne
         con.execute("ROLLBACK")
         raise
     con.execute("COMMIT")
+
+
+def upgrade(path: str | os.PathLike, lock_timeout: float | None = None) -> None:
+    """Bring a warehouse of an older schema up to date in place (new columns and tables; nothing is
+    dropped), under the writers' lock."""
+    with write_lock(path, lock_timeout):
+        connect(path).close()

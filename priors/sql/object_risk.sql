@@ -1,16 +1,35 @@
--- object_risk: the published object table (DESIGN §4): share filter and smoothing
--- risk = (count + strength * prior_mean) / (total + strength); Laplace is strength = k*N, prior_mean = 1/N.
--- Grain: one row per (object, accident_type). Reads object_counts and type_priors; $1 = min_share.
+-- object_risk: the published object table (DESIGN §4), per population: share filter and smoothing
+-- risk = (count + strength * prior_mean) / (total + strength) (Laplace: strength = k*N, prior_mean = 1/N;
+-- empirical-Bayes populations other than `all`: prior_mean = the `all` population's risk of the object),
+-- plus the national figures and CPSC's unstable flag on the typed domain.
+-- Grain: one row per (population, object, accident_type). Reads object_counts, object_priors
+-- (population, object, accident_type, prior_mean, strength) and national_objects (national.sql).
+-- $1 = min_share, $2 = the version has a survey design, $3 = min reports, $4 = min estimate, $5 = max cv.
 with
 
-shares as (                -- grain: (object, accident_type)
+shares as (                -- grain: (population, object, accident_type)
     select
         c.*,
-        tp.prior_mean,
-        tp.strength,
+        op.prior_mean,
+        op.strength,
         case when c.reports > 0 then c.total / c.reports else 0.0 end as share
     from object_counts as c
-    join type_priors as tp on tp.accident_type = c.accident_type
+    join object_priors as op using (population, object, accident_type)
+),
+
+flagged as (               -- grain: (population, object, accident_type); national figures, 0 where no weighted report
+    select
+        s.*,
+        case when $2 then coalesce(n.national_reports, 0) end as national_reports,
+        case when $2 then coalesce(n.national_estimate, 0.0) end as national_estimate,
+        n.national_estimate_cv,
+        case when $2 then coalesce(n.national_total, 0.0) end as national_total,
+        n.national_total_cv,
+        n.share_weighted,
+        n.share_weighted_se
+    from shares as s
+    left join national_objects as n
+      on n.population = s.population and n.key_a = s.object and n.accident_type = s.accident_type
 )
 
 select
@@ -25,6 +44,20 @@ select
     case
         when total = 0 then 'no reports'
         when share < $1 then printf('share %.6f below min_share %s', share, $1::varchar)
-    end as exclusion_reason
-from shares
-order by object, position
+    end as exclusion_reason,
+    population,
+    national_estimate,
+    national_estimate_cv,
+    national_total,
+    national_total_cv,
+    share_weighted,
+    share_weighted_se,
+    case when $2 then (national_reports < $3 or national_estimate < $4 or coalesce(national_estimate_cv > $5, false)) end
+        as unstable,
+    nullif(concat_ws('; ',
+        case when national_reports < $3 then printf('%d weighted reports (fewer than %d)', national_reports, $3) end,
+        case when national_estimate < $4 then printf('estimate %.0f below %d', national_estimate, $4) end,
+        case when national_estimate_cv > $5 then printf('cv %.1f%% above %.0f%%', 100 * national_estimate_cv, 100 * $5) end
+    ), '') as unstable_reason
+from flagged
+order by population_position, object, position

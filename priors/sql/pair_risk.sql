@@ -1,19 +1,53 @@
--- pair_risk: the published pair table (DESIGN §4):
+-- pair_risk: the published pair table (DESIGN §4), per population:
 -- phi = (count + strength * prior) / (total + strength), where prior is the type's prior_mean
 -- (laplace: strength = k*N, prior_mean = 1/N) or, when shrink_to_objects, the mean of the two
--- objects' smoothed single risks.
--- Grain: one row per (object_a, object_b, accident_type). Reads pair_counts, pair_priors
--- (accident_type, prior_mean, strength, shrink_to_objects) and object_risk.
+-- objects' smoothed single risks in the same population; plus the national figures and the flag.
+-- Grain: one row per (population, object_a, object_b, accident_type). Reads pair_counts, pair_priors
+-- (population, accident_type, prior_mean, strength, shrink_to_objects), object_risk and national_pairs.
+-- $1 = the version has a survey design, $2 = min reports, $3 = min estimate, $4 = max cv.
+with
+
+smoothed as (              -- grain: (population, object_a, object_b, accident_type)
+    select
+        c.*,
+        ((c.count + p.strength * case when p.shrink_to_objects then (ra.risk + rb.risk) / 2 else p.prior_mean end)
+          / (c.total + p.strength))::double as phi,
+        case when $1 then coalesce(n.national_reports, 0) end as national_reports,
+        case when $1 then coalesce(n.national_estimate, 0.0) end as national_estimate,
+        n.national_estimate_cv,
+        case when $1 then coalesce(n.national_total, 0.0) end as national_total,
+        n.national_total_cv,
+        n.share_weighted,
+        n.share_weighted_se
+    from pair_counts as c
+    join pair_priors as p on p.population = c.population and p.accident_type = c.accident_type
+    join object_risk as ra on ra.population = c.population and ra.object = c.object_a and ra.accident_type = c.accident_type
+    join object_risk as rb on rb.population = c.population and rb.object = c.object_b and rb.accident_type = c.accident_type
+    left join national_pairs as n
+      on n.population = c.population and n.key_a = c.object_a and n.key_b = c.object_b
+     and n.accident_type = c.accident_type
+)
+
 select
-    c.object_a,
-    c.object_b,
-    c.accident_type,
-    c.count,
-    c.total,
-    ((c.count + p.strength * case when p.shrink_to_objects then (ra.risk + rb.risk) / 2 else p.prior_mean end)
-      / (c.total + p.strength))::double as phi
-from pair_counts as c
-join pair_priors as p on p.accident_type = c.accident_type
-join object_risk as ra on ra.object = c.object_a and ra.accident_type = c.accident_type
-join object_risk as rb on rb.object = c.object_b and rb.accident_type = c.accident_type
-order by c.object_a, c.object_b, c.position
+    object_a,
+    object_b,
+    accident_type,
+    count,
+    total,
+    phi,
+    population,
+    national_estimate,
+    national_estimate_cv,
+    national_total,
+    national_total_cv,
+    share_weighted,
+    share_weighted_se,
+    case when $1 then (national_reports < $2 or national_estimate < $3 or coalesce(national_estimate_cv > $4, false)) end
+        as unstable,
+    nullif(concat_ws('; ',
+        case when national_reports < $2 then printf('%d weighted reports (fewer than %d)', national_reports, $2) end,
+        case when national_estimate < $3 then printf('estimate %.0f below %d', national_estimate, $3) end,
+        case when national_estimate_cv > $4 then printf('cv %.1f%% above %.0f%%', 100 * national_estimate_cv, 100 * $4) end
+    ), '') as unstable_reason
+from smoothed
+order by population_position, object_a, object_b, position

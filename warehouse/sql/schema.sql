@@ -57,3 +57,32 @@ CREATE TABLE IF NOT EXISTS quarantine (
     raw       VARCHAR NOT NULL,
     reason    VARCHAR NOT NULL
 );
+
+-- Report fields (DESIGN §1b), added in place to warehouses made before them (nothing is lost;
+-- batches loaded before the upgrade have nulls until `homerisk ingest --backfill FILE`):
+--   age_years   DOUBLE   age in years (NEISS codes 201–223 are months: 201 -> 1/12); null when unknown or invalid
+--   sex         VARCHAR  'male', 'female', 'other' (the profile's mapping); null when unknown or invalid
+--   location    VARCHAR  'home', 'farm', 'apartment', 'street', 'public', 'mobile home', 'industrial', 'school', 'sports'
+--   disposition VARCHAR  e.g. 'released', 'admitted', 'fatality' (the profile's mapping)
+--   weight      DOUBLE   the survey weight (> 0), stratum VARCHAR, psu VARCHAR: the sample design
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS age_years DOUBLE;
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS sex VARCHAR;
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS location VARCHAR;
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS disposition VARCHAR;
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS weight DOUBLE;
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS stratum VARCHAR;
+ALTER TABLE reports ADD COLUMN IF NOT EXISTS psu VARCHAR;
+-- the sha256 of the profile file a batch was loaded (or backfilled) with: part of a version's lineage
+ALTER TABLE batches ADD COLUMN IF NOT EXISTS profile_sha256 VARCHAR;
+
+-- one row per (batch, report field) the batch's profile maps: how many of the batch's loaded
+-- reports had the field missing (empty or an "unknown" code) or invalid (a value the profile
+-- cannot read, e.g. age 999, a negative weight, an unknown location code); both become null.
+CREATE TABLE IF NOT EXISTS batch_fields (
+    batch_id  INTEGER NOT NULL,
+    field     VARCHAR NOT NULL,
+    present   BIGINT NOT NULL,       -- loaded reports with a valid value
+    missing   BIGINT NOT NULL,
+    invalid   BIGINT NOT NULL,
+    example   VARCHAR                -- one invalid raw value, null when none
+);
