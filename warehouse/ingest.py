@@ -21,7 +21,7 @@ import pyarrow as pa
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
-from warehouse.profiles import PROFILE_DIR, Profile, load_profile, shipped_profiles
+from warehouse.profiles import PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
@@ -268,9 +268,11 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
             "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
-            "rows_duplicate": duplicate,
+            "rows_duplicate": duplicate, "profile_sha256": prof.sha256 or None,
         }).fetchone()[0]
-        _insert_reports(con, prof, fields, batch_id)
+        mapped = _stage_fields(con, prof, fields, cols)
+        _insert_reports(con, prof, fields, batch_id, mapped)
+        field_counts = _count_fields(con, mapped, batch_id)
         con.execute(read_sql("ingest/insert_products.sql"), {"source": prof.source})
         _insert_types(con, prof, fields)
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
@@ -278,7 +280,8 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         con.execute(read_sql("ingest/set_products_without_code.sql"), {"n": without_code, "batch_id": batch_id})
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "products_without_code": without_code, "skipped": False,
-            "line_numbers_exact": scanned == rows_read}
+            "line_numbers_exact": scanned == rows_read, "fields": field_counts,
+            "invalid_values": sum(f["invalid"] for f in field_counts.values())}
 
 
 def _refuse_misfit(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, rows_read: int, rejected: int) -> None:
@@ -330,15 +333,57 @@ def _checked_raw(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> None:
     con.unregister("checked_raw_rows")
 
 
-def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int) -> None:
-    """reports for the batch's new reports (``insert_reports.sql``); text positions are bound."""
+def _stage_fields(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str],
+                  cols: dict[str, str | None]) -> list[FieldMap]:
+    """report_fields (``report_fields.sql``) for the profile's mapped fields whose column the file has
+    (a field whose column is absent stays null; it is counted as missing). Values are bound."""
+    mapped = [f for f in prof.fields if cols.get(f.column)]
+    if not mapped:
+        return []
+    params: dict = {}
+    raw, columns, exprs = [], [], []
+    for n, fm in enumerate(mapped, 1):
+        params[f"fidx_{n}"] = fields.index(fm.column) + 1
+        raw.append(f"nullif(trim(fields[$fidx_{n}]), '') as r{n}")
+        columns.append(f"r{n}")
+        if fm.kind == "age":
+            params[f"neiss_{n}"] = fm.unit == "neiss"
+        elif fm.kind == "category":
+            params[f"keyed_{n}"] = bool(fm.keys)
+            params[f"keys_{n}"], params[f"values_{n}"] = list(fm.keys) or [""], list(fm.values) or [""]
+        exprs.append(f"{_sql_body(read_sql(f'ingest/field_{fm.kind}.sql')).format(n=n)} as f{n}")
+    con.execute(render("ingest/report_fields.sql", raw_exprs=", ".join(raw), raw_columns=", ".join(columns),
+                       field_exprs=", ".join(exprs)), params)
+    return mapped
+
+
+def _count_fields(con: duckdb.DuckDBPyConnection, mapped: list[FieldMap], batch_id: int) -> dict[str, dict]:
+    """batch_fields rows for the batch (``field_counts.sql``); ``{field: {present, missing, invalid, example}}``."""
+    out = {}
+    for n, fm in enumerate(mapped, 1):
+        con.execute(read_sql("ingest/field_counts.sql").format(n=n), {"batch_id": batch_id, "field": fm.field})
+        present, missing, invalid, example = con.execute(
+            "select present, missing, invalid, example from batch_fields where batch_id = $b and field = $f",
+            {"b": batch_id, "f": fm.field}).fetchone()
+        out[fm.field] = {"present": present, "missing": missing, "invalid": invalid, "example": example}
+    return out
+
+
+def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int,
+                    mapped: list[FieldMap] = ()) -> None:
+    """reports for the batch's new reports (``insert_reports.sql``); text positions are bound;
+    ``mapped`` fields come from report_fields."""
     params: dict = {"source": prof.source, "batch_id": batch_id}
     parts = []
     for t, position in enumerate(_positions(fields, prof.text_columns), 1):
         params[f"text_{t}"] = position
         parts.append(f"nullif(trim(fields[$text_{t}]), '')")
     narrative = f"concat_ws(' | ', {', '.join(parts)})" if parts else "null::varchar"
-    con.execute(read_sql("ingest/insert_reports.sql").format(narrative_expr=narrative), params)
+    field_columns = "".join(f", {ident(fm.field)}" for fm in mapped)
+    field_values = "".join(f", f.f{n}.v" for n, fm in enumerate(mapped, 1))
+    field_join = "join report_fields as f on f.rec = c.rec" if mapped else ""
+    con.execute(read_sql("ingest/insert_reports.sql").format(
+        narrative_expr=narrative, field_columns=field_columns, field_values=field_values, field_join=field_join), params)
 
 
 def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str]) -> None:

@@ -7,9 +7,10 @@ case-insensitively); a name missing from ``[columns]`` is taken as a header itse
 """
 from __future__ import annotations
 
+import hashlib
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from warehouse.errors import UserError
@@ -32,6 +33,27 @@ class Rule:
     case_sensitive: bool = False
 
 
+# report fields (DESIGN §1b) and how each is read: "age" (years; unit "neiss" also reads 201–223 as
+# months), "positive" (a number > 0), "integer" (a positive integer, kept as text), "category" (a
+# value looked up, upper-cased and trimmed, in the profile's ``values``; without a table the trimmed,
+# lower-cased text). A value mapped to "" means "unknown" and counts as missing, not invalid.
+FIELD_KINDS = {"age_years": "age", "sex": "category", "location": "category", "disposition": "category",
+               "weight": "positive", "stratum": "category", "psu": "integer"}
+AGE_UNITS = ("years", "neiss")
+
+
+@dataclass(frozen=True)
+class FieldMap:
+    """How one report field is read from one of the profile's logical columns."""
+
+    field: str                       # a key of FIELD_KINDS
+    column: str                      # logical column
+    kind: str
+    unit: str = "years"              # for age: "years" or "neiss"
+    keys: tuple[str, ...] = ()       # for category: upper-cased raw values ...
+    values: tuple[str, ...] = ()     # ... and what each means ("" = unknown)
+
+
 @dataclass(frozen=True)
 class Profile:
     name: str
@@ -52,6 +74,8 @@ class Profile:
     product_names: tuple[str | None, ...] = ()   # per position; None where that position has no name column
     product_absent: tuple[str, ...] = ("",)
     rules: tuple[Rule, ...] = ()
+    fields: tuple[FieldMap, ...] = ()            # report fields (age, sex, location, design, ...)
+    sha256: str = ""                             # of the profile file's bytes (lineage)
 
     def spellings(self, logical: str) -> tuple[str, ...]:
         """Header spellings accepted for a logical column."""
@@ -61,7 +85,8 @@ class Profile:
         """Every logical column the profile reads, in a stable order."""
         names: list[str] = []
         for name in (self.id_column, self.date_column, *self.text_columns, *self.product_codes,
-                     *self.product_names, *(c for r in self.rules for c in r.columns)):
+                     *self.product_names, *(c for r in self.rules for c in r.columns),
+                     *(f.column for f in self.fields)):
             if name and name not in names:
                 names.append(name)
         return names
@@ -92,11 +117,40 @@ def load_profile(name_or_path: str | Path) -> Profile:
         if not path.is_file():
             raise UserError(f"Unknown profile '{text}'; shipped profiles are {', '.join(shipped_profiles())}, "
                             "or pass the path of a .toml file.")
+    content = path.read_bytes()
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(content.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise UserError(f"Profile file {path} is not valid TOML ({err}).") from None
-    return _parse(data, path)
+    return replace(_parse(data, path), sha256=hashlib.sha256(content).hexdigest())
+
+
+def _fields(raw, path: Path) -> tuple[FieldMap, ...]:
+    """The ``[fields.<name>]`` tables: ``column`` (logical), ``unit`` (age), ``values`` (category)."""
+    if not isinstance(raw, dict):
+        raise UserError(f"Profile {path}: [fields] must be a table of [fields.<name>] tables.")
+    out = []
+    for name, spec in raw.items():
+        where = f"fields.{name}"
+        if name not in FIELD_KINDS:
+            raise UserError(f"Profile {path}: {where} is not a report field; known: {', '.join(FIELD_KINDS)}.")
+        if isinstance(spec, str):
+            spec = {"column": spec}
+        if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
+            raise UserError(f"Profile {path}: {where} needs a 'column' (a logical column name).")
+        kind = FIELD_KINDS[name]
+        unit = spec.get("unit", "years")
+        if kind == "age" and unit not in AGE_UNITS:
+            raise UserError(f"Profile {path}: {where}.unit must be one of {', '.join(AGE_UNITS)}, not {unit!r}.")
+        values = spec.get("values", {})
+        if values and (kind != "category" or not isinstance(values, dict)
+                       or not all(isinstance(v, str) for v in values.values())):
+            raise UserError(f"Profile {path}: {where}.values must be a table of raw value = meaning (strings), "
+                            "for sex, location, disposition or stratum only.")
+        keys = tuple(str(k).strip().upper() for k in values)
+        out.append(FieldMap(field=name, column=spec["column"], kind=kind, unit=unit, keys=keys,
+                            values=tuple(v.strip() for v in values.values())))
+    return tuple(out)
 
 
 def _strings(value, where: str, path: Path) -> tuple[str, ...]:
@@ -139,6 +193,7 @@ def _parse(data: dict, path: Path) -> Profile:
         raise UserError(f"Profile {path}: delimiter must be one character or 'auto'.")
     if quote not in ("auto", "") and len(quote) != 1:
         raise UserError(f"Profile {path}: quote must be one character, '' (none) or 'auto'.")
+    fields = _fields(data.get("fields", {}), path)
     encoding = data.get("encoding", "utf-8")
     try:
         "".encode(encoding)
@@ -147,12 +202,13 @@ def _parse(data: dict, path: Path) -> Profile:
     return Profile(
         name=str(name), source=source, path=path, description=data.get("description", ""),
         encoding=encoding, delimiter=delimiter, quote=quote, types=types, columns=columns,
-        optional=frozenset(_strings(data.get("optional", []), "optional", path)),
+        # a report field's column may be absent from a file (older exports): its field stays null
+        optional=frozenset(_strings(data.get("optional", []), "optional", path)) | {f.column for f in fields},
         id_column=report.get("id"), date_column=report.get("date"), date_formats=date_formats,
         text_columns=_strings(report.get("text", []), "report.text", path),
         product_codes=tuple(codes), product_names=tuple(names),
         product_absent=tuple(v.strip().upper() for v in _strings(products.get("absent", [""]), "products.absent", path)),
-        rules=rules,
+        rules=rules, fields=fields,
     )
 
 

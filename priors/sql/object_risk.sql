@@ -55,8 +55,8 @@ select
     case when $2 then (national_reports < $3 or national_estimate < $4 or coalesce(national_estimate_cv > $5, false)) end
         as unstable,
     nullif(concat_ws('; ',
-        case when national_reports < $3 then printf('%d weighted reports (fewer than %d)', national_reports, $3) end,
-        case when national_estimate < $4 then printf('estimate %.0f below %d', national_estimate, $4) end,
+        case when national_reports < $3 then printf('fewer than %d reports (%d)', $3, national_reports) end,
+        case when national_estimate < $4 then printf('estimate %.0f below %.0f', national_estimate, $4) end,
         case when national_estimate_cv > $5 then printf('cv %.1f%% above %.0f%%', 100 * national_estimate_cv, 100 * $5) end
     ), '') as unstable_reason
 from flagged

@@ -45,8 +45,8 @@ select
     case when $1 then (national_reports < $2 or national_estimate < $3 or coalesce(national_estimate_cv > $4, false)) end
         as unstable,
     nullif(concat_ws('; ',
-        case when national_reports < $2 then printf('%d weighted reports (fewer than %d)', national_reports, $2) end,
-        case when national_estimate < $3 then printf('estimate %.0f below %d', national_estimate, $3) end,
+        case when national_reports < $2 then printf('fewer than %d reports (%d)', $2, national_reports) end,
+        case when national_estimate < $3 then printf('estimate %.0f below %.0f', national_estimate, $3) end,
         case when national_estimate_cv > $4 then printf('cv %.1f%% above %.0f%%', 100 * national_estimate_cv, 100 * $4) end
     ), '') as unstable_reason
 from smoothed

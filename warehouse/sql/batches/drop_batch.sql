@@ -14,4 +14,6 @@ delete from reports where batch_id = $batch_id;
 
 delete from quarantine where batch_id = $batch_id;
 
+delete from batch_fields where batch_id = $batch_id;
+
 delete from batches where batch_id = $batch_id;
