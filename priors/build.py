@@ -20,7 +20,7 @@ from priors.store import manifest_path, publish
 from priors.vocabulary import Vocabulary, load_vocabulary
 from warehouse.errors import UserError
 
-ALGORITHM = "homerisk-priors/2"   # bump when the counting or smoothing changes meaning
+ALGORITHM = "homerisk-priors/3"   # bump when the counting or smoothing changes meaning
 DEFAULT_TYPES = ("cut", "fire", "fall")
 DEFAULT_MIN_SHARE = 0.0005  # 5 reports in 10,000: from there held-out priors beat the base rate (docs/priors.md)
 LOW_COVERAGE = 0.5   # below this share of mapped reports a build warns (the vocabulary probably misses the source)
@@ -61,8 +61,11 @@ def normalise_params(k: float, min_share: float, types: str | Sequence[str], smo
 
 
 def version_id(inputs: list[dict], vocabulary_sha: str, params: dict) -> str:
-    """Derived from the inputs' sha256s, the vocabulary's sha256 and the parameters only."""
-    key = json.dumps({"algorithm": ALGORITHM, "inputs": sorted(i["sha256"] for i in inputs),
+    """Derived from the inputs' sha256s with the sha256 of the profile each was loaded with (a rule
+    change on the same file is a new version), the vocabulary's sha256 and the parameters (the
+    population definitions included) only."""
+    key = json.dumps({"algorithm": ALGORITHM,
+                      "inputs": sorted(f"{i['sha256']}:{i.get('profile_sha256') or ''}" for i in inputs),
                       "vocabulary": vocabulary_sha, "params": params}, sort_keys=True)
     return "v" + hashlib.sha256(key.encode()).hexdigest()[:16]
 
@@ -285,7 +288,8 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                      "note": "reports without a valid weight, stratum or PSU count in the unweighted figures "
                              "and are left out of the national ones"},
         "inputs": [{"batch_id": b["batch_id"], "file": b["file"], "sha256": b["sha256"], "source": b["source"],
-                    "profile": b["profile"], "rows_loaded": b["rows_loaded"]} for b in inputs],
+                    "profile": b["profile"], "profile_sha256": b.get("profile_sha256"),
+                    "rows_loaded": b["rows_loaded"]} for b in inputs],
         "reports": int(reports),
         "vocabulary": {"sha256": vocab.sha256, "path": str(vocab.path), "rows": len(vocab.rows), "objects": n_objects},
         "code_version": code_version(),

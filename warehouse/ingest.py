@@ -238,8 +238,10 @@ def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
     return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8)
 
 
-def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
-          cols: dict[str, str | None], summary: dict) -> dict:
+def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
+                        cols: dict[str, str | None]) -> list[str]:
+    """Scan, stage and check the file's records into the temp table ``classified`` (no duplicate
+    check yet); returns the logical columns kept per record (``fields``)."""
     records = _scan(con, prepared)
     if records == 0:
         raise UserError(f"File {path} has a header but no data rows.")
@@ -260,6 +262,12 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         "code_idx": _positions(fields, prof.product_codes), "name_idx": _positions(fields, prof.product_names),
     })
     con.execute("drop table rec")
+    return fields
+
+
+def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
+          cols: dict[str, str | None], summary: dict) -> dict:
+    fields = _stage_and_classify(con, path, prof, prepared, header, cols)
     con.execute(read_sql("ingest/classify_duplicates.sql"), {"source": prof.source})
     rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
     _refuse_misfit(con, path, prof, rows_read, rejected)
@@ -357,16 +365,26 @@ def _stage_fields(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
     return mapped
 
 
-def _count_fields(con: duckdb.DuckDBPyConnection, mapped: list[FieldMap], batch_id: int) -> dict[str, dict]:
-    """batch_fields rows for the batch (``field_counts.sql``); ``{field: {present, missing, invalid, example}}``."""
+def tally_fields(con: duckdb.DuckDBPyConnection, mapped: list[FieldMap]) -> dict[str, dict]:
+    """``{field: {present, missing, invalid, example}}`` over report_fields (``field_counts.sql``)."""
     out = {}
     for n, fm in enumerate(mapped, 1):
-        con.execute(read_sql("ingest/field_counts.sql").format(n=n), {"batch_id": batch_id, "field": fm.field})
-        present, missing, invalid, example = con.execute(
-            "select present, missing, invalid, example from batch_fields where batch_id = $b and field = $f",
-            {"b": batch_id, "f": fm.field}).fetchone()
+        present, missing, invalid, example = con.execute(read_sql("ingest/field_counts.sql").format(n=n)).fetchone()
         out[fm.field] = {"present": present, "missing": missing, "invalid": invalid, "example": example}
     return out
+
+
+def record_fields(con: duckdb.DuckDBPyConnection, tallies: dict[str, dict], batch_id: int) -> None:
+    """The batch's batch_fields rows."""
+    for field, t in tallies.items():
+        con.execute(read_sql("ingest/insert_batch_field.sql"), {"batch_id": batch_id, "field": field, **t})
+
+
+def _count_fields(con: duckdb.DuckDBPyConnection, mapped: list[FieldMap], batch_id: int) -> dict[str, dict]:
+    """Tally the batch's fields and record them in batch_fields."""
+    tallies = tally_fields(con, mapped)
+    record_fields(con, tallies, batch_id)
+    return tallies
 
 
 def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int,

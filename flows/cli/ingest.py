@@ -15,6 +15,23 @@ def _human(payload: dict) -> str:
         lines.append(f"loaded   {b['file']} (batch {b['batch_id']}, profile {b['profile']}): "
                      f"{b['rows_read']:,} read = {b['rows_loaded']:,} loaded + {b['rows_rejected']:,} rejected "
                      f"+ {b['rows_duplicate']:,} duplicate; {b['products_without_code']:,} products without a code")
+        lines += _field_lines(b.get("fields") or {})
+    return "\n".join(lines)
+
+
+def _field_lines(fields: dict) -> list[str]:
+    """One line per report field with invalid values (they were stored as null)."""
+    return [f"         {name}: {f['invalid']:,} invalid value(s) stored as null (e.g. {f['example']!r}), "
+            f"{f['missing']:,} missing" for name, f in fields.items() if f["invalid"]]
+
+
+def _backfilled(payload: dict) -> str:
+    lines = []
+    for b in payload["batches"]:
+        filled = ", ".join(f"{name} {f['present']:,}" for name, f in b["fields"].items())
+        lines.append(f"backfilled batch {b['batch_id']} ({b['file']}, profile {b['profile']}): "
+                     f"{b['reports']:,} reports; values: {filled}")
+        lines += _field_lines(b["fields"])
     return "\n".join(lines)
 
 
@@ -26,8 +43,12 @@ def _human(payload: dict) -> str:
               help="The official NEISS_FMT code table (CSV), to recover product codes from labels.")
 @click.option("--drop-batch", "drop_batch", type=int, default=None, metavar="ID",
               help="Instead of loading: remove batch ID (its reports, products, types, quarantine rows).")
+@click.option("--backfill", is_flag=True, default=False,
+              help="Instead of loading: fill the report fields (age, sex, location, weight, stratum, PSU, ...) "
+                   "of already loaded batches from their original FILE(s), in one transaction "
+                   "(--profile defaults to the one each batch was loaded with).")
 @command_options()
-def ingest(files, profile, codes, home, as_json, drop_batch):
+def ingest(files, profile, codes, home, as_json, drop_batch, backfill):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
     from warehouse.errors import UserError
     from flows import commands
@@ -39,6 +60,12 @@ def ingest(files, profile, codes, home, as_json, drop_batch):
             raise UserError("--drop-batch takes no FILE, --profile or --codes.")
         emit(drop(home.warehouse, drop_batch), as_json,
              lambda d: f"dropped  batch {d['batch_id']} ({d['file']}, profile {d['profile']}): {d['removed']['reports']:,} reports")
+        return
+    if backfill:
+        from warehouse.backfill import backfill_fields
+        if not files or codes:
+            raise UserError("--backfill takes the FILE(s) of loaded batches (and optionally --profile), not --codes.")
+        emit({"batches": backfill_fields(home.warehouse, files, profile)}, as_json, _backfilled)
         return
     if not files or not profile:
         raise UserError("Give the FILE(s) to ingest and --profile NAME|PATH (or --drop-batch ID).")

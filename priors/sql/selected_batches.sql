@@ -4,6 +4,7 @@ select
     batch_id,
     source,
     profile,
+    profile_sha256,            -- null for batches loaded before profiles were hashed (see ingest --backfill)
     file,
     sha256,
     rows_loaded

@@ -1,0 +1,90 @@
+"""Fill the report fields (age, sex, location, disposition, weight, stratum, PSU) of batches that
+were loaded before the warehouse kept them, from their original files.
+
+``homerisk ingest --backfill FILE... [--profile NAME]``: each file must be a loaded batch (same
+sha256); its records are read again with the profile (default: the one the batch was loaded with),
+and only the report fields of that batch's reports are set, in one transaction for all the
+files, under the writers' lock. Report ids, counts, products and types do not change; a file
+that does not match its batch record for record is refused and nothing is written.
+"""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Iterable
+
+from warehouse.db import connect, transaction, write_lock
+from warehouse.errors import UserError
+from warehouse.files import sha256_file
+from warehouse.ingest import (MEMORY_LIMIT, _check_readable, _prepare, _resolve_columns, _stage_and_classify,
+                              _stage_fields, _unique_header, record_fields, tally_fields)
+from warehouse.profiles import FIELD_KINDS, Profile, load_profile
+from warehouse.sqlfiles import read_sql, render
+
+
+def backfill_fields(db_path, files: Iterable, profile=None, *, lock_timeout: float | None = None) -> list[dict]:
+    """Set the report fields of each file's batch from the file; one summary per file:
+    ``file, sha256, batch_id, profile, reports, fields`` (the per-field tallies, as ingest gives).
+
+    Every file is read and checked first (into temp tables); then one transaction writes them all.
+    """
+    paths = [Path(f) for f in files]
+    if not paths:
+        raise UserError("No file to backfill was given.")
+    for path in paths:
+        _check_readable(path)
+    db_path = Path(db_path)
+    if not db_path.exists():
+        raise UserError(f"There is no warehouse at {db_path}; nothing to backfill.")
+    with write_lock(db_path, lock_timeout):
+        con = connect(db_path, memory_limit=MEMORY_LIMIT)
+        try:
+            con.execute(read_sql("backfill/create_values.sql"))
+            staged = [_stage_one(con, path, profile) for path in paths]
+            with transaction(con):
+                con.execute(read_sql("backfill/update_reports.sql"))
+                for out, sha in staged:
+                    con.execute(read_sql("backfill/set_batch_profile.sql"), {"batch_id": out["batch_id"], "profile_sha256": sha})
+                    con.execute(read_sql("backfill/clear_batch_fields.sql"), {"batch_id": out["batch_id"]})
+                    record_fields(con, out["fields"], out["batch_id"])
+        finally:
+            con.close()
+    return [out for out, _ in staged]
+
+
+def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
+    """Read one file's report fields for its batch into backfill_values (nothing written to the
+    warehouse); its summary and the profile's sha256."""
+    sha = sha256_file(path)
+    row = con.execute(read_sql("backfill/batch_for_backfill.sql"), {"sha256": sha}).fetchone()
+    if row is None:
+        raise UserError(f"File {path} is not a loaded batch (no batch has its sha256); load it with "
+                        "'homerisk ingest' instead.")
+    batch_id, source, batch_profile, rows_loaded = row
+    prof = profile if isinstance(profile, Profile) else load_profile(profile or batch_profile)
+    if prof.source != source:
+        raise UserError(f"Profile '{prof.name}' reads source '{prof.source}', but batch {batch_id} ({path}) "
+                        f"is of source '{source}'.")
+    if not prof.fields:
+        raise UserError(f"Profile '{prof.name}' maps no report field ([fields]); there is nothing to backfill.")
+    with tempfile.TemporaryDirectory(prefix="homerisk-backfill-") as tmp:
+        prepared = _prepare(path, prof, Path(tmp))
+        header = _unique_header(prepared.header)
+        cols = _resolve_columns(path, prof, header)
+        try:
+            fields = _stage_and_classify(con, path, prof, prepared, header, cols)
+            con.execute(read_sql("backfill/keep_batch_records.sql"), {"batch_id": batch_id, "source": source})
+            kept = con.execute("select count(*) from classified").fetchone()[0]
+            if kept != rows_loaded:
+                raise UserError(f"File {path} gives {kept:,} of the {rows_loaded:,} reports of batch {batch_id} "
+                                f"with profile '{prof.name}'; nothing was backfilled.")
+            mapped = _stage_fields(con, prof, fields, cols)
+            number = {fm.field: n for n, fm in enumerate(mapped, 1)}
+            values = ", ".join(f"f.f{number[name]}.v" if name in number else "null" for name in FIELD_KINDS)
+            if mapped:
+                con.execute(render("backfill/stage_values.sql", field_values=values), {"batch_id": batch_id})
+            tallies = tally_fields(con, mapped)
+        finally:
+            con.execute(read_sql("ingest/drop_temp.sql"))
+    return ({"file": str(path), "sha256": sha, "batch_id": batch_id, "profile": prof.name,
+             "reports": rows_loaded, "fields": tallies}, prof.sha256 or None)
