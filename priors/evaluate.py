@@ -14,8 +14,9 @@ import numpy as np
 import pyarrow as pa
 
 from priors import smoothing
-from priors.build import normalise_params
+from priors.build import normalise_params, prepare_facts
 from priors.inputs import connect_warehouse, register_table, select_inputs
+from priors.populations import ALL, Population, load_populations
 from priors.queries import sql
 from priors.store import PriorStore
 from priors.vocabulary import Vocabulary, load_vocabulary
@@ -130,6 +131,46 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
             "support": np.concatenate(support) if support else np.empty(0)}
 
 
+POPULATION_MODES = ("population/empirical-bayes", "population/empirical-bayes-flat", "population/laplace",
+                    "population/raw", "all/empirical-bayes", "all/laplace", "base_rate")
+
+
+def population_cross_validate(inc_report, inc_object, n_objects, fold, y, member, *, k: float, folds: int) -> dict:
+    """Held-out predictions for the (report, object) cases of a population's own reports
+    (``member[report]``), per mode of :data:`POPULATION_MODES`: the population's priors fitted on its
+    training reports only (``empirical-bayes`` = the build's hierarchy: shrunk towards the ``all``
+    empirical-Bayes risk of the object with a strength fitted by marginal likelihood; ``-flat``
+    towards the population's own base rate; ``laplace`` = the paper's formula; ``raw``) against the
+    ``all`` priors fitted on every training report. Same folds as :func:`cross_validate`."""
+    n_types = y.shape[1]
+    out = {m: [] for m in POPULATION_MODES}
+    y_out = []
+    inc_fold, inc_member = fold[inc_report], member[inc_report]
+    for f in range(folds):
+        train, test = inc_fold != f, (inc_fold == f) & inc_member
+        count, total = _counts(inc_object[train], y[inc_report[train]], n_objects)
+        ptrain = train & inc_member
+        pcount, ptotal = _counts(inc_object[ptrain], y[inc_report[ptrain]], n_objects)
+        base = np.array([smoothing.pooled_rate(count[:, t], total) for t in range(n_types)])
+        strength = np.array([smoothing.fit_strength(count[:, t], total, base[t]) for t in range(n_types)])
+        all_eb = smoothing.smooth(count, total[:, None], base[None, :], strength[None, :])      # objects × T
+        pbase = np.array([smoothing.pooled_rate(pcount[:, t], ptotal) for t in range(n_types)])
+        h_strength = np.array([smoothing.fit_strength(pcount[:, t], ptotal, all_eb[:, t]) for t in range(n_types)])
+        f_strength = np.array([smoothing.fit_strength(pcount[:, t], ptotal, pbase[t]) for t in range(n_types)])
+        objs = inc_object[test]
+        c, n = pcount[objs], ptotal[objs][:, None]
+        out["population/empirical-bayes"].append(smoothing.smooth(c, n, all_eb[objs], h_strength[None, :]))
+        out["population/empirical-bayes-flat"].append(smoothing.smooth(c, n, pbase[None, :], f_strength[None, :]))
+        out["population/laplace"].append(smoothing.smooth(c, n, 1.0 / n_types, k * n_types))
+        out["population/raw"].append(np.where(n > 0, c / np.maximum(n, 1), all_eb[objs]))
+        out["all/empirical-bayes"].append(all_eb[objs])
+        out["all/laplace"].append(smoothing.smooth(count[objs], total[objs][:, None], 1.0 / n_types, k * n_types))
+        out["base_rate"].append(np.broadcast_to(base, c.shape).copy())
+        y_out.append(y[inc_report[test]])
+    stack = lambda parts: np.concatenate(parts) if parts else np.empty((0, n_types))
+    return {"predictions": {m: stack(v) for m, v in out.items()}, "y": stack(y_out)}
+
+
 def log_loss(p: np.ndarray, y: np.ndarray) -> np.ndarray:
     p = np.clip(p, EPS, 1 - EPS)
     return -(y * np.log(p) + (1 - y) * np.log(1 - p))
@@ -184,12 +225,18 @@ def calibration(predictions: dict[str, np.ndarray], y: np.ndarray, bins: int = B
 def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None, version: str | None = None,
                     folds: int = 5, seed: int = 0, k: float = 1.0, types: Sequence[str] = ("cut", "fire", "fall"),
                     vocabulary: str | Path | Vocabulary | None = None,
-                    batches: Sequence[int] | None = None, sources: Sequence[str] | None = None) -> dict:
+                    batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
+                    population: str | None = None, populations_file: str | Path | None = None) -> dict:
     """Cross-validated prior quality. With ``version`` (id or ``latest``), its parameters, input
-    batches and stored vocabulary are used; otherwise the given ones over the selected batches."""
+    batches and stored vocabulary are used; otherwise the given ones over the selected batches.
+
+    ``population`` (a built-in name, one of the version's, or one of ``populations_file``) adds
+    ``population``: log-loss and Brier on that population's own held-out reports, its priors
+    against the ``all`` priors (:func:`population_cross_validate`)."""
     if not (isinstance(folds, int) and folds >= 2):
         raise UserError(f"--folds must be an integer of at least 2, not {folds}.")
     chosen_sha = None
+    chosen_population = None
     if version is not None:
         store = PriorStore(priors_dir)
         version = store.resolve(version)
@@ -200,6 +247,10 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
         if vocabulary.sha256 != manifest["vocabulary"]["sha256"]:
             raise UserError(f"The vocabulary of prior version {version} is not stored in {store.dir / 'vocabularies'}.")
         chosen_sha = [i["sha256"] for i in manifest["inputs"]]
+        if population is not None and populations_file is None:
+            stored = {d["name"]: d for d in manifest["params"].get("populations") or []}
+            if population in stored:
+                chosen_population = Population.from_dict(stored[population])
     params = normalise_params(k, 0.0, types, "laplace", "laplace")
     types = tuple(params["types"])
     vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
@@ -212,6 +263,12 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
             batches = [r[0] for r in rows]
         inputs = select_inputs(con, vocab, batches=batches, sources=sources)
         inc_report, inc_object, objects, fold, y = load_cases(con, types, folds, seed)
+        if population is not None:
+            if chosen_population is None:
+                chosen_population = load_populations([population], populations_file)[-1]
+            prepare_facts(con, types, load_populations() + ([chosen_population] if chosen_population.name != ALL else []))
+            member = con.sql(sql("evaluation_members"), params=[1 if chosen_population.name != ALL else 0]) \
+                .to_arrow_table().column("member").to_numpy(zero_copy_only=False).astype(bool)
     finally:
         con.close()
     if len(inc_report) == 0:
@@ -219,7 +276,7 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
     cv = cross_validate(inc_report, inc_object, len(objects), fold, y, k=params["k"], folds=folds)
     obj_scores = scores(cv["objects"], cv["y_objects"], types)
     pair_scores = scores(cv["pairs"], cv["y_pairs"], types)
-    return {
+    out = {
         "version": version,
         "folds": folds,
         "seed": seed,
@@ -236,3 +293,10 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
         "support": by_support(cv["objects"], cv["y_objects"], cv["support"]),
         "fitted": cv["fitted"],
     }
+    if population is not None:
+        pcv = population_cross_validate(inc_report, inc_object, len(objects), fold, y, member, k=params["k"], folds=folds)
+        pop_scores = scores(pcv["predictions"], pcv["y"], types)
+        out["population"] = {"name": chosen_population.name, "definition": chosen_population.to_dict(),
+                             "reports": int(member.sum()), "cases": int(len(pcv["y"])),
+                             "log_loss": pop_scores["log_loss"], "brier": pop_scores["brier"]}
+    return out

@@ -38,6 +38,15 @@ selection = [
 ]
 
 
+def population_options(func):
+    """``--population P[,P…]`` and ``--populations FILE`` (DESIGN §1b)."""
+    func = click.option("--populations", "populations_file", type=click.Path(dir_okay=False), default=None,
+                        help="TOML file of [[population]] tables (name, locations, age_min, age_max, sexes).")(func)
+    return click.option("--population", "population", default=None, metavar="P[,P…]",
+                        help="Populations to build, e.g. all,home,65-plus (built-in: all, home, under-5, 65-plus, "
+                             "home-under-5, home-65-plus; default: all only).")(func)
+
+
 def with_selection(func):
     for option in reversed(selection):
         func = option(func)
@@ -56,19 +65,29 @@ def priors():
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
 @click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
 @click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
+@population_options
 @with_selection
 @command_options()
-def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, batches, sources, home, as_json):
+def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, population, populations_file, batches, sources,
+          home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
 
     out = commands.build_priors(home, k=k, min_share=min_share, types=types,  # a Prefect flow run
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
-                                batches=_ints(batches), sources=_list(sources))
-    emit(out, as_json, lambda o: f"prior version {o['version']} "
-         f"{'published' if o['published'] else 'already published (nothing new)'}: "
-         f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports "
-         f"({o['mapped_reports']} mapped to an object)" + "".join(f"\nwarning: {w}" for w in o["warnings"]))
+                                batches=_ints(batches), sources=_list(sources),
+                                populations=population, populations_file=populations_file)
+
+    def human(o):
+        text = (f"prior version {o['version']} {'published' if o['published'] else 'already published (nothing new)'}: "
+                f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports "
+                f"({o['mapped_reports']} mapped to an object)")
+        if len(o["populations"]) > 1:
+            text += "".join(f"\n  population {p['name']}: {p['reports']} reports ({p['mapped_reports']} mapped), "
+                            f"{p['pairs']} pairs" for p in o["populations"])
+        return text + "".join(f"\nwarning: {w}" for w in o["warnings"])
+
+    emit(out, as_json, human)
 
 
 @priors.command(name="list")
@@ -88,43 +107,67 @@ def list_(home, as_json):
 @priors.command()
 @click.argument("version")
 @click.option("--object", "object_", default=None, help="Only this object's rows (and its pairs).")
+@click.option("--population", "population", default="all", show_default=True, help="Which population's rows.")
 @command_options()
-def show(version, object_, home, as_json):
-    """One version's manifest and rows."""
+def show(version, object_, population, home, as_json):
+    """One version's manifest and rows: counts, risks, national estimates with 95 % CI and CPSC's flag."""
+    from priors.national import with_intervals
     from priors.store import PriorStore
 
-    prior = PriorStore(home.priors).load(version)
-    rows = prior.object_risk
-    pairs = prior.pair_risk
+    prior = PriorStore(home.priors).load(version).population(population)
+    rows = with_intervals(prior.object_risk)
+    pairs = with_intervals(prior.pair_risk)
     if object_ is not None:
         rows = rows[rows["object"] == object_]
         if rows.empty:
             raise UserError(f"Object '{object_}' is not in prior version {prior.version}.")
         pairs = pairs[(pairs["object_a"] == object_) | (pairs["object_b"] == object_)]
-    out = {"version": prior.version, "manifest": prior.manifest,
-           "rows": rows.astype(object).where(rows.notna(), None).to_dict("records")}
+    out = {"version": prior.version, "population": population, "manifest": prior.manifest,
+           "rows": _records(rows)}
     if object_ is not None:
-        out["pairs"] = pairs.to_dict("records")
-    emit(out, as_json, lambda o: f"prior version {o['version']} ({o['manifest']['reports']} reports, "
-         f"created {o['manifest']['created_at']})\n" + _table(o["rows"], ["object", "accident_type", "count", "total",
-                                                                          "share", "risk_raw", "risk", "excluded", "exclusion_reason"]))
+        out["pairs"] = _records(pairs)
+
+    def human(o):
+        pop = (o["manifest"].get("populations") or {}).get(population, {})
+        head = (f"prior version {o['version']}, population {population} ({pop.get('reports', o['manifest']['reports'])} "
+                f"reports, created {o['manifest']['created_at']})")
+        shown = [dict(r, national=_national(r)) for r in o["rows"]]
+        return head + "\n" + _table(shown, ["object", "accident_type", "count", "total", "share", "risk", "excluded",
+                                            "national", "unstable_reason"])
+
+    emit(out, as_json, human)
+
+
+def _records(frame) -> list[dict]:
+    return frame.astype(object).where(frame.notna(), None).to_dict("records")
+
+
+def _national(row: dict) -> str:
+    """``8,601 (95% CI 6,883–10,319)``, with ``unstable`` when CPSC's rule flags it; '' without a design."""
+    if row.get("national_estimate") is None:
+        return ""
+    text = f"{row['national_estimate']:,.0f}"
+    if row.get("national_estimate_low") is not None:
+        text += f" (95% CI {row['national_estimate_low']:,.0f}–{row['national_estimate_high']:,.0f})"
+    return text + (" unstable" if row.get("unstable") else "")
 
 
 @priors.command()
 @click.argument("a")
 @click.argument("b")
+@click.option("--population", "population", default=None, help="Compare only this population (default: every one).")
 @command_options()
-def diff(a, b, home, as_json):
-    """What changed between two versions."""
+def diff(a, b, population, home, as_json):
+    """What changed between two versions, per population."""
     from priors.store import PriorStore
 
-    out = PriorStore(home.priors).diff(a, b)
+    out = PriorStore(home.priors).diff(a, b, population=population)
 
     def human(o):
         lines = [f"{o['a']} → {o['b']}: {len(o['changed'])} changed, {len(o['added'])} added, {len(o['removed'])} removed rows"]
         lines += [f"  param {k}: {v['a']} → {v['b']}" for k, v in o["params"].items()]
         for row in o["changed"][:40]:
-            key = "/".join(str(row[c]) for c in ("object", "object_a", "object_b", "accident_type") if c in row)
+            key = "/".join(str(row[c]) for c in ("population", "object", "object_a", "object_b", "accident_type") if c in row)
             value = "risk" if "risk" in row["a"] else "phi"
             lines.append(f"  {row['table']} {key}: {value} {_fmt(row['a'][value])} → {_fmt(row['b'][value])}")
         return "\n".join(lines)
@@ -180,14 +223,19 @@ def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
 @click.option("--k", "k", type=float, default=1.0, show_default=True, help="Laplace k (without VERSION).")
 @click.option("--types", default="cut,fire,fall", show_default=True, help="Accident types (without VERSION).")
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (without VERSION).")
+@click.option("--population", "population", default=None,
+              help="Also score this population's own held-out reports: its priors against the all-reports priors.")
+@click.option("--populations", "populations_file", type=click.Path(dir_okay=False), default=None,
+              help="TOML file declaring --population (when it is not built in or in VERSION).")
 @with_selection
 @command_options()
-def evaluate(version, folds, seed, k, types, vocabulary, batches, sources, home, as_json):
+def evaluate(version, folds, seed, k, types, vocabulary, population, populations_file, batches, sources, home, as_json):
     """Cross-validated prior quality: log-loss, Brier and calibration per mode and baseline."""
     from priors.evaluate import evaluate_priors
 
     out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
-                          types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources))
+                          types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources),
+                          population=population, populations_file=populations_file)
 
     def human(o):
         types_ = o["params"]["types"]
@@ -200,6 +248,13 @@ def evaluate(version, folds, seed, k, types, vocabulary, batches, sources, home,
                     continue
                 lines.append(f"  {mode:24s} {_fmt(ll['overall'])} ({', '.join(_fmt(ll[t]) for t in types_)})"
                              f"  |  {_fmt(block['brier'][mode]['overall'])}")
+        if "population" in o:
+            p = o["population"]
+            lines.append(f"population {p['name']}: {p['reports']} reports, {p['cases']} held-out (report, object) cases")
+            for mode, ll in p["log_loss"].items():
+                if ll is not None:
+                    lines.append(f"  {mode:34s} {_fmt(ll['overall'])} ({', '.join(_fmt(ll[t]) for t in types_)})"
+                                 f"  |  {_fmt(p['brier'][mode]['overall'])}")
         return "\n".join(lines)
 
     emit(out, as_json, human)
