@@ -12,7 +12,7 @@ from pathlib import Path
 
 import jinja2
 
-from reports import prior_section, quality_section
+from reports import population_section, prior_section, quality_section
 from reports.prior_section import Picture
 
 TEMPLATES = Path(__file__).with_name("templates")
@@ -65,7 +65,7 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
         "synthetic": flagged, "types": types, "lineage": prior_section.lineage(manifest),
         "previous": previous, "diff": prior_section.diff_rows(store.diff(previous, version)) if previous else None,
         "objects": objects, "pairs": pairs, "excluded": prior_section.excluded(prior.object_risk),
-        "quality": quality, "run": run,
+        "quality": quality, "run": run, "populations": population_section.population_tables(prior, types),
         "counts": {"objects": int(prior.object_risk["object"].nunique()),
                    "kept": int(prior.object_risk.loc[~prior.object_risk["excluded"].astype(bool), "object"].nunique()),
                    "pairs": int(prior.pair_risk[["object_a", "object_b"]].drop_duplicates().shape[0])},
