@@ -1,11 +1,15 @@
-"""Measure ingest time and peak memory on large synthetic NEISS yearly files.
+"""Measure ingest (and prior build) time and peak memory on large synthetic NEISS yearly files.
 
     python -m bench.scale_check [--rows 250000,1000000] [--dir /tmp/homerisk-scale]
+                                [--build [--populations all,home,65-plus,under-5]] [--code DIR]
 
 For each size it writes (once) a yearly-style export with :func:`write_neiss_export`, then ingests it
 into a fresh warehouse in a child process and prints rows, wall seconds, the child's CPU seconds
 (user + system, all threads), the 1-minute load average (the box may be shared) and its peak RSS.
 Memory that does not grow with the file shows as (about) the same peak RSS for every size.
+``--build`` also builds a prior version in the same child (``build_seconds``; ``--populations`` names
+them, DESIGN §1b); ``--code DIR`` runs the child on the packages of another checkout (e.g.
+``git archive`` of an older commit), for before/after figures on one machine.
 """
 from __future__ import annotations
 
@@ -22,14 +26,24 @@ from pathlib import Path
 from demo_data.neiss import write_neiss_export
 
 CHILD = """
-import json, sys
+import json, sys, time
 from warehouse.ingest import ingest_files
+start = time.perf_counter()
 [batch] = ingest_files(sys.argv[1], [sys.argv[2]], "neiss")
+batch["ingest_seconds"] = time.perf_counter() - start
+if sys.argv[3] != "-":
+    from priors.build import build_priors
+    start = time.perf_counter()
+    extra = {"populations": sys.argv[3]} if sys.argv[3] else {}
+    built = build_priors(sys.argv[1], sys.argv[4], **extra)
+    batch["build_seconds"] = time.perf_counter() - start
+    batch["populations"] = [p["name"] for p in built.get("populations", [{"name": "all"}])]
 print(json.dumps(batch))
 """
 
 
-def measure(rows: int, folder: Path) -> dict:
+def measure(rows: int, folder: Path, build: str | None = None, code: Path | None = None) -> dict:
+    """``build``: None (ingest only), "" (build the default populations) or a comma-separated list."""
     """Ingest a ``rows``-record file in a child process; its wall time and peak RSS."""
     export = folder / f"neiss_synthetic_{rows}.csv"
     if not export.exists():
@@ -40,8 +54,10 @@ def measure(rows: int, folder: Path) -> dict:
     start = time.perf_counter()
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     before, cpu_before = usage.ru_maxrss, usage.ru_utime + usage.ru_stime
-    done = subprocess.run([sys.executable, "-c", CHILD, str(home / "warehouse.duckdb"), str(export)],
-                          capture_output=True, text=True)
+    env = dict(os.environ, PYTHONPATH=str(code)) if code else None
+    done = subprocess.run([sys.executable, "-c", CHILD, str(home / "warehouse.duckdb"), str(export),
+                           "-" if build is None else build, str(home / "priors")],
+                          capture_output=True, text=True, env=env, cwd=str(code) if code else None)
     if done.returncode:
         raise SystemExit(f"ingest of {export} failed:\n{done.stderr[-2000:]}")
     seconds = time.perf_counter() - start
@@ -52,19 +68,26 @@ def measure(rows: int, folder: Path) -> dict:
             "load_average": round(os.getloadavg()[0], 1),
             "peak_rss_mib": round(max(peak_kib, before) / 1024, 1), "rows_read": batch["rows_read"],
             "rows_loaded": batch["rows_loaded"], "rows_rejected": batch["rows_rejected"],
-            "rows_duplicate": batch["rows_duplicate"]}
+            "rows_duplicate": batch["rows_duplicate"], "ingest_seconds": round(batch["ingest_seconds"], 2),
+            **({"build_seconds": round(batch["build_seconds"], 2), "populations": batch["populations"]}
+               if "build_seconds" in batch else {}),
+            "code": str(code) if code else "this checkout"}
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", default="250000,1000000", help="comma-separated sizes (default 250000,1000000)")
     parser.add_argument("--dir", default="/tmp/homerisk-scale", help="where the files and warehouses go")
+    parser.add_argument("--build", action="store_true", help="also build a prior version in the same child")
+    parser.add_argument("--populations", default="", help="with --build: comma-separated populations (default: all only)")
+    parser.add_argument("--code", default=None, help="run the child on the packages of this checkout (before/after figures)")
     args = parser.parse_args(argv)
     folder = Path(args.dir)
     folder.mkdir(parents=True, exist_ok=True)
     # sizes in increasing order: RUSAGE_CHILDREN keeps the largest child's peak so far
     for rows in sorted(int(r) for r in args.rows.split(",")):
-        print(json.dumps(measure(rows, folder)), flush=True)
+        print(json.dumps(measure(rows, folder, args.populations if args.build else None,
+                                 Path(args.code).resolve() if args.code else None)), flush=True)
 
 
 if __name__ == "__main__":

@@ -275,6 +275,8 @@ class PriorStore:
                                     ("pair_risk", ["population", "object_a", "object_b", "accident_type"], ["count", "total", "phi"])):
             # nullable dtypes: an outer merge must not turn int64 counts into floats (absent → null)
             left, right = (_nullable(v.rows(table, every_population=population is None)[keys + values]) for v in (va, vb))
+            if left.empty and right.empty:      # (pandas cannot merge two empty Arrow-backed string columns)
+                continue
             merged = left[keys + values].merge(right[keys + values], on=keys, how="outer", suffixes=("_a", "_b"), indicator=True)
             for row in merged[merged["_merge"] == "left_only"][keys].to_dict("records"):
                 removed.append({"table": table, **row})
