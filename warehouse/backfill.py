@@ -17,7 +17,7 @@ from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
 from warehouse.ingest import (MEMORY_LIMIT, _check_readable, _prepare, _resolve_columns, _stage_and_classify,
-                              _stage_fields, _unique_header, record_fields, tally_fields)
+                              _unique_header, field_sql, record_fields, tally_fields)
 from warehouse.profiles import FIELD_KINDS, Profile, load_profile
 from warehouse.sqlfiles import read_sql, render
 
@@ -78,12 +78,12 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
             if kept != rows_loaded:
                 raise UserError(f"File {path} gives {kept:,} of the {rows_loaded:,} reports of batch {batch_id} "
                                 f"with profile '{prof.name}'; nothing was backfilled.")
-            mapped = _stage_fields(con, prof, fields, cols)
-            number = {fm.field: n for n, fm in enumerate(mapped, 1)}
-            values = ", ".join(f"f.f{number[name]}.v" if name in number else "null" for name in FIELD_KINDS)
-            if mapped:
-                con.execute(render("backfill/stage_values.sql", field_values=values), {"batch_id": batch_id})
-            tallies = tally_fields(con, mapped)
+            fs = field_sql(prof, fields, cols)
+            values = ", ".join(fs.values.get(name, "null") for name in FIELD_KINDS)
+            if fs.mapped:
+                con.execute(render("backfill/stage_values.sql", field_values=values), {"batch_id": batch_id, **fs.params})
+            stored = con.execute(read_sql("backfill/present_values.sql"), {"batch_id": batch_id}).fetchone()
+            tallies = tally_fields(con, fs, dict(zip(FIELD_KINDS, stored)), kept)
         finally:
             con.execute(read_sql("ingest/drop_temp.sql"))
     return ({"file": str(path), "sha256": sha, "batch_id": batch_id, "profile": prof.name,

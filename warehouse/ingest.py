@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import codecs
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ import pyarrow as pa
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
-from warehouse.profiles import PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
+from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
@@ -278,9 +279,9 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "profile_sha256": prof.sha256 or None,
         }).fetchone()[0]
-        mapped = _stage_fields(con, prof, fields, cols)
-        _insert_reports(con, prof, fields, batch_id, mapped)
-        field_counts = _count_fields(con, mapped, batch_id)
+        fs = field_sql(prof, fields, cols)
+        _insert_reports(con, prof, fields, batch_id, fs)
+        field_counts = _count_fields(con, fs, batch_id)
         con.execute(read_sql("ingest/insert_products.sql"), {"source": prof.source})
         _insert_types(con, prof, fields)
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
@@ -341,37 +342,69 @@ def _checked_raw(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> None:
     con.unregister("checked_raw_rows")
 
 
-def _stage_fields(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str],
-                  cols: dict[str, str | None]) -> list[FieldMap]:
-    """report_fields (``report_fields.sql``) for the profile's mapped fields whose column the file has
-    (a field whose column is absent stays null; it is counted as missing). Values are bound."""
-    mapped = [f for f in prof.fields if cols.get(f.column)]
-    if not mapped:
-        return []
+@dataclass(frozen=True)
+class FieldSQL:
+    """The profile's mapped report fields as SQL over ``classified`` (values bound in ``params``)."""
+
+    mapped: tuple[FieldMap, ...]
+    params: dict
+    values: dict[str, str]        # field -> value expression
+    unknown: dict[str, str]       # field -> "the text means unknown" expression
+    raw: dict[str, str]           # field -> trimmed text expression (null when empty)
+
+
+def field_sql(prof: Profile, fields: list[str], cols: dict[str, str | None]) -> FieldSQL:
+    """SQL for the profile's fields whose column the file has (``field_<kind>.sql`` fragments); a
+    field whose column is absent stays null and is not tallied."""
+    mapped = tuple(f for f in prof.fields if cols.get(f.column))
     params: dict = {}
-    raw, columns, exprs = [], [], []
+    values, unknown, raw = {}, {}, {}
     for n, fm in enumerate(mapped, 1):
         params[f"fidx_{n}"] = fields.index(fm.column) + 1
-        raw.append(f"nullif(trim(fields[$fidx_{n}]), '') as r{n}")
-        columns.append(f"r{n}")
+        text = f"nullif(trim(fields[$fidx_{n}]), '')"
         if fm.kind == "age":
             params[f"neiss_{n}"] = fm.unit == "neiss"
         elif fm.kind == "category":
             params[f"keyed_{n}"] = bool(fm.keys)
             params[f"keys_{n}"], params[f"values_{n}"] = list(fm.keys) or [""], list(fm.values) or [""]
-        exprs.append(f"{_sql_body(read_sql(f'ingest/field_{fm.kind}.sql')).format(n=n)} as f{n}")
-    con.execute(render("ingest/report_fields.sql", raw_exprs=", ".join(raw), raw_columns=", ".join(columns),
-                       field_exprs=", ".join(exprs)), params)
-    return mapped
+        raw[fm.field] = text
+        values[fm.field] = _sql_body(read_sql(f"ingest/field_{fm.kind}.sql")).format(n=n, raw=text)
+        unknown[fm.field] = _sql_body(read_sql(f"ingest/field_{fm.kind}_unknown.sql")).format(n=n, raw=text)
+    return FieldSQL(mapped, params, values, unknown, raw)
 
 
-def tally_fields(con: duckdb.DuckDBPyConnection, mapped: list[FieldMap]) -> dict[str, dict]:
-    """``{field: {present, missing, invalid, example}}`` over report_fields (``field_counts.sql``)."""
+def tally_fields(con: duckdb.DuckDBPyConnection, fs: FieldSQL, present: dict[str, int], loaded: int) -> dict[str, dict]:
+    """``{field: {present, missing, invalid, example}}``: ``present`` (values stored per field) and
+    ``loaded`` come from the caller; one scan of the new records counts the missing ones
+    (``field_counts.sql``), and only fields with invalid values get a second look for an example."""
+    if not fs.mapped:
+        return {}
+    query = render("ingest/field_counts.sql", counts=", ".join(
+        f"count(*) filter (where {fs.raw[fm.field]} is null or ({fs.unknown[fm.field]}))" for fm in fs.mapped))
+    missing = con.execute(query, bound(query, fs.params)).fetchone()
     out = {}
-    for n, fm in enumerate(mapped, 1):
-        present, missing, invalid, example = con.execute(read_sql("ingest/field_counts.sql").format(n=n)).fetchone()
-        out[fm.field] = {"present": present, "missing": missing, "invalid": invalid, "example": example}
+    for fm, m in zip(fs.mapped, missing):
+        invalid = loaded - present[fm.field] - m
+        example = None
+        if invalid:
+            raw = fs.raw[fm.field]
+            query = render("ingest/field_counts.sql", counts=(
+                f"min({raw}) filter (where {raw} is not null and not ({fs.unknown[fm.field]}) "
+                f"and ({fs.values[fm.field]}) is null)"))
+            example = con.execute(query, bound(query, fs.params)).fetchone()[0]
+        out[fm.field] = {"present": present[fm.field], "missing": m, "invalid": invalid, "example": example}
     return out
+
+
+def bound(query: str, params: dict) -> dict:
+    """The parameters a statement uses (DuckDB refuses named parameters a statement lacks)."""
+    return {k: v for k, v in params.items() if re.search(rf"\${re.escape(k)}\b", query)}
+
+
+def present_fields(con: duckdb.DuckDBPyConnection, batch_id: int) -> tuple[dict[str, int], int]:
+    """Non-null values per report field among the batch's stored reports, and their number."""
+    row = con.execute(read_sql("ingest/present_fields.sql"), {"batch_id": batch_id}).fetchone()
+    return dict(zip(FIELD_KINDS, row[:-1])), row[-1]
 
 
 def record_fields(con: duckdb.DuckDBPyConnection, tallies: dict[str, dict], batch_id: int) -> None:
@@ -380,28 +413,28 @@ def record_fields(con: duckdb.DuckDBPyConnection, tallies: dict[str, dict], batc
         con.execute(read_sql("ingest/insert_batch_field.sql"), {"batch_id": batch_id, "field": field, **t})
 
 
-def _count_fields(con: duckdb.DuckDBPyConnection, mapped: list[FieldMap], batch_id: int) -> dict[str, dict]:
+def _count_fields(con: duckdb.DuckDBPyConnection, fs: FieldSQL, batch_id: int) -> dict[str, dict]:
     """Tally the batch's fields and record them in batch_fields."""
-    tallies = tally_fields(con, mapped)
+    tallies = tally_fields(con, fs, *present_fields(con, batch_id))
     record_fields(con, tallies, batch_id)
     return tallies
 
 
 def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int,
-                    mapped: list[FieldMap] = ()) -> None:
+                    fs: FieldSQL | None = None) -> None:
     """reports for the batch's new reports (``insert_reports.sql``); text positions are bound;
-    ``mapped`` fields come from report_fields."""
-    params: dict = {"source": prof.source, "batch_id": batch_id}
+    the report fields of ``fs`` are read inline (no join)."""
+    params: dict = {"source": prof.source, "batch_id": batch_id, **(fs.params if fs else {})}
     parts = []
     for t, position in enumerate(_positions(fields, prof.text_columns), 1):
         params[f"text_{t}"] = position
         parts.append(f"nullif(trim(fields[$text_{t}]), '')")
     narrative = f"concat_ws(' | ', {', '.join(parts)})" if parts else "null::varchar"
+    mapped = fs.mapped if fs else ()
     field_columns = "".join(f", {ident(fm.field)}" for fm in mapped)
-    field_values = "".join(f", f.f{n}.v" for n, fm in enumerate(mapped, 1))
-    field_join = "join report_fields as f on f.rec = c.rec" if mapped else ""
+    field_values = "".join(f", {fs.values[fm.field]}" for fm in mapped)
     con.execute(read_sql("ingest/insert_reports.sql").format(
-        narrative_expr=narrative, field_columns=field_columns, field_values=field_values, field_join=field_join), params)
+        narrative_expr=narrative, field_columns=field_columns, field_values=field_values), params)
 
 
 def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str]) -> None:

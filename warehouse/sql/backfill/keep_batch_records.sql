@@ -1,5 +1,5 @@
 -- Backfill: keep in classified only the records that batch $batch_id loaded (the same report id at
--- the same physical line), so that report_fields holds exactly the batch's reports.
+-- the same physical line), so that the fields read next are exactly those of the batch's reports.
 -- Grain of classified afterwards: one row per loaded report of the batch.
 delete from classified as c
 where c.status <> 'new'

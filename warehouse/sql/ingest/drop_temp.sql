@@ -7,4 +7,4 @@ drop table if exists rejected_records;
 drop table if exists record_lines;
 drop table if exists csv_rejects;
 drop table if exists csv_reject_scans;
-drop table if exists report_fields;
+

@@ -1,9 +1,9 @@
--- One field's tally for the batch (run per mapped field, {n} = its number): how many new reports
--- had it valid, missing or invalid, and one invalid raw value as an example.
--- Grain: one row. Reads report_fields.
-select
-    count(*) filter (where f{n}.s = 'ok'),
-    count(*) filter (where f{n}.s = 'missing'),
-    count(*) filter (where f{n}.s = 'invalid'),
-    min(r{n}) filter (where f{n}.s = 'invalid')
-from report_fields
+-- The tallies of the batch's report fields, one scan over the new records: per mapped field how
+-- many had it missing (empty or an "unknown" code), or (second use) one invalid raw value as an
+-- example. Present values are counted where they are stored (present_fields.sql); invalid =
+-- loaded − present − missing.
+-- Brace placeholder counts: the aggregates, built from the field fragments.
+-- Grain: one row. Reads classified.
+select {counts}
+from classified
+where status = 'new'

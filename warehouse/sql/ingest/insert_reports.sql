@@ -1,19 +1,18 @@
 -- reports: the batch's new reports; narrative = the free-text fields, each trimmed, the empty
--- ones left out, joined with ' | ' (null when none is left); the report fields the profile maps
--- come from report_fields (the others stay null).
+-- ones left out, joined with ' | ' (null when none is left); the report fields the profile maps,
+-- read by the field fragments (the others stay null).
 -- Brace placeholders: narrative_expr (concat_ws(' | ', nullif(trim(fields[$text_1]), ''), ...) over
 -- the text columns' positions (bound), or null without text columns; plain functions rather than
--- list lambdas, several times faster per row); field_columns / field_values (", age_years" and
--- ", f.f1.v" per mapped field; empty without any) and field_join (the join to report_fields or nothing).
+-- list lambdas, several times faster per row); field_columns / field_values (", age_years" and the
+-- field's fragment per mapped field; empty without any).
 -- Grain: one row per (source, report_id).
 insert into reports (source, report_id, batch_id, line_no, report_date, narrative{field_columns})
 select
     $source,
-    c.report_id,
+    report_id,
     $batch_id,
-    c.line_no,
-    c.report_date,
+    line_no,
+    report_date,
     nullif({narrative_expr}, ''){field_values}
-from classified as c
-{field_join}
-where c.status = 'new'
+from classified
+where status = 'new'

@@ -1,0 +1,2 @@
+-- A positive integer id has no "unknown" code: any non-empty text that is not one is invalid.
+false
