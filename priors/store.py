@@ -128,7 +128,7 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
         manifest = dict(manifest, created_at=datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z"),
                         tables={})
         for table in TABLES:
-            data = tables[table].cast(SCHEMAS[table])
+            data = _complete(tables[table], SCHEMAS[table]).cast(SCHEMAS[table])
             target = staging / table / DATA_FILE
             target.parent.mkdir(parents=True)
             data = data.replace_schema_metadata(key_metadata(manifest, table))
@@ -150,6 +150,22 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
         _fsync_dir(final_manifest.parent)
         shutil.rmtree(staging_root, ignore_errors=True)
     return True
+
+
+def _complete(data: pa.Table, schema: pa.Schema) -> pa.Table:
+    """The table in the schema's column order; a missing population column is ``all`` and missing
+    national columns are null (a source without a survey design; tables made by older code)."""
+    columns = []
+    for f in schema:
+        if f.name in data.column_names:
+            columns.append(data.column(f.name))
+        elif f.name == "population":
+            columns.append(pa.array([ALL_POPULATION] * data.num_rows, pa.string()))
+        elif f.name in dict(NATIONAL_FIELDS):
+            columns.append(pa.nulls(data.num_rows, f.type))
+        else:
+            raise ValueError(f"table lacks the column {f.name!r}")
+    return pa.table(columns, names=schema.names)
 
 
 def _store_vocabulary(priors_dir: Path, sha: str, content: bytes) -> None:
