@@ -185,6 +185,7 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     object_risk = con.sql("select * from object_risk").to_arrow_table()
 
     con.execute("create or replace temp table pair_cells as " + sql("pair_cells"))
+    con.execute("drop table report_facts")             # every later figure reads the cells (memory)
     con.execute("create or replace temp table pair_counts as " + sql("pair_counts"))
     pair_rows = con.sql("""
         select c.population, c.accident_type, c.count, c.total, (ra.risk + rb.risk) / 2 as prior
@@ -205,6 +206,9 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
         ("population", pa.string()), ("accident_type", pa.string()), ("prior_mean", pa.float64()),
         ("strength", pa.float64()), ("shrink_to_objects", pa.bool_())])))
     _national(con, "pair_cells", "national_pairs")
+    con.execute("drop view cells")
+    for name in ("object_cells", "pair_cells"):
+        con.execute(f"drop table {name}")               # fixed identifiers
     pair_risk = con.sql(sql("pair_risk"), params=[has_design, *rules]).to_arrow_table()
 
     def record(name: str) -> dict:

@@ -27,8 +27,9 @@ def _domains(db) -> pd.DataFrame:
     con = connect_warehouse(db)
     try:
         select_inputs(con, load_vocabulary())
-        reports = con.sql("select source, report_id, weight, stratum, psu, location, age_years, sex "
-                          "from selected_reports order by source, report_id").df()
+        reports = con.sql("select r.source, r.report_id, r.weight, r.stratum, r.psu, r.location, r.age_years, r.sex "
+                          "from reports as r semi join selected_reports as s using (source, report_id) "
+                          "order by r.source, r.report_id").df()
         objects = con.sql("select source, report_id, object from report_objects").df()
         types = con.sql("select source, report_id, accident_type from report_types").df()
     finally:

@@ -1,10 +1,12 @@
 -- report_facts: per selected report, the populations it belongs to (bit p of pmask = population
 -- at position p), the configured types it carries (bit t of tmask = type at position t) and, when
 -- its weight, stratum and PSU are all valid, its design: weight w, stratum and PSU keys (strata
--- are per source; PSUs are nested in strata). Reports without a valid design have w null: they
--- count in the unweighted figures only.
--- Grain: one row per (source, report_id). Reads selected_reports, populations (population,
--- position, locations, age_min, age_max, sexes) and type_priors (accident_type, position).
+-- are per source; PSUs are nested in strata; both keys are 64-bit hashes, so that the cells group
+-- on integers), and whether it maps to an object. Reports without a valid design have w null:
+-- they count in the unweighted figures only.
+-- Grain: one row per (source, report_id). Reads the warehouse's reports (of selected_batches),
+-- report_types, report_objects, populations
+-- (population, position, locations, age_min, age_max, sexes) and type_priors (accident_type, position).
 with
 
 population_list as (       -- grain: one row: every population as a struct
@@ -13,11 +15,10 @@ population_list as (       -- grain: one row: every population as a struct
     from populations
 ),
 
-type_bits as (             -- grain: one row per typed selected report
+type_bits as (             -- grain: one row per typed report (of any batch: the left join below selects)
     select rt.source, rt.report_id, bit_or(1::bigint << tp.position) as tmask
     from report_types as rt
     join type_priors as tp on tp.accident_type = rt.accident_type
-    semi join selected_reports as s on s.source = rt.source and s.report_id = rt.report_id
     group by rt.source, rt.report_id
 )
 
@@ -33,8 +34,10 @@ select
     coalesce(t.tmask, 0)::bigint as tmask,
     case when s.weight > 0 and isfinite(s.weight) and s.stratum is not null and s.psu is not null
          then s.weight end as w,
-    s.source || chr(31) || s.stratum as stratum_key,
-    s.source || chr(31) || s.stratum || chr(31) || s.psu as psu_key
-from selected_reports as s
+    hash(s.source, s.stratum) as stratum_key,
+    hash(s.source, s.stratum, s.psu) as psu_key,
+    exists (select 1 from report_objects as ro where ro.source = s.source and ro.report_id = s.report_id) as is_mapped
+from reports as s
+semi join selected_batches as b on s.batch_id = b.batch_id
 cross join population_list as pl
 left join type_bits as t on t.source = s.source and t.report_id = s.report_id
