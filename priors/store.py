@@ -52,9 +52,10 @@ NATIONAL_FIELDS = [
     ("share_weighted", pa.float64()), ("share_weighted_se", pa.float64()),
     ("unstable", pa.bool_()), ("unstable_reason", pa.string()),
 ]
-OBJECT_SCHEMA = pa.schema(list(OBJECT_SCHEMA) + [pa.field(n, t) for n, t in NATIONAL_FIELDS])
-PAIR_SCHEMA = pa.schema(list(PAIR_SCHEMA) + [pa.field(n, t) for n, t in NATIONAL_FIELDS])
-SCHEMAS = {"object_risk": OBJECT_SCHEMA, "pair_risk": PAIR_SCHEMA}
+# OBJECT_SCHEMA / PAIR_SCHEMA stay the DESIGN §4 core columns (callers select them); the files carry
+# the core columns then NATIONAL_FIELDS (publish fills those a caller's table lacks)
+SCHEMAS = {"object_risk": pa.schema(list(OBJECT_SCHEMA) + [pa.field(n, t) for n, t in NATIONAL_FIELDS]),
+           "pair_risk": pa.schema(list(PAIR_SCHEMA) + [pa.field(n, t) for n, t in NATIONAL_FIELDS])}
 UNKNOWN_REASON = "not in prior vocabulary"
 ALL_POPULATION = "all"
 
