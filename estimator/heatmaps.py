@@ -143,11 +143,16 @@ def heatmap(instance_map: np.ndarray | None, values, how: str = "none", *,
     return Canvas(instance_map, len(values), shape=shape, boxes=boxes).heatmap(values, how, sigma)
 
 
+def jet(heat: np.ndarray) -> np.ndarray:
+    """The pictures' colour map: risk in [0, 1] → RGB uint8, OpenCV's jet (red = high, blue = low).
+    Reports and navigation previews use this one."""
+    scaled = np.clip(np.nan_to_num(heat), 0.0, 1.0)
+    return cv2.cvtColor(cv2.applyColorMap((scaled * 255.0 + 0.5).astype(np.uint8), cv2.COLORMAP_JET), cv2.COLOR_BGR2RGB)
+
+
 def overlay(rgb: np.ndarray | None, heat: np.ndarray, alpha: float = 0.5) -> np.ndarray:
     """A colour picture of ``heat`` (red = high, blue = low) blended over ``rgb`` (H×W×3 uint8, RGB)."""
-    scaled = np.clip(np.nan_to_num(heat), 0.0, 1.0)
-    coloured = cv2.applyColorMap((scaled * 255.0 + 0.5).astype(np.uint8), cv2.COLORMAP_JET)
-    coloured = cv2.cvtColor(coloured, cv2.COLOR_BGR2RGB)
+    coloured = jet(heat)
     if rgb is None:
         return coloured
     if rgb.shape[:2] != heat.shape[:2]:

@@ -227,8 +227,8 @@ def scene_costmap(scene: Scene, maps: dict[str, np.ndarray], *, types=None, mode
     z = depth.ravel()[band]
     x = z * _factor(axes[:, 0], fu, fv).ravel()[band]
     y = z * _factor(axes[:, 1], fu, fv).ravel()[band]
-    x0 = float(np.floor(x.min() / resolution) * resolution)
-    y0 = float(np.floor(y.min() / resolution) * resolution)
+    x0 = round(float(np.floor(float(x.min()) / resolution)) * resolution, 9)
+    y0 = round(float(np.floor(float(y.min()) / resolution)) * resolution, 9)
     cols = int(np.floor((float(x.max()) - x0) / resolution)) + 1
     rows = int(np.floor((float(y.max()) - y0) / resolution)) + 1
     if rows * cols > MAX_CELLS:

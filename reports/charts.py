@@ -105,10 +105,7 @@ TITLE_PX = 24
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
-def _jet(heat: np.ndarray) -> np.ndarray:
-    """[0,1] → RGB uint8 in OpenCV's jet (red = high, blue = low)."""
-    grey = np.clip(np.nan_to_num(heat), 0.0, 1.0)
-    return cv2.cvtColor(cv2.applyColorMap((grey * 255).astype(np.uint8), cv2.COLORMAP_JET), cv2.COLOR_BGR2RGB)
+from estimator.heatmaps import jet as _jet  # noqa: E402  (one colour map for every picture)
 
 
 def overlay(rgb: np.ndarray | None, heat: np.ndarray, alpha: float = 0.55) -> np.ndarray:

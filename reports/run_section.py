@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
+from estimator.run_folders import run_source as _source_spec
 from estimator.runs import heatmap_name
 from reports import charts
 from reports.prior_section import Picture
@@ -33,15 +34,6 @@ def _maps(path: Path) -> dict[str, np.ndarray] | None:
 
 def _mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
     return run_dir if mode == primary else run_dir / "modes" / mode
-
-
-def _source_spec(run: dict) -> tuple[str | None, object]:
-    source = run.get("source")
-    frames = (run.get("params") or {}).get("frames")
-    if isinstance(source, dict):
-        frames = source.get("frames", frames)
-        source = source.get("path") or source.get("source")
-    return (str(source) if source else None), frames
 
 
 def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[dict, str | None]:

@@ -17,6 +17,7 @@ COMMANDS = {
     "priors": "flows.cli.priors:priors",
     "score": "flows.cli.score:score",
     "evaluate": "flows.cli.evaluate:evaluate",
+    "export": "flows.cli.export:export",
     "report": "flows.cli.report:report",
     "demo": "flows.cli.demo:demo",
     "serve": "flows.cli.serve:serve",
