@@ -112,11 +112,11 @@ def map_axes(plane: FloorPlane) -> np.ndarray:
 
 def _check(resolution: float, max_height: float, keepout_threshold: float) -> None:
     if not np.isfinite(resolution) or resolution <= 0:
-        raise UserError(f"--resolution {resolution} must be a positive number of metres per cell.")
+        raise UserError(f"--resolution {resolution:g} must be a positive number of metres per cell.")
     if not np.isfinite(max_height) or max_height <= 0:
-        raise UserError(f"--max-height {max_height} must be a positive number of metres.")
+        raise UserError(f"--max-height {max_height:g} must be a positive number of metres.")
     if not 0.0 <= keepout_threshold <= 1.0:
-        raise UserError(f"--keepout-threshold {keepout_threshold} is outside [0, 1].")
+        raise UserError(f"--keepout-threshold {keepout_threshold:g} is outside [0, 1].")
 
 
 def _floor_mask(scene: Scene, classes) -> np.ndarray | None:
