@@ -12,7 +12,7 @@ from bench import machine
 from bench.sizes import Size
 from bench.suites import PROJECT, REFERENCE, memory_of
 
-SUITES = ("score", "batched", "priors")
+SUITES = ("score", "batched", "priors", "costmap")
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 # headline key -> (suite, how to read it from the suite's figures, target)
 HEADLINES = {
@@ -20,7 +20,11 @@ HEADLINES = {
     "frames_per_second_one_core": ("score", lambda r: r["frames_per_second"][PROJECT], 100.0),
     "batched_propagation_speedup": ("batched", lambda r: r["timing"]["ratio"], 20.0),
     "priors_speedup_vs_pandas": ("priors", lambda r: r["timing"]["ratio"], 3.0),
+    # navigation: ms of one core per 640×480 frame (lower is better); the suite gives it as a
+    # ratio to scoring that frame too (``costmap_to_scoring``)
+    "costmap_ms_per_frame": ("costmap", lambda r: r["ms_per_frame"]["costmap"], 20.0),
 }
+LOWER_IS_BETTER = {"costmap_ms_per_frame"}
 
 
 def _say(message: str) -> None:
@@ -54,13 +58,15 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
 
 
 def headlines(results: dict) -> dict:
-    """The flat keys (higher is better) and absolute medians, memory and targets per suite."""
+    """The flat keys (higher is better, but for :data:`LOWER_IS_BETTER`) and absolute medians,
+    memory and targets per suite."""
     out: dict = {"targets": {}, "medians_s": {}, "peak_rss_mb": {}}
     for key, (suite, read, target) in HEADLINES.items():
         figures = results["suites"].get(suite)
         value = read(figures) if figures else None
         out[key] = value
-        out["targets"][key] = {"target": target, "met": None if value is None else value >= target}
+        met = None if value is None else (value <= target if key in LOWER_IS_BETTER else value >= target)
+        out["targets"][key] = {"target": target, "met": met}
     for suite, figures in results["suites"].items():
         out["medians_s"][suite] = figures["timing"]["median_s"]
         memory = figures.get("memory")

@@ -30,10 +30,11 @@ TIGHT_M = 0.005                     # the refinement's tightest band
 BELOW_M = 0.10                      # a point more than 10 cm under a candidate floor counts against it
 MIN_LABEL_POINTS = 200              # fewer labelled floor points with depth: fall back to RANSAC
 MIN_RANSAC_SHARE = 0.02             # a RANSAC floor carries at least 2 % of the frame's depth points
-HYPOTHESES = 256
-REFINE_ROUNDS = 5
-FIT_POINTS = 10_000                 # points a fit looks at (an even subsample of the frame's)
-SCORE_POINTS = 2_000                # points each RANSAC hypothesis is scored on
+HYPOTHESES = 256                    # RANSAC over a whole frame
+LABEL_HYPOTHESES = 48               # RANSAC over labelled floor pixels (mostly floor already)
+REFINE_ROUNDS = 3
+FIT_POINTS = 4_000                  # points a fit looks at (an even subsample of the frame's)
+SCORE_POINTS = 1_500                # points each RANSAC hypothesis is scored on
 SOURCES = ("floor-label", "ransac", "camera-height")
 
 
@@ -126,7 +127,7 @@ def _ransac(cloud: np.ndarray, *, upright: bool, rng: np.random.Generator,
     if n < 3:
         return None
     if triples is None:
-        triples = cloud.T[rng.integers(0, n, (HYPOTHESES, 3))]
+        triples = cloud.T[rng.integers(0, n, (HYPOTHESES if upright else LABEL_HYPOTHESES, 3))]
     if len(triples) == 0:
         return None
     normals, offsets = _oriented(np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0]), triples[:, 0])
@@ -148,7 +149,7 @@ def _ransac(cloud: np.ndarray, *, upright: bool, rng: np.random.Generator,
 
 def _refine(cloud: np.ndarray, normal: np.ndarray, offset: float) -> tuple[np.ndarray, float, np.ndarray]:
     """Least-squares plane (smallest eigenvector of the covariance) through the points near the
-    candidate: within :data:`INLIER_M` for two rounds, then within three times their median
+    candidate: within :data:`INLIER_M` for one round, then within three times their median
     distance (at least :data:`TIGHT_M`), so that the base of a cabinet next to the floor stops
     tilting it."""
     band = INLIER_M
@@ -161,7 +162,7 @@ def _refine(cloud: np.ndarray, normal: np.ndarray, offset: float) -> tuple[np.nd
         _, vectors = np.linalg.eigh(np.cov(near))
         n, d = _oriented(vectors[:, 0], centre)
         normal, offset = n[0], float(d[0])
-        if round_ >= 1:
+        if round_ == 0:
             inliers = np.abs(_heights(normal, offset, near))
             band = float(np.clip(3.0 * np.median(inliers), TIGHT_M, INLIER_M))
     return normal, offset, np.abs(_heights(normal, offset, cloud))

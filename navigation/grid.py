@@ -225,29 +225,31 @@ def scene_costmap(scene: Scene, maps: dict[str, np.ndarray], *, types=None, mode
     if band.size == 0:
         raise UserError(f"Scene {scene.scene_id} has no depth point within {max_height} m of its floor.")
     z = depth.ravel()[band]
-    x = z * _factor(axes[:, 0], fu, fv).ravel()[band]
-    y = z * _factor(axes[:, 1], fu, fv).ravel()[band]
-    x0 = round(float(np.floor(float(x.min()) / resolution)) * resolution, 9)
-    y0 = round(float(np.floor(float(y.min()) / resolution)) * resolution, 9)
-    cols = int(np.floor((float(x.max()) - x0) / resolution)) + 1
-    rows = int(np.floor((float(y.max()) - y0) / resolution)) + 1
-    if rows * cols > MAX_CELLS:
-        raise UserError(f"Scene {scene.scene_id} at --resolution {resolution} needs {rows}×{cols} cells "
-                        f"(over {MAX_CELLS:,}); choose a coarser resolution.")
     inv = np.float32(1.0 / resolution)
-    col = np.minimum(((x - np.float32(x0)) * inv).astype(np.int32), cols - 1)
-    row = np.minimum(((y - np.float32(y0)) * inv).astype(np.int32), rows - 1)
-    cell = (rows - 1 - row) * cols + col
-    counts = np.bincount(cell, minlength=rows * cols)
+    xs = z * _factor(axes[:, 0] * inv, fu, fv).ravel()[band]      # map x, y in cells
+    ys = z * _factor(axes[:, 1] * inv, fu, fv).ravel()[band]
+    c0, r0 = np.floor(xs.min()), np.floor(ys.min())
+    cols, rows = int(np.floor(xs.max() - c0)) + 1, int(np.floor(ys.max() - r0)) + 1
+    if rows * cols > MAX_CELLS:
+        raise UserError(f"Scene {scene.scene_id} at --resolution {resolution:g} needs {rows}×{cols} cells "
+                        f"(over {MAX_CELLS:,}); choose a coarser resolution.")
+    xs -= c0                                              # the same float ops as the extent: no index overflows
+    ys -= r0
+    cell = ys.astype(np.int32)                            # row counted up from the origin (flipped below)
+    cell *= cols
+    cell += xs.astype(np.int32)                           # int32: numpy's fast path for ufunc.at
+    counts = np.bincount(cell, minlength=rows * cols).reshape(rows, cols)[::-1]
     unknown = counts == 0
     grids = {}
     for t in types:
         grid = np.zeros(rows * cols, dtype=np.float32)
         np.maximum.at(grid, cell, np.asarray(maps[t], dtype=np.float32).ravel()[band])
+        grid = np.ascontiguousarray(grid.reshape(rows, cols)[::-1])
         grid[unknown] = np.nan
-        grids[t] = grid.reshape(rows, cols)
+        grids[t] = grid
+    x0, y0 = round(float(c0) * resolution, 9), round(float(r0) * resolution, 9)
     return Costmap(scene.scene_id, types, float(resolution), (x0, y0), grids,
-                   counts.reshape(rows, cols).astype(np.int32), plane, axes, float(max_height),
+                   counts.astype(np.int32), plane, axes, float(max_height),
                    float(keepout_threshold), mode, {"points_in_band": int(band.size)})
 
 

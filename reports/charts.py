@@ -148,11 +148,25 @@ def _legend(width: int) -> np.ndarray:
     return bar
 
 
+def _letterbox(image: np.ndarray) -> np.ndarray:
+    """``image`` scaled to fit one panel without distortion, on white."""
+    w, h = PANEL
+    scale = min(w / image.shape[1], h / image.shape[0])
+    small = cv2.resize(image, (max(1, int(image.shape[1] * scale)), max(1, int(image.shape[0] * scale))),
+                       interpolation=cv2.INTER_NEAREST if scale >= 1 else cv2.INTER_AREA)
+    out = np.full((h, w, 3), 255, np.uint8)
+    y, x = (h - small.shape[0]) // 2, (w - small.shape[1]) // 2
+    out[y:y + small.shape[0], x:x + small.shape[1]] = small
+    return out
+
+
 def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarray] | None,
                afters: dict[str, dict[str, np.ndarray] | None], types: Sequence[str],
-               human: np.ndarray | None = None, human_title: str = "", boxes: Sequence[tuple] = ()) -> bytes:
+               human: np.ndarray | None = None, human_title: str = "", boxes: Sequence[tuple] = (),
+               topdown: dict[str, np.ndarray] | None = None) -> bytes:
     """A JPEG. Left column: the RGB (with object labels) over the human map; then per type a column with
-    the map before propagation on top and, below it, the map after propagation in each mode.
+    the map before propagation on top and, below it, the map after propagation in each mode (and,
+    with ``topdown``, the primary map seen from above on the floor: ``navigation.preview.topdown``).
 
     Composed with OpenCV (a few ms a scene, against ~1 s with matplotlib) at half resolution."""
     primary = next(m for m in afters.values() if m)
@@ -167,7 +181,7 @@ def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarr
     second = (_panel(overlay(small, cv2.resize(human, PANEL, interpolation=cv2.INTER_AREA)), human_title or "human map")
               if human is not None else _panel(None, "human map", "no annotation"))
     blank = np.full_like(first, 255)
-    columns = [np.vstack([first, second] + [blank] * (len(afters) - 1))]
+    columns = [np.vstack([first, second] + [blank] * (len(afters) - 1 + bool(topdown)))]
     for kind in types:
         cells = []
         for stage, maps in (("before", before), *((f"after ({mode})", maps) for mode, maps in afters.items())):
@@ -176,6 +190,9 @@ def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarr
                 cells.append(_panel(overlay(small, heat), f"{kind} - {stage}"))
             else:
                 cells.append(_panel(None, f"{kind} - {stage}", "no map"))
+        if topdown:
+            cells.append(_panel(_letterbox(topdown[kind]) if kind in topdown else None, f"{kind} - top-down (floor)",
+                                "no floor map"))
         columns.append(np.vstack(cells))
     gap = np.full((columns[0].shape[0], 6, 3), 255, np.uint8)
     grid = np.hstack([c for col in columns for c in (col, gap)][:-1])

@@ -36,8 +36,10 @@ def _mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
     return run_dir if mode == primary else run_dir / "modes" / mode
 
 
-def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[dict, str | None]:
-    """RGB and labelled boxes per scene: ``rgb/<scene>.png`` in the run, else the run's source reloaded."""
+def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
+                          scenes: dict | None = None) -> tuple[dict, str | None]:
+    """RGB and labelled boxes per scene: ``rgb/<scene>.png`` in the run, else the run's source reloaded
+    (the reloaded ``Scene`` objects go into ``scenes`` when given: the top-down maps need their depth)."""
     out: dict[str, tuple[np.ndarray | None, list]] = {}
     for sid in wanted:
         path = run_dir / "rgb" / f"{sid}.png"
@@ -57,12 +59,29 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[
             if scene.scene_id in left:
                 boxes = [(o.label, o.bbox) for o in scene.objects if o.bbox is not None]
                 out[scene.scene_id] = (scene.rgb, boxes)
+                if scenes is not None:
+                    scenes[scene.scene_id] = scene
                 left.discard(scene.scene_id)
                 if not left:
                     break
     except Exception as err:  # the report still renders; it says why the pictures lack the RGB
         return out, f"the run's source could not be reloaded ({type(err).__name__}: {err})"
     return out, None
+
+
+def topdown_maps(scene, maps: dict, types, threshold: float) -> dict | None:
+    """Per type the top-down picture of the primary mode's map (navigation), None without depth or floor."""
+    from navigation.grid import scene_costmap
+    from navigation.preview import topdown
+    from warehouse.errors import UserError
+
+    if scene is None or scene.depth_m is None or scene.intrinsics is None:
+        return None
+    try:
+        grid = scene_costmap(scene, maps, types=[t for t in types if t in maps], keepout_threshold=threshold)
+    except UserError:   # no floor to draw on: the scene is shown without its top-down map
+        return None
+    return {kind: topdown(grid, kind) for kind in grid.types}
 
 
 def _names(objects: pd.DataFrame) -> dict:
@@ -131,7 +150,9 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     refs = _human_maps(evaluation, types, all_ids, run_dir)
     # annotated scenes first, so that the human map appears among the scenes shown
     shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
-    images, image_note = scene_pictures_source(run, run_dir, shown)
+    loaded: dict = {}
+    images, image_note = scene_pictures_source(run, run_dir, shown, scenes=loaded)
+    threshold = float((run.get("params") or {}).get("threshold", 0.5))
 
     other_objects = {m: _read(_mode_dir(run_dir, m, primary) / "objects.parquet") for m in modes[1:]}
     other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}
@@ -149,8 +170,9 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
         ref = refs.get(sid)
         human_title = (f"human: {ref.type} ({ref.risk_votes}/{ref.annotators} saw a risk)" if ref else "")
         name = f"scene_{_slug(sid)}"
+        top = topdown_maps(loaded.get(sid), afters[primary], types, threshold)
         pictures.append(Picture(name, charts.scene_grid(sid, rgb, before, afters, types,
-                                                        ref.heatmap if ref else None, human_title, boxes),
+                                                        ref.heatmap if ref else None, human_title, boxes, topdown=top),
                                 f"Scene {sid}: heatmaps before and after propagation", kind="jpeg"))
         e = edges[edges["scene_id"] == sid]
         others = {}

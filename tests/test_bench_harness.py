@@ -33,7 +33,7 @@ def test_smoke_json_has_every_headline_key(smoke):
     for key in HEADLINES:
         assert isinstance(smoke[key], float) and smoke[key] > 0, key
     assert smoke["errors"] == {}
-    assert set(smoke["medians_s"]) == {"score", "batched", "priors"}
+    assert set(smoke["medians_s"]) == {"score", "batched", "priors", "costmap"}
     for medians in smoke["medians_s"].values():
         assert medians["reference"] > 0 and medians["project"] > 0
     assert smoke["machine"]["cores"] >= 1 and smoke["machine"]["cpu_model"]

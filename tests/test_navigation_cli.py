@@ -99,3 +99,17 @@ def test_no_depth_and_no_floor_without_camera_height_write_nothing(home, tmp_pat
     with pytest.raises(UserError, match="^Scene 0001 has no depth, so it has no floor to draw a map on.$"):
         export_run(run_dir, tmp_path / "out3")
     assert not (tmp_path / "out3").exists()
+
+
+def test_report_shows_the_top_down_map_beside_the_heatmaps(run_home):
+    from reports import charts
+    from reports.run_section import run_content
+
+    _, run_dir = run_home
+    content, pictures = run_content(run_dir)
+    (picture,) = [p for p in pictures if p.name == "scene_0001"]
+    grid = cv2.imdecode(np.frombuffer(picture.data, np.uint8), cv2.IMREAD_COLOR)
+    tile = charts.PANEL[1] + charts.TITLE_PX
+    assert grid.shape[0] == 4 * tile + 30            # before, after ×2 modes, top-down; then the legend
+    bottom = grid[3 * tile + charts.TITLE_PX:4 * tile, charts.PANEL[0] + 6:]   # the type columns' top-down row
+    assert (bottom.std(axis=(0, 1)) > 10).all()       # a picture, not the empty "no floor map" tile
