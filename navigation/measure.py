@@ -1,0 +1,64 @@
+"""``python -m navigation.measure [FRAME_DIR ...]``: the floor fit and coverage of real frames,
+and the CPU time of one costmap, as one JSON object (docs/navigation.md quotes it).
+
+Per frame: the plane (source, median residual, camera height and pitch), how many labelled floor
+pixels with depth there are, the share of them whose grid cell is known (the grid covers the
+visible floor when it is 1), the floor area seen, and the median CPU time of
+``scene_costmap`` over three zero maps (one thread)."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "nyu" / "frames" / "0001"
+
+
+def measure(folder, repetitions: int = 30) -> dict:
+    import cv2
+
+    from estimator.sources import load_scenes
+    from navigation.floor import floor_labels
+    from navigation.grid import _cloud, scene_costmap
+
+    cv2.setNumThreads(1)
+    scene = next(iter(load_scenes(folder)))
+    maps = {t: np.zeros(scene.depth_m.shape, np.float32) for t in ("cut", "fire", "fall")}
+    cm = scene_costmap(scene, maps)
+    classes = floor_labels()
+    floor = np.zeros(len(scene.objects) + 1, bool)
+    floor[1:] = [o.label in classes for o in scene.objects]
+    pixels = np.flatnonzero(floor[scene.instance_map] & (scene.depth_m > 0))
+    on_map = cm.to_map(_cloud(scene, pixels).T)
+    row, col = cm.cell_of(on_map[:, 0], on_map[:, 1])
+    inside = (row >= 0) & (row < cm.shape[0]) & (col >= 0) & (col < cm.shape[1])
+    known = np.zeros(pixels.size, bool)
+    known[inside] = cm.seen[row[inside], col[inside]]
+    floor_cells = np.unique(row[known] * cm.shape[1] + col[known]).size
+    samples = []
+    for _ in range(repetitions):
+        start = time.process_time()
+        scene_costmap(scene, maps)
+        samples.append(time.process_time() - start)
+    return {"frame": str(folder), "plane": cm.plane.as_dict(), "grid": [cm.shape[0], cm.shape[1]],
+            "resolution": cm.resolution, "cells_seen": int(cm.seen.sum()),
+            "floor_pixels_with_depth": int(pixels.size), "floor_pixels_in_known_cells": float(known.mean()),
+            "floor_cells": int(floor_cells), "floor_area_m2": float(floor_cells * cm.resolution ** 2),
+            "costmap_cpu_ms_median": 1000 * float(np.median(samples)), "repetitions": repetitions}
+
+
+def main(argv: list[str]) -> int:
+    folders = [Path(a) for a in argv] or [DEFAULT]
+    missing = [f for f in folders if not f.is_dir()]
+    if missing:
+        print(f"navigation.measure: {missing[0]} is not a frame folder.", file=sys.stderr)
+        return 1
+    print(json.dumps({"frames": [measure(f) for f in folders]}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
