@@ -5,6 +5,8 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from estimator.scoring import Scorer
 from estimator_fakes import FakePrior
@@ -167,3 +169,20 @@ def test_real_frame_floor_fit_and_coverage(nyu_frames):
     inside = (r >= 0) & (r < cm.shape[0]) & (c >= 0) & (c < cm.shape[1])
     assert inside.mean() > 0.99
     assert cm.seen[r[inside], c[inside]].mean() > 0.99            # the grid covers the visible floor
+
+
+@settings(max_examples=25, deadline=None)
+@given(height=st.floats(0.4, 2.5), pitch=st.floats(-20.0, 60.0), x=st.floats(-3, 3), y=st.floats(0, 6), z=st.floats(0, 2))
+def test_map_and_camera_frames_are_inverse(height, pitch, x, y, z):
+    from navigation.grid import Costmap, map_axes
+
+    plane = plane_from_camera(height, pitch)
+    cm = Costmap("s", ("fire",), 0.05, (-3.0, 0.0), {"fire": np.zeros((120, 120), np.float32)},
+                 np.zeros((120, 120), np.int32), plane, map_axes(plane), 2.0, 0.5)
+    camera = cm.map_to_camera @ np.array([x, y, z, 1.0])
+    np.testing.assert_allclose(cm.to_map(camera[:3]), [x, y, z], atol=1e-9)
+    row, col = cm.cell_of(x, y)
+    cx, cy = cm.cell_centre(row, col)
+    assert abs(cx - x) <= 0.025 + 1e-9 and abs(cy - y) <= 0.025 + 1e-9
+    through = cm.cell_to_camera @ np.array([col, row, z, 1.0])
+    np.testing.assert_allclose(cm.to_map(through[:3]), [cx, cy, z], atol=1e-9)
