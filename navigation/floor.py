@@ -31,10 +31,10 @@ BELOW_M = 0.10                      # a point more than 10 cm under a candidate 
 MIN_LABEL_POINTS = 200              # fewer labelled floor points with depth: fall back to RANSAC
 MIN_RANSAC_SHARE = 0.02             # a RANSAC floor carries at least 2 % of the frame's depth points
 HYPOTHESES = 256                    # RANSAC over a whole frame
-LABEL_HYPOTHESES = 48               # RANSAC over labelled floor pixels (mostly floor already)
+LABEL_HYPOTHESES = 32               # RANSAC over labelled floor pixels (mostly floor already)
 REFINE_ROUNDS = 3
-FIT_POINTS = 4_000                  # points a fit looks at (an even subsample of the frame's)
-SCORE_POINTS = 1_500                # points each RANSAC hypothesis is scored on
+FIT_POINTS = 3_000                  # points a fit looks at (an even subsample of the frame's)
+SCORE_POINTS = 1_000                # points each RANSAC hypothesis is scored on
 SOURCES = ("floor-label", "ransac", "camera-height")
 
 
