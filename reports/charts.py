@@ -191,8 +191,8 @@ def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarr
             else:
                 cells.append(_panel(None, f"{kind} - {stage}", "no map"))
         if topdown:
-            cells.append(_panel(_letterbox(topdown[kind]) if kind in topdown else None, f"{kind} - top-down (floor)",
-                                "no floor map"))
+            cells.append(_panel(_letterbox(topdown[kind]) if kind in topdown else None,
+                                f"{kind} - top-down ({next(iter(afters))})", "no floor map"))
         columns.append(np.vstack(cells))
     gap = np.full((columns[0].shape[0], 6, 3), 255, np.uint8)
     grid = np.hstack([c for col in columns for c in (col, gap)][:-1])

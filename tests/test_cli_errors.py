@@ -8,6 +8,7 @@ CASES = [
     (["score", "scenes.json", "--threshold", "x"], "'--threshold'"),
     (["priors", "build", "--smoothing", "bogus"], "'--smoothing'"),
     (["nosuch"], "No such command"),
+    (["export", "costmap", "--run", "latest", "--resolution", "x"], "'--resolution'"),
 ]
 
 
