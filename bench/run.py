@@ -23,8 +23,10 @@ HEADLINES = {
     # navigation: ms of one core per 640×480 frame (lower is better); the suite gives it as a
     # ratio to scoring that frame too (``costmap_to_scoring``)
     "costmap_ms_per_frame": ("costmap", lambda r: r["ms_per_frame"]["costmap"], 20.0),
+    # the same against scoring that frame: 20 ms over the 10 ms a frame that ≥ 100 frames/s allows
+    "costmap_to_scoring": ("costmap", lambda r: r["costmap_to_scoring"], 2.0),
 }
-LOWER_IS_BETTER = {"costmap_ms_per_frame"}
+LOWER_IS_BETTER = {"costmap_ms_per_frame", "costmap_to_scoring"}
 
 
 def _say(message: str) -> None:
