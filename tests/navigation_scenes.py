@@ -23,14 +23,15 @@ def rays(width=640, height=480):
     return np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((height, width))), axis=-1)
 
 
-def box_scene(*, floor_label: str | None = "floor", scene_id: str = "box", hole: bool = True) -> Scene:
-    axes = map_axes(plane_from_camera(HEIGHT, PITCH))
+def box_scene(*, floor_label: str | None = "floor", scene_id: str = "box", hole: bool = True,
+              height: float = HEIGHT, pitch: float = PITCH, box=BOX) -> Scene:
+    axes = map_axes(plane_from_camera(height, pitch))
     r = rays() @ axes                           # ray directions in the map frame (x, y, z up)
-    origin = np.array([0.0, 0.0, HEIGHT])
+    origin = np.array([0.0, 0.0, height])
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_floor = np.where(r[..., 2] < 0, -HEIGHT / r[..., 2], np.inf)
-        lo = np.array([BOX[0][0], BOX[1][0], 0.0])
-        hi = np.array([BOX[0][1], BOX[1][1], BOX[2]])
+        t_floor = np.where(r[..., 2] < 0, -height / r[..., 2], np.inf)
+        lo = np.array([box[0][0], box[1][0], 0.0])
+        hi = np.array([box[0][1], box[1][1], box[2]])
         t1, t2 = (lo - origin) / r, (hi - origin) / r
         near = np.nanmax(np.minimum(t1, t2), axis=-1)
         far = np.nanmin(np.maximum(t1, t2), axis=-1)

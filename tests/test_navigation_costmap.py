@@ -60,6 +60,18 @@ def test_object_cell_holds_its_risk_and_cells_without_depth_are_unknown():
     assert np.all(cm.risk["cut"][cm.seen] == 0)
 
 
+@settings(max_examples=8, deadline=None)
+@given(height=st.floats(0.8, 1.8), pitch=st.floats(5.0, 35.0), x=st.floats(-0.6, 0.6), y=st.floats(2.0, 3.5),
+       risk=st.floats(0.05, 1.0))
+def test_any_box_cell_holds_its_risk(height, pitch, x, y, risk):
+    scene = box_scene(height=height, pitch=pitch, box=((x - 0.2, x + 0.2), (y - 0.2, y + 0.2), 0.4), hole=False)
+    cm = scene_costmap(scene, box_maps(scene, risk))
+    assert cm.plane.camera_height_m == pytest.approx(height, abs=1e-3)
+    row, col = cm.cell_of(x, y)
+    assert np.nanmax(near(cm.risk["fire"], int(row), int(col))) == pytest.approx(risk, abs=1e-6)
+    assert np.nanmax(cm.risk["fire"]) == pytest.approx(risk, abs=1e-6)
+
+
 def test_on_board_costmap_of_a_scene_result():
     scene = box_scene()
     prior = FakePrior({"stove": {"cut": 0.1, "fire": 0.7, "fall": 0.05}, "floor": {"cut": 0.0, "fire": 0.0, "fall": 0.2}})
