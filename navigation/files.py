@@ -135,6 +135,7 @@ def write_costmaps(costmaps: list[Costmap], out_dir, *, meta: dict | None = None
     """Write each scene's folder under ``out_dir`` (staged, then renamed into place, replacing an
     earlier export of that scene) and ``export.json``; returns that manifest."""
     out_dir = Path(out_dir)
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     token = uuid.uuid4().hex[:8]
     staged = []
@@ -148,6 +149,8 @@ def write_costmaps(costmaps: list[Costmap], out_dir, *, meta: dict | None = None
             shutil.rmtree(folder, ignore_errors=True)
         for leftover in out_dir.glob(f".*.partial-{token}"):
             shutil.rmtree(leftover, ignore_errors=True)
+        if created and not any(out_dir.iterdir()):
+            out_dir.rmdir()
         raise
     scenes = []
     for cm, folder, files in staged:

@@ -198,3 +198,18 @@ def test_map_and_camera_frames_are_inverse(height, pitch, x, y, z):
     assert abs(cx - x) <= 0.025 + 1e-9 and abs(cy - y) <= 0.025 + 1e-9
     through = cm.cell_to_camera @ np.array([col, row, z, 1.0])
     np.testing.assert_allclose(cm.to_map(through[:3]), [cx, cy, z], atol=1e-9)
+
+
+def test_a_failed_write_leaves_nothing(tmp_path, monkeypatch):
+    from navigation import files
+
+    scene = box_scene()
+    cm = scene_costmap(scene, box_maps(scene))
+
+    def broken(*_):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(files, "preview", broken)
+    with pytest.raises(OSError, match="disk full"):
+        write_costmaps([cm], tmp_path / "out")
+    assert not (tmp_path / "out").exists()
