@@ -117,7 +117,9 @@ def write_scene(costmap: Costmap, folder: Path) -> list[dict]:
         types=np.array(costmap.types), resolution=np.float64(costmap.resolution),
         origin=np.array(costmap.origin, np.float64), map_to_camera=costmap.map_to_camera,
         cell_to_camera=costmap.cell_to_camera, plane_normal=np.array(costmap.plane.normal),
-        plane_offset=np.float64(costmap.plane.offset), keepout_threshold=np.float64(costmap.keepout_threshold))
+        plane_offset=np.float64(costmap.plane.offset), plane_source=np.array(costmap.plane.source),
+        plane_residual_m=np.float64(np.nan if costmap.plane.residual_m is None else costmap.plane.residual_m),
+        keepout_threshold=np.float64(costmap.keepout_threshold))
     record(npz, "grids")
     picture = folder / "preview.png"
     _png(picture, preview(costmap))

@@ -129,6 +129,7 @@ def test_round_trip_through_map_server_decoding(tmp_path):
     with np.load(folder / "costmap.npz") as npz:
         on_floor = npz["map_to_camera"] @ np.array([np.median(x), np.median(y), 0.0, 1.0])
         np.testing.assert_allclose(npz["risk_fire"], cm.risk["fire"])
+        assert str(npz["plane_source"]) == "floor-label" and npz["plane_residual_m"] < 1e-4
         row, col = cm.cell_of(*BOX_CENTRE)
         through_cells = npz["cell_to_camera"] @ np.array([col, row, 0.0, 1.0])
     (bx0, bx1), (by0, by1), _ = BOX
