@@ -241,3 +241,17 @@ def test_evaluate_population_and_cli(warehouse, tmp_path):
                              "--home", str(home), "--json"])
     assert ev.exit_code == 0, ev.output
     assert json.loads(ev.output)["population"]["name"] == "65-plus"
+
+
+def test_a_source_without_a_survey_design_leaves_the_national_columns_null(tmp_path):
+    header = ["CPSC_Case_Number", "Treatment_Date", "Diagnosis", "Fire_Involvement", "Narrative",
+              "Product_1", "Product_2", "Product_3"]
+    rows = [[str(i), "01/15/2019", "59", "0", "CUT FINGER", KNIFE, "0", "0"] for i in range(1, 6)]
+    ingest_files(tmp_path / "w.duckdb", [write_rows(tmp_path / "old.csv", rows, header=header)], "neiss")
+    out = build_priors(tmp_path / "w.duckdb", tmp_path / "p", populations="home")
+    prior = PriorStore(tmp_path / "p").load(out["version"])
+    frame = prior.rows("object_risk", every_population=True)
+    assert frame["national_estimate"].isna().all() and frame["unstable"].isna().all()
+    assert prior.manifest["national"]["reports_without_design"] == 5 and prior.manifest["national"]["strata"] == 0
+    assert prior.population("home").object_risk["total"].sum() == 0          # no location: in no location band
+    assert prior.object_risk.set_index(["object", "accident_type"]).loc[("knife", "cut"), "count"] == 5
