@@ -33,3 +33,14 @@ def resolve_run(scores_dir: str | Path, run: str) -> Path:
         if (candidate / "run.json").is_file():
             return candidate.resolve()
     raise UserError(f"Run {run!r} was found neither under {scores_dir} nor as a run folder.")
+
+
+def run_source(meta: dict) -> tuple[str | None, object]:
+    """The scene source a run was scored from and its frames, as ``run.json`` records them
+    (``source`` a path, or a dict with ``path``/``source`` and ``frames``; else ``params.frames``)."""
+    source = meta.get("source")
+    frames = (meta.get("params") or {}).get("frames")
+    if isinstance(source, dict):
+        frames = source.get("frames", frames)
+        source = source.get("path") or source.get("source")
+    return (str(source) if source else None), frames

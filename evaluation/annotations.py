@@ -81,6 +81,17 @@ def read_annotations(path: str | Path, types: Sequence[str]) -> list[Annotation]
     return out
 
 
+def parse_annotation(row: object, types: Sequence[str], where: str = "the annotation") -> Annotation:
+    """One line's object checked as :func:`read_annotations` checks it (a :class:`UserError` naming ``where``)."""
+    return _check_row(row, where, set(types) | {NONE})
+
+
+def annotation_row(a: Annotation) -> dict:
+    """An :class:`Annotation` as its DESIGN §7 JSON object."""
+    return {"scene_id": a.scene_id, "annotator": a.annotator, "risk": a.risk, "type": a.type,
+            "regions": [[list(p) for p in poly] for poly in a.regions]}
+
+
 def _check_row(row: object, where: str, allowed: set[str]) -> Annotation:
     if not isinstance(row, dict):
         raise UserError(f"{where} is not a JSON object.")
@@ -206,9 +217,6 @@ def write_annotations(path: str | Path, annotations: Iterable[Annotation | dict]
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", encoding="utf-8") as fh:
         for a in annotations:
-            row = a if isinstance(a, dict) else {
-                "scene_id": a.scene_id, "annotator": a.annotator, "risk": a.risk, "type": a.type,
-                "regions": [[list(p) for p in poly] for poly in a.regions],
-            }
+            row = a if isinstance(a, dict) else annotation_row(a)
             fh.write(json.dumps(row, ensure_ascii=False) + "\n")
     return path

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
+from estimator.run_folders import run_source
 from estimator.runs import heatmap_name
 from reports import charts
 from reports.prior_section import Picture
@@ -35,15 +36,6 @@ def _mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
     return run_dir if mode == primary else run_dir / "modes" / mode
 
 
-def _source_spec(run: dict) -> tuple[str | None, object]:
-    source = run.get("source")
-    frames = (run.get("params") or {}).get("frames")
-    if isinstance(source, dict):
-        frames = source.get("frames", frames)
-        source = source.get("path") or source.get("source")
-    return (str(source) if source else None), frames
-
-
 def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[dict, str | None]:
     """RGB and labelled boxes per scene: ``rgb/<scene>.png`` in the run, else the run's source reloaded."""
     out: dict[str, tuple[np.ndarray | None, list]] = {}
@@ -54,7 +46,7 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[
             if bgr is not None:
                 out[sid] = (cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), [])
     missing = [s for s in wanted if s not in out]
-    source, frames = _source_spec(run)
+    source, frames = run_source(run)
     if not missing or not source or not Path(source).exists():
         return out, None if not missing else "the run's source is not available, so the maps are shown without the RGB"
     try:  # the estimator's loaders (NYU .mat, frame folders, scene JSON)

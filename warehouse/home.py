@@ -39,5 +39,9 @@ class Home:
         return self.root / "inbox"
 
     @property
+    def annotations(self) -> Path:
+        return self.root / "annotations"
+
+    @property
     def prefect(self) -> Path:
         return self.root / "prefect"

@@ -16,6 +16,7 @@ COMMANDS = {
     "ingest": "flows.cli.ingest:ingest",
     "priors": "flows.cli.priors:priors",
     "score": "flows.cli.score:score",
+    "annotate": "flows.cli.annotate:annotate",
     "evaluate": "flows.cli.evaluate:evaluate",
     "report": "flows.cli.report:report",
     "demo": "flows.cli.demo:demo",
