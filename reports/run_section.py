@@ -15,6 +15,7 @@ from estimator.run_folders import run_source
 from estimator.runs import heatmap_name
 from reports import charts
 from reports.prior_section import Picture
+from warehouse.errors import UserError
 
 MAX_SCENES = 12
 TOP_PER_TYPE = 5
@@ -115,8 +116,9 @@ def _read(path: Path, columns=None) -> pd.DataFrame:
     return pd.DataFrame(columns=columns or ["scene_id"])
 
 
-def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
-    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures."""
+def run_content(run_dir: Path, annotations=None) -> tuple[dict, list[Picture]]:
+    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures;
+    the human maps from ``annotations`` (a file), else from the file the evaluation used."""
     run = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
     modes = list(run.get("modes") or ["primary"])
     primary = modes[0]
@@ -128,7 +130,7 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     all_ids = list(dict.fromkeys(scenes_table["scene_id"]))
 
     evaluation = _read_evaluation(run_dir)
-    refs = _human_maps(evaluation, types, all_ids, run_dir)
+    refs = _human_maps(evaluation, types, all_ids, run_dir, annotations)
     # annotated scenes first, so that the human map appears among the scenes shown
     shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
     images, image_note = scene_pictures_source(run, run_dir, shown)
@@ -184,11 +186,13 @@ def _read_evaluation(run_dir: Path) -> dict | None:
     return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
 
 
-def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path) -> dict:
-    """Re-aggregate the human maps from the annotation file the evaluation used (if still there)."""
-    if not evaluation:
+def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path, annotations=None) -> dict:
+    """Aggregate the human maps from ``annotations``, else the file the evaluation used (if still there)."""
+    if annotations is None and not evaluation:
         return {}
-    path = Path((evaluation.get("annotations") or {}).get("path", ""))
+    path = Path(annotations) if annotations is not None else Path((evaluation.get("annotations") or {}).get("path", ""))
+    if annotations is not None and not path.is_file():
+        raise UserError(f"Annotation file {path} does not exist.")
     if not path.is_file():
         return {}
     annotations = [a for a in read_annotations(path, types) if a.scene_id in set(scene_ids)]

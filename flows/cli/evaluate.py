@@ -33,7 +33,8 @@ def render(out: dict) -> str:
 
 @click.command()
 @click.option("--run", "run", required=True, help="Run id under $HOME/scores, `latest`, or a run folder.")
-@click.option("--annotations", type=click.Path(dir_okay=False), required=True, help="Human annotation, JSON lines (DESIGN §7).")
+@click.option("--annotations", type=click.Path(dir_okay=False), required=True,
+              help="Human annotation, JSON lines (DESIGN §7): a file, or the name of a set under $HOME/annotations.")
 @click.option("--threshold", type=float, default=0.5, show_default=True, help="Scene decision threshold.")
 @click.option("--iou-threshold", type=float, default=0.5, show_default=True, help="Binarise both maps at this level for IoU.")
 @command_options()
@@ -41,8 +42,10 @@ def evaluate(run, annotations, threshold, iou_threshold, home, as_json):
     """Metrics of a score run against human annotation, per propagation mode."""
     from evaluation.evaluate import evaluate_run
     from estimator.run_folders import resolve_run
+    from annotation.store import find_annotations
 
     run_dir = resolve_run(home.scores, run)
+    annotations = find_annotations(home.annotations, annotations)
     out = evaluate_run(run_dir, annotations, threshold=threshold, iou_threshold=iou_threshold)
     out["evaluation_json"] = str(run_dir / "evaluation.json")
     out["evaluation_scenes"] = str(run_dir / "evaluation_scenes.parquet")
