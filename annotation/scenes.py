@@ -106,7 +106,8 @@ def scenes_from_source(source, frames=None, *, types=DEFAULT_TYPES, progress=Non
             progress(1)
     if not images:
         raise UserError(f"Scene source {source} holds no scenes to annotate.")
-    return SceneSet(images, tuple(types), source=str(source), frames=frames)
+    named = str(source) if isinstance(source, (str, Path)) else None      # scenes in memory have no path
+    return SceneSet(images, tuple(types), source=named, frames=frames)
 
 
 def scenes_from_run(run_dir: str | Path, *, progress=None) -> SceneSet:

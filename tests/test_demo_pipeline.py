@@ -44,7 +44,7 @@ def test_demo_on_generated_data(home):
     text = render(out)
     assert text.startswith("Note: this demo runs on SYNTHETIC data")
     assert text.splitlines()[-1] == f"Report: {report}"
-    assert f"primary {primary})" in text and f"annotations: {primary} " in text and "(primary)" in text
+    assert f"primary {primary})" in text and f"simulated annotators: {primary} " in text and "(primary)" in text
     assert "prior quality (5-fold cross-validation" in text
 
 
@@ -56,8 +56,10 @@ def test_demo_summary_names_the_runs_primary_mode():
            "evaluation": {"primary_mode": "damped", "per_mode": {"paper": 0.5, "damped": 0.83}}}
     lines = render(out).splitlines()
     assert lines[3] == "scored 6 scenes: run r1 (modes damped, paper; primary damped)"
-    assert lines[4] == "binary accuracy against the annotations: damped 0.83 (primary), paper 0.50"
+    assert lines[4] == "binary accuracy against the simulated annotators: damped 0.83 (primary), paper 0.50"
     assert lines[-1] == "Report: /x/index.html"
+    real = render({**out, "synthetic": {"neiss": False, "scenes": False, "annotations": False}, "evaluation": None})
+    assert "collect them with `homerisk annotate --run r1`" in real
 
 
 def test_demo_on_real_samples(home, neiss_1000, neiss_100, neiss_codes, nyu_frames):

@@ -27,8 +27,11 @@ def render(out: dict) -> str:
         primary = ev.get("primary_mode", primary)
         order = [primary, *(m for m in ev["per_mode"] if m != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
         accuracy = lambda m: f"{ev['per_mode'][m]:.2f}" if ev["per_mode"][m] is not None else "n/a"
-        lines.append("binary accuracy against the annotations: "
+        whose = "the simulated annotators" if out["synthetic"].get("annotations") else "the annotations"
+        lines.append(f"binary accuracy against {whose}: "
                      + ", ".join(f"{m} {accuracy(m)}" + (" (primary)" if m == primary else "") for m in order))
+    else:
+        lines.append(f"no annotations to evaluate against: collect them with `homerisk annotate --run {out['run']}`")
     q = out.get("prior_quality")
     if q and q.get("log_loss") is not None:
         lines.append(f"prior quality (5-fold cross-validation, {q['cases']} held-out cases): log-loss {q['log_loss']:.3f} "
