@@ -82,7 +82,7 @@ class AnnotationStore:
         self._lock = FileLock(str(self.path) + ".lock", timeout=lock_timeout)
 
     def _read(self) -> list[dict]:
-        if not self.path.is_file() or not self.path.read_text(encoding="utf-8").strip():
+        if not self.path.is_file() or self.path.stat().st_size == 0:
             return []
         return [annotation_row(a) for a in read_annotations(self.path, self.types)]
 

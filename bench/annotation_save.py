@@ -55,12 +55,18 @@ def measure(lines: int = 280, saves: int = 200) -> dict:
                 codes = list(pool.map(lambda r: http.post("/api/annotations", json=r).status_code, burst))
                 burst_s = time.perf_counter() - start
         saved = {(a.scene_id, a.annotator) for a in read_annotations(store.path, scenes.types)}
+        direct = []                       # the same save without HTTP: read + check + atomic rewrite + fsyncs
+        for k in range(min(saves, 50)):
+            start = time.perf_counter()
+            store.save(_line(ids[k % len(ids)], "timer", ("fire", "cut")[k % 2]))
+            direct.append(time.perf_counter() - start)
     expected = {(r["scene_id"], r["annotator"]) for r in burst}
     ms = 1000.0 * np.asarray(latencies)
     return {
         "file_lines_before": lines, "file_kb_before": round(size_kb, 1), "saves_timed": saves,
         "save_latency_ms": {"median": round(float(np.median(ms)), 2), "p95": round(float(np.percentile(ms, 95)), 2),
                             "max": round(float(ms.max()), 2)},
+        "store_save_ms_median": round(1000.0 * float(np.median(direct)), 2),
         "concurrent": {"saves": len(burst), "annotators": len(who), "answered_200": codes.count(200),
                        "lines_lost": len(expected - saved), "wall_s": round(burst_s, 3)},
     }
@@ -78,7 +84,8 @@ def main() -> None:
         return
     lat, c = out["save_latency_ms"], out["concurrent"]
     print(f"save into a set of {out['file_lines_before']} lines ({out['file_kb_before']} KiB), {out['saves_timed']} saves: "
-          f"median {lat['median']} ms, p95 {lat['p95']} ms, max {lat['max']} ms")
+          f"median {lat['median']} ms, p95 {lat['p95']} ms, max {lat['max']} ms "
+          f"(the store alone, no HTTP: median {out['store_save_ms_median']} ms)")
     print(f"{c['saves']} concurrent saves from {c['annotators']} annotators: {c['answered_200']} answered 200, "
           f"{c['lines_lost']} lines lost, {c['wall_s']} s")
 
