@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import ipaddress
 import secrets
+import signal
 import socket
 import threading
 import time
@@ -75,11 +76,18 @@ def serve(app, sock: socket.socket, *, on_started: Callable[[], None] | None = N
             if server.started:
                 on_started()
         server.startup = startup
+    def interrupted(signum, frame):
+        raise KeyboardInterrupt
+
+    # uvicorn shuts down cleanly on SIGINT/SIGTERM, then re-raises the signal to the handler it found:
+    # make SIGTERM's one an interrupt too, so that both end here and the caller can say where the data are
+    previous = signal.signal(signal.SIGTERM, interrupted)
     try:
         server.run(sockets=[sock])
-    except KeyboardInterrupt:   # uvicorn re-raises the SIGINT it handled, after its clean shutdown
+    except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGTERM, previous)
         sock.close()
 
 

@@ -41,8 +41,8 @@ def _serve(args, home: Path):
     return proc, out, first
 
 
-def _stop(proc, out) -> dict:
-    proc.send_signal(signal.SIGINT)                     # what Ctrl-C sends
+def _stop(proc, out, sig=signal.SIGINT) -> dict:
+    proc.send_signal(sig)                               # SIGINT: what Ctrl-C sends
     assert proc.wait(30) == 0
     last = json.loads(out.get(timeout=5))
     assert "Traceback" not in proc.stderr.read()
@@ -77,7 +77,7 @@ def test_a_non_loopback_host_prints_a_generated_token_and_refuses_requests_witho
         assert refused.status_code == 401 and "token" in refused.json()["error"]
         assert httpx.get(base + "api/scenes", headers={"Authorization": f"Bearer {token}"}, timeout=10).status_code == 200
     finally:
-        last = _stop(proc, out)
+        last = _stop(proc, out, signal.SIGTERM)         # a service manager's stop ends as cleanly
     assert last["lines"] == 0 and last["set"] == "lab"
 
 
