@@ -119,3 +119,25 @@ def test_draw_mark_fire_go_on_and_find_it_again(tmp_path, browser):
         errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
         assert not errors, errors
     assert len(store.rows()) == 1                           # going back without changes saved nothing new
+
+
+def test_model_maps_are_hidden_unless_asked_and_then_overlay_the_picture(tmp_path, browser):
+    from annotation.scenes import scenes_from_run
+    from annotation_fakes import BOXES, write_run_of
+
+    run_dir = write_run_of(write_scene_json(tmp_path / "scenes"), tmp_path / "scores")
+    scenes = scenes_from_run(run_dir)
+    store = AnnotationStore(tmp_path / "annotations" / "run-1", scenes.types)
+    x0, y0, x1, y1 = BOXES["0001"]
+    probe = f"return Array.from(document.getElementById('canvas').getContext('2d').getImageData({(x0 + x1) // 2}, {(y0 + y1) // 2}, 1, 1).data);"
+    with running_server(create_app(scenes, store, set_name="run-1")) as url:
+        open_and_start(browser, url, "Ben")
+        wait_for(browser, lambda d: text_of(d, "progress").startswith("1 of 4"))
+        assert not browser.find_element("id", "model-box").is_displayed()
+    with running_server(create_app(scenes, store, set_name="run-1", show_model=True)) as url:
+        open_and_start(browser, url, "Ben")
+        wait_for(browser, lambda d: text_of(d, "progress").startswith("1 of 4"))
+        before = browser.execute_script(probe)
+        browser.find_element("id", "model-fire").click()      # the stove's fire map (0.8) over the picture
+        wait_for(browser, lambda d: d.execute_script(probe) != before)
+        assert browser.execute_script(probe)[:3] != before[:3]
