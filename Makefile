@@ -8,7 +8,7 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 export DO_NOT_TRACK := 1
 unexport PREFECT_API_URL
 
-.PHONY: demo test bench bench-quick clean install
+.PHONY: demo test bench bench-quick clean install screenshot
 
 install: $(STAMP)
 
@@ -23,6 +23,9 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+screenshot: $(STAMP)   # the README's picture of the annotation app (needs chromium + chromedriver)
+	$(BIN)/python docs/images/screenshot_annotate.py
 
 bench-quick: $(STAMP)
 	$(BIN)/python -m bench --quick
