@@ -297,3 +297,15 @@ def test_a_damaged_file_is_refused_before_serving(tmp_path):
     with pytest.raises(UserError, match="line 1"):
         store.check()
     assert set_status(AnnotationStore(tmp_path / "t", ("cut",)), "t")["lines"] == 0
+
+
+def test_an_unexpected_failure_is_a_500_sentence_without_a_trace(scene_set, store, monkeypatch, caplog):
+    client = TestClient(create_app(scene_set, store, set_name="demo"))
+
+    def broken(row):
+        raise RuntimeError("disk on fire")
+    monkeypatch.setattr(store, "save", broken)
+    response = client.post("/api/annotations", json=line())
+    assert response.status_code == 500
+    assert response.json() == {"error": "The server failed on this request; its log says why."}
+    assert "disk on fire" not in response.text and "disk on fire" in caplog.text     # in the server's log only
