@@ -145,3 +145,17 @@ def test_the_report_draws_human_maps_from_a_sets_annotations(tmp_path):
     html = path.read_text()
     assert "Human reference: <b>fire</b> (2 of 2 annotators saw a risk)" in html
     assert html.index("Scene 0002") < html.index("Scene 0001")   # annotated scenes first
+
+
+def test_evaluate_takes_a_set_name(tmp_path):
+    source = write_scene_json(tmp_path / "scenes")
+    write_run_of(source, tmp_path / "scores")
+    store = AnnotationStore(tmp_path / "annotations" / "run-1", ("cut", "fire", "fall"))
+    for who in ("ana", "ben"):
+        store.save({"scene_id": "0001", "annotator": who, "risk": True, "type": "fire", "regions": []})
+    result = CliRunner().invoke(cli, ["evaluate", "--run", "run-1", "--annotations", "run-1", "--home", str(tmp_path), "--json"])
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.stdout)
+    assert out["scenes"] == 1 and out["agreement"]["annotators"] == 2
+    missing = CliRunner().invoke(cli, ["evaluate", "--run", "run-1", "--annotations", "no-such-set", "--home", str(tmp_path)])
+    assert missing.exit_code == 1 and "Annotation file no-such-set does not exist" in missing.stderr
