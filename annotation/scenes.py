@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from estimator.heatmaps import jet
 from estimator.run_folders import run_source
 from estimator.runs import heatmap_name
 from estimator.sources import load_scenes
@@ -72,8 +73,8 @@ def _overlay(run_dir: Path, scene_id: str, kind: str) -> bytes | None:
     with np.load(path) as maps:
         if kind not in maps.files:
             return None
-        value = np.clip(maps[kind].astype(np.float32), 0.0, 1.0)
-    bgr = cv2.applyColorMap(np.rint(value * 255).astype(np.uint8), cv2.COLORMAP_JET)
+        value = np.clip(np.nan_to_num(maps[kind].astype(np.float32)), 0.0, 1.0)
+    bgr = cv2.cvtColor(jet(value), cv2.COLOR_RGB2BGR)        # the reports' colour map
     alpha = np.rint(value * 200).astype(np.uint8)
     ok, png = cv2.imencode(".png", np.dstack([bgr, alpha]))
     return png.tobytes() if ok else None

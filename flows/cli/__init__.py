@@ -18,6 +18,7 @@ COMMANDS = {
     "score": "flows.cli.score:score",
     "annotate": "flows.cli.annotate:annotate",
     "evaluate": "flows.cli.evaluate:evaluate",
+    "export": "flows.cli.export:export",
     "report": "flows.cli.report:report",
     "demo": "flows.cli.demo:demo",
     "serve": "flows.cli.serve:serve",
