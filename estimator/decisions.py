@@ -40,3 +40,79 @@ def highest_activation(types: Sequence[str], peak: Mapping[str, float],
     means = {t: float(mean_of(t)) for t in tied}
     best = max(means.values())
     return next(t for t in tied if means[t] == best)   # the first type in order among equal means
+
+
+# -- per-type thresholds -------------------------------------------------------------------------
+# A scene is risky for type a when its activation exceeds t_a. The default t_a comes from the prior
+# version: the THRESHOLD_QUANTILE quantile of R(o, a) over the version's kept objects whose role is
+# "object" (each object once). So a scene is risky for a when it holds an object (or context raises
+# one) as prone to a as the top tenth of the vocabulary's objects: falls are a third of all reports,
+# and one level for every type made every scene with a floor or a chair "fall risky".
+THRESHOLD_QUANTILE = 0.9
+FALLBACK_THRESHOLD = 0.5           # a prior without kept objects (nothing to take a quantile of)
+THRESHOLDS_KIND = "homerisk-thresholds/1"
+
+
+def prior_thresholds(prior, surfaces=frozenset(), quantile: float = THRESHOLD_QUANTILE) -> dict[str, float]:
+    """Per-type thresholds of a prior version by the rule above (``surfaces``: classes left out)."""
+    table = getattr(prior, "object_risk", None)
+    out = {}
+    for name in prior.types:
+        risks = np.zeros(0)
+        if table is not None and len(table):
+            rows = table[(table["accident_type"] == name) & ~table["excluded"].astype(bool)
+                         & ~table["object"].isin(list(surfaces))]
+            risks = rows["risk"].to_numpy(dtype=np.float64)
+            risks = risks[np.isfinite(risks)]
+        out[name] = float(np.quantile(risks, quantile)) if len(risks) else FALLBACK_THRESHOLD
+    return out
+
+
+def calibrated(score: float, threshold: float) -> float:
+    """``score`` on a scale where each type's threshold sits at 0.5 (piecewise linear, monotone:
+    [0, t] → [0, 0.5], [t, 1] → [0.5, 1]), so scores of types with different thresholds compare."""
+    score, t = float(score), float(threshold)
+    if score <= t:
+        return 0.5 * score / t if t > 0 else 0.5
+    return 0.5 + 0.5 * (score - t) / (1.0 - t) if t < 1 else 1.0
+
+
+def write_thresholds(path, thresholds: dict[str, float], **facts) -> None:
+    """A thresholds file (JSON: ``kind``, ``thresholds`` per type, plus ``facts``), written atomically."""
+    import json
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps({"kind": THRESHOLDS_KIND, "thresholds": thresholds, **facts}, indent=2) + "\n",
+                   encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def read_thresholds(path, types: Sequence[str]) -> dict:
+    """A thresholds file (``homerisk evaluate --fit-thresholds``): its JSON, checked against ``types``."""
+    import json
+    from pathlib import Path
+
+    from warehouse.errors import UserError
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError(f"Thresholds file {path} does not exist.") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise UserError(f"Thresholds file {path} is not readable JSON ({err}).") from None
+    if not isinstance(data, dict) or data.get("kind") != THRESHOLDS_KIND or not isinstance(data.get("thresholds"), dict):
+        raise UserError(f"Thresholds file {path} is not a homerisk thresholds file (written by "
+                        f"'homerisk evaluate --fit-thresholds').")
+    values = data["thresholds"]
+    missing = [t for t in types if t not in values]
+    if missing:
+        raise UserError(f"Thresholds file {path} has no threshold for {', '.join(missing)}.")
+    for name in types:
+        v = values[name]
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0.0 <= float(v) <= 1.0:
+            raise UserError(f"Thresholds file {path}: the threshold of {name} must be a number in [0, 1], not {v!r}.")
+    return data

@@ -36,10 +36,11 @@ from warehouse.errors import UserError
 OBJECT_COLUMNS = [("scene_id", pa.string()), ("object_id", None), ("label", pa.string()),
                   ("accident_type", pa.string()), ("prior", pa.float64()), ("risk_initial", pa.float64()),
                   ("risk_final", pa.float64()), ("excluded", pa.bool_()), ("exclusion_reason", pa.string()),
-                  ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64())]
+                  ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64()),
+                  ("role", pa.string())]
 SCENE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("max_risk", pa.float64()),
                  ("risky", pa.bool_()), ("scene_type", pa.string()), ("iterations", pa.int64()),
-                 ("converged", pa.bool_())]
+                 ("converged", pa.bool_()), ("threshold", pa.float64())]
 EDGE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("from_object", None),
                 ("to_object", None), ("weight", pa.float64()), ("contribution", pa.float64())]
 _SAFE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")

@@ -8,24 +8,29 @@ frame's arrays at a time with :meth:`Scorer.score`, without touching disk, or ma
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
 from estimator import kernels
-from estimator.decisions import highest_activation, map_mean
+from estimator.decisions import THRESHOLD_QUANTILE, highest_activation, map_mean, prior_thresholds, read_thresholds
 from estimator.graph import Prior, SceneGraph, build_graph
 from estimator.heatmaps import Canvas
 from estimator.propagation import (DAMPED_KAPPA, DEFAULT_MODES, MODES, PAPER_EPSILON,
                                    PAPER_MAX_ITERATIONS, PAPER_TOLERANCE, contributions, propagate_damped)
 from estimator.scene import Scene
 from warehouse.errors import UserError
+from warehouse.files import sha256_file
 
 # how each mode's maps are normalised: the paper's maps are relative, damped ones absolute
 MAP_NORMALISATION = {"paper": "max", "damped": "none"}
 MAP_CHOICES = ("all", "final", "none")
 BACKENDS = ("auto", "torch", "frame")
 DENSE_LABEL_LIMIT = 3000
+# surfaces (priors.roles): "context" = they raise others, receive nothing, are not painted and never
+# decide a scene; "paint" = treated like every other object (the behaviour before roles)
+SURFACE_CHOICES = ("context", "paint")
 
 
 @dataclass
@@ -80,7 +85,7 @@ class SceneResult:
     width: int
     height: int
     types: tuple[str, ...]
-    threshold: float
+    threshold: dict[str, float]                  # per accident type
     objects: list
     prior: np.ndarray
     excluded: np.ndarray
@@ -89,6 +94,10 @@ class SceneResult:
     meta: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)   # the Scorer's parameters (recorded in run.json)
     centroids: np.ndarray | None = None          # objects × 3 metres (NaN: no valid depth)
+    roles: list[str] | None = None               # per object: "object" | "surface" (priors.roles)
+
+    def role(self, k: int) -> str:
+        return self.roles[k] if self.roles is not None else "object"
 
     @property
     def primary(self) -> ModeResult:
@@ -114,7 +123,7 @@ class SceneResult:
                     "prior": _num(self.prior[k, a]), "risk_initial": _num(m.risk_initial[k, a]),
                     "risk_final": _num(m.risk_final[k, a]), "excluded": bool(self.excluded[k]),
                     "exclusion_reason": self.reasons[k], "depth_valid": bool(np.isfinite(cents[k]).all()),
-                    "x": x, "y": y, "z": z,
+                    "x": x, "y": y, "z": z, "role": self.role(k),
                 })
         return rows
 
@@ -122,7 +131,7 @@ class SceneResult:
         """One row per type: the columns of ``scenes.parquet`` (DESIGN §7) plus the scene's type."""
         m = self._mode(mode)
         return [{"scene_id": self.scene_id, "accident_type": name, "max_risk": m.max_risk[name],
-                 "risky": m.risky[name], "scene_type": m.scene_type,
+                 "risky": m.risky[name], "scene_type": m.scene_type, "threshold": self.threshold[name],
                  "iterations": int(m.iterations[a]), "converged": bool(m.converged[a])}
                 for a, name in enumerate(self.types)]
 
@@ -146,7 +155,7 @@ class SceneResult:
         hits = np.flatnonzero((e.target == ids.index(object_id)) & (e.type_index == self.types.index(accident_type)))
         hits = hits[np.argsort(-e.contribution[hits], kind="stable")]
         return [{"from_object": ids[e.source[k]], "label": self.objects[e.source[k]].label,
-                 "weight": float(e.weight[k]), "contribution": float(e.contribution[k])} for k in hits]
+                 "role": self.role(int(e.source[k])), "weight": float(e.weight[k]), "contribution": float(e.contribution[k])} for k in hits]
 
 
 def _num(value) -> float | None:
@@ -163,6 +172,12 @@ class LabelTables:
         self.version = prior.version
         self.types = tuple(prior.types)
         self._excluded: dict[str, tuple[bool, str | None]] = {}
+        surfaces = getattr(prior, "surfaces", None)
+        if surfaces is None:   # a prior without roles: the shipped table's surfaces
+            from priors.roles import load_roles
+
+            surfaces = load_roles().surfaces
+        self.surfaces = frozenset(surfaces)
         self._missing = np.array([prior.missing_phi(a) for a in self.types], dtype=np.float64)
         frame = getattr(prior, "object_risk", None)
         labels = sorted(set(frame["object"])) if frame is not None and "object" in frame else []
@@ -181,6 +196,11 @@ class LabelTables:
 
     def missing_phi(self, accident_type: str) -> float:
         return float(self._missing[self.types.index(accident_type)])
+
+    def surface_mask(self, labels: Sequence[str]) -> np.ndarray:
+        """Per label: whether its role is ``surface``."""
+        surfaces = self.surfaces
+        return np.fromiter((label in surfaces for label in labels), dtype=bool, count=len(labels))
 
     def prior_risk(self, labels: Sequence[str]) -> np.ndarray:
         """``R(o, a)`` for every label (rows of NaN for labels the prior does not know)."""
@@ -216,26 +236,33 @@ class _Prepared:
     excluded: np.ndarray
     reasons: list[str | None]
     centroids: np.ndarray
+    surface: np.ndarray      # per object: role "surface"
+    hidden: np.ndarray       # per object: surfaces under surfaces="context" (not painted, never decide)
 
 
 class Scorer:
     """Score scenes against one prior version: ``Scorer(prior).score(scene) -> SceneResult``.
 
     ``modes``: propagation modes, the first is the primary one (default ``damped`` then ``paper``,
-    see docs/estimator.md); ``threshold``: a scene is risky
-    for a type when its map (or, without maps, its riskiest object) exceeds it; ``maps``: which
-    heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``).
+    see docs/estimator.md); ``threshold``: a scene is risky for a type when its map (or, without
+    maps, its riskiest object) exceeds the type's threshold: ``"prior"`` (per type, from the prior
+    version: ``estimator.decisions.prior_thresholds``), a number (every type), a mapping type →
+    number, or the path of a thresholds file (``homerisk evaluate --fit-thresholds``); ``maps``:
+    which heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``);
+    ``surfaces``: ``"context"`` (surfaces raise others but receive nothing, are not painted and
+    never decide a scene) or ``"paint"`` (surfaces are objects like any other).
     """
 
-    def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold: float = 0.5, *,
+    def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold="prior", *,
                  maps: str = "all", epsilon: float = PAPER_EPSILON, tolerance: float = PAPER_TOLERANCE,
-                 max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA):
+                 max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA,
+                 surfaces: str = "context"):
         modes = tuple(dict.fromkeys(modes))
         unknown = [m for m in modes if m not in MODES]
         if not modes or unknown:
             raise UserError(f"Unknown propagation mode {', '.join(unknown) or '(none given)'}; choose from {', '.join(MODES)}.")
-        if not 0.0 <= float(threshold) <= 1.0:
-            raise UserError(f"The threshold {threshold} is outside [0, 1].")
+        if surfaces not in SURFACE_CHOICES:
+            raise UserError(f"Unknown surfaces choice {surfaces!r}; choose from {', '.join(SURFACE_CHOICES)}.")
         if maps not in MAP_CHOICES:
             raise UserError(f"Unknown heatmap choice {maps!r}; choose from {', '.join(MAP_CHOICES)}.")
         if kappa <= 0:
@@ -244,7 +271,8 @@ class Scorer:
         self.tables = LabelTables(prior)
         self.types = self.tables.types
         self.modes = modes
-        self.threshold = float(threshold)
+        self.surfaces = surfaces
+        self.threshold, self._threshold_record = self._thresholds(threshold)
         self.maps = maps
         self.paper_params = {"epsilon": float(epsilon), "tolerance": float(tolerance), "max_iterations": int(max_iterations)}
         self.damped_params = {"kappa": float(kappa)}
@@ -258,9 +286,38 @@ class Scorer:
     @property
     def params(self) -> dict:
         """The parameters that determine the scores (for a run's ``run.json``)."""
-        return {"modes": list(self.modes), "threshold": self.threshold, "maps": self.maps,
+        return {"modes": list(self.modes), **self._threshold_record, "maps": self.maps,
+                "surfaces": self.surfaces, "surface_classes": sorted(self.tables.surfaces),
                 "types": list(self.types), "paper": dict(self.paper_params), "damped": dict(self.damped_params),
                 "map_normalisation": {m: MAP_NORMALISATION[m] for m in self.modes}, "sigma_px": 3.0}
+
+    def _thresholds(self, spec) -> tuple[dict[str, float], dict]:
+        """Per-type thresholds and what ``run.json`` records of them (``threshold`` stays the single
+        number when one was given, else null; ``thresholds`` per type; ``threshold_rule``)."""
+        types = self.types
+        if isinstance(spec, str) and spec == "prior":
+            values = prior_thresholds(self.prior, self.tables.surfaces if self.surfaces == "context" else ())
+            return values, {"threshold": None, "thresholds": values, "threshold_rule": f"prior quantile {THRESHOLD_QUANTILE}"}
+        if isinstance(spec, (str, Path)):
+            data = read_thresholds(spec, types)
+            values = {t: float(data["thresholds"][t]) for t in types}
+            return values, {"threshold": None, "thresholds": values, "threshold_rule": "file",
+                            "thresholds_file": {"path": str(Path(spec).resolve()), "sha256": sha256_file(Path(spec)),
+                                                **{k: data[k] for k in ("annotations", "mode") if k in data}}}
+        if isinstance(spec, Mapping):
+            missing = [t for t in types if t not in spec]
+            if missing:
+                raise UserError(f"No threshold given for {', '.join(missing)}.")
+            values = {t: float(spec[t]) for t in types}
+            rule = "given"
+        else:
+            values = {t: float(spec) for t in types}
+            rule = "uniform"
+        bad = [f"{t} {v}" for t, v in values.items() if not 0.0 <= v <= 1.0]
+        if bad:
+            raise UserError(f"The threshold {', '.join(bad)} is outside [0, 1].")
+        return values, {"threshold": values[types[0]] if rule == "uniform" and types else None,
+                        "thresholds": values, "threshold_rule": rule}
 
     # -- one frame -------------------------------------------------------------------------
     def score(self, scene: Scene) -> SceneResult:
@@ -319,8 +376,14 @@ class Scorer:
         centroids = _centroids(scene)
         graph = build_graph(labels, [c if np.isfinite(c).all() else None for c in centroids], self.tables, excluded)
         weights = {m: graph.weights(m) for m in self.modes}
+        surface = self.tables.surface_mask(labels)
+        hidden = surface if self.surfaces == "context" else np.zeros(len(labels), dtype=bool)
+        receivers = hidden[graph.nodes]
+        if receivers.any():   # surfaces receive no context: no edge into them (every mode, every backend)
+            for w in weights.values():
+                w[:, receivers, :] = 0.0
         return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status],
-                         centroids)
+                         centroids, surface, hidden)
 
     def _propagate_frame(self, p: _Prepared, mode: str):
         """(initial (n, T), final (n, T), iterations (T,), converged (T,)) for one scene."""
@@ -338,7 +401,9 @@ class Scorer:
     def _finish(self, p: _Prepared, propagated: dict) -> SceneResult:
         scene, g = p.scene, p.graph
         n_obj, t = len(scene.objects), len(self.types)
-        known = np.flatnonzero(~np.isnan(p.prior).any(axis=1)) if n_obj else np.zeros(0, np.int64)
+        # the painted objects: known labels, surfaces left out under surfaces="context"
+        known = np.flatnonzero(~np.isnan(p.prior).any(axis=1) & ~p.hidden) if n_obj else np.zeros(0, np.int64)
+        hide = p.hidden.any()
         boxes, painted = _boxes(scene, known)
         has_maps = self.maps != "none" and scene.width > 0 and scene.height > 0
         canvas = Canvas(scene.instance_map, n_obj, shape=(scene.height, scene.width), boxes=boxes) if has_maps else None
@@ -348,13 +413,17 @@ class Scorer:
             # excluded objects take no part in propagation and keep their prior (NaN: unknown label)
             initial, final = p.prior.copy(), p.prior.copy()
             initial[g.nodes], final[g.nodes] = initial_n, final_n
+            paint_final, paint_initial = final, initial
+            if hide:   # surfaces give context only: not on the maps
+                paint_final, paint_initial = final.copy(), initial.copy()
+                paint_final[p.hidden], paint_initial[p.hidden] = np.nan, np.nan
             how = MAP_NORMALISATION[mode]
             maps, maps_initial, peaks = {}, {}, {}
             if canvas is not None:
                 for a, name in enumerate(self.types):
-                    maps[name], peaks[name] = canvas.heatmap_peak(final[:, a], how)
+                    maps[name], peaks[name] = canvas.heatmap_peak(paint_final[:, a], how)
                     if self.maps == "all":
-                        maps_initial[name] = canvas.heatmap(initial[:, a], how)
+                        maps_initial[name] = canvas.heatmap(paint_initial[:, a], how)
             max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n)
             parts = []
             w = p.weights[mode]
@@ -366,7 +435,8 @@ class Scorer:
             modes[mode] = ModeResult(mode, initial, final, np.asarray(iterations), np.asarray(converged, dtype=bool),
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
-                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids)
+                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids,
+                           ["surface" if v else "object" for v in p.surface.tolist()])
 
     def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
         """``max_risk``, ``risky`` per type and the scene's type for one mode.
@@ -386,7 +456,7 @@ class Scorer:
             kept = final[known]
             max_risk = {name: float(np.nanmax(kept[:, a])) for a, name in enumerate(self.types)}
             mean = lambda name: float(np.nanmean(kept[:, self.types.index(name)]))   # noqa: E731
-        risky = {name: value > self.threshold for name, value in max_risk.items()}
+        risky = {name: value > self.threshold[name] for name, value in max_risk.items()}
         return max_risk, risky, highest_activation(self.types, max_risk, mean)
 
 

@@ -15,6 +15,7 @@ import pyarrow as pa
 from priors import smoothing
 from priors.inputs import connect_warehouse, register_table, select_inputs
 from priors.queries import sql
+from priors.roles import Roles, load_roles
 from priors.store import manifest_path, publish
 from priors.vocabulary import Vocabulary, load_vocabulary
 from warehouse.errors import UserError
@@ -56,10 +57,10 @@ def normalise_params(k: float, min_share: float, types: str | Sequence[str], smo
             "smoothing": smoothing_mode, "pair_smoothing": pair_mode}
 
 
-def version_id(inputs: list[dict], vocabulary_sha: str, params: dict) -> str:
-    """Derived from the inputs' sha256s, the vocabulary's sha256 and the parameters only."""
+def version_id(inputs: list[dict], vocabulary_sha: str, params: dict, roles_sha: str | None = None) -> str:
+    """Derived from the inputs' sha256s, the vocabulary's (and roles') sha256 and the parameters only."""
     key = json.dumps({"algorithm": ALGORITHM, "inputs": sorted(i["sha256"] for i in inputs),
-                      "vocabulary": vocabulary_sha, "params": params}, sort_keys=True)
+                      "vocabulary": vocabulary_sha, "params": params, "roles": roles_sha}, sort_keys=True)
     return "v" + hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
@@ -125,20 +126,23 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict) -> tuple[pa.Tab
 def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0, min_share: float = DEFAULT_MIN_SHARE,
                  types: str | Sequence[str] = DEFAULT_TYPES, vocabulary: str | Path | Vocabulary | None = None,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
-                 batches: Sequence[int] | None = None, sources: Sequence[str] | None = None) -> dict:
+                 batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
+                 roles: str | Path | Roles | None = None) -> dict:
     """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
     created_at, warnings}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
-    ``warnings`` lists low coverage and requested types that no input report carries.
+    ``warnings`` lists low coverage and requested types that no input report carries. ``roles``:
+    the scene classes' roles (``priors.roles``; default the shipped ``priors/data/roles.csv``).
 
     The same inputs, vocabulary and parameters give the same version id; when that version is
     already published nothing is written and ``published`` is False.
     """
     params = normalise_params(k, min_share, types, smoothing, pair_smoothing)
     vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
+    role_table = roles if isinstance(roles, Roles) else load_roles(roles)
     con = connect_warehouse(db_path)
     try:
         inputs = select_inputs(con, vocab, batches=batches, sources=sources)
-        version = version_id(inputs, vocab.sha256, params)
+        version = version_id(inputs, vocab.sha256, params, role_table.sha256)
         reports = con.execute("select count(*) from selected_reports").fetchall()[0][0]
         if reports == 0:
             raise UserError(f"The selected batches of {db_path} hold no loaded report.")
@@ -159,10 +163,12 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                     "profile": b["profile"], "rows_loaded": b["rows_loaded"]} for b in inputs],
         "reports": int(reports),
         "vocabulary": {"sha256": vocab.sha256, "path": str(vocab.path), "rows": len(vocab.rows), "objects": n_objects},
+        "roles": role_table.record(),
         "code_version": code_version(),
         "algorithm": ALGORITHM,
     }
-    published = publish(priors_dir, manifest, {"object_risk": object_risk, "pair_risk": pair_risk}, vocab.content)
+    published = publish(priors_dir, manifest, {"object_risk": object_risk, "pair_risk": pair_risk}, vocab.content,
+                        roles_bytes=role_table.content)
     return _result(priors_dir, version, published, mapped, warnings)
 
 

@@ -6,6 +6,7 @@ Layout under the priors folder::
     pair_risk/version=<V>/data.parquet
     manifests/<V>.json          <- written last: a version exists once its manifest does
     vocabularies/<sha256>.csv   <- the exact vocabulary each version was built with
+    roles/<sha256>.csv          <- the exact roles table (object | surface) of each version
     .staging/  .publish.lock    <- private to publishers
 
 Publishing writes everything into ``.staging/`` (fsynced), renames the two table folders into
@@ -29,6 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from filelock import FileLock
 
+from priors.roles import manifest_surfaces
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
 
@@ -94,7 +96,8 @@ def read_key_metadata(path: Path) -> dict[str, str]:
             if k.decode().startswith(METADATA_PREFIX)}
 
 
-def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table], vocabulary_bytes: bytes) -> bool:
+def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table], vocabulary_bytes: bytes,
+            roles_bytes: bytes | None = None) -> bool:
     """Atomically publish one version; False (nothing written) when it is already published.
 
     ``manifest`` lacks ``created_at`` and ``tables``; both are filled in here.
@@ -129,6 +132,8 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
         staged_manifest.write_text(json.dumps(manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
         _fsync_file(staged_manifest)
         _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
+        if roles_bytes is not None:
+            _store_vocabulary(priors_dir, manifest["roles"]["sha256"], roles_bytes, folder="roles")
         for table in TABLES:
             parent = priors_dir / table
             parent.mkdir(exist_ok=True)
@@ -141,8 +146,8 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
     return True
 
 
-def _store_vocabulary(priors_dir: Path, sha: str, content: bytes) -> None:
-    folder = priors_dir / "vocabularies"
+def _store_vocabulary(priors_dir: Path, sha: str, content: bytes, folder: str = "vocabularies") -> None:
+    folder = priors_dir / folder
     folder.mkdir(exist_ok=True)
     target = folder / f"{sha}.csv"
     if target.exists():
@@ -248,6 +253,10 @@ class PriorStore:
         vocab = self.dir / "vocabularies" / f"{manifest.get('vocabulary', {}).get('sha256')}.csv"
         if vocab.exists() and sha256_file(vocab) != manifest["vocabulary"]["sha256"]:
             problems.append(f"vocabularies/{vocab.name} does not match its sha256")
+        roles_sha = (manifest.get("roles") or {}).get("sha256")
+        roles = self.dir / "roles" / f"{roles_sha}.csv"
+        if roles_sha and roles.exists() and sha256_file(roles) != roles_sha:
+            problems.append(f"roles/{roles.name} does not match its sha256")
         return {"version": version, "ok": not problems, "problems": problems}
 
     def diff(self, a: str, b: str) -> dict:
@@ -303,6 +312,7 @@ class PriorVersion:
         self._type_index = {t: i for i, t in enumerate(self.types)}
         objects = sorted(object_risk["object"].unique()) if len(object_risk) else []
         self._object_index = {o: i for i, o in enumerate(objects)}
+        self.surfaces: frozenset[str] = manifest_surfaces(manifest)   # scene classes with role "surface"
         n, t = len(objects), len(self.types)
         oi = object_risk["object"].map(self._object_index).to_numpy(dtype=np.int64)
         ti = object_risk["accident_type"].map(self._type_index).to_numpy(dtype=np.int64)
@@ -350,6 +360,10 @@ class PriorVersion:
         if i is None:
             return True, UNKNOWN_REASON
         return bool(self._excluded[i]), self._reason[i]
+
+    def role(self, label: str) -> str:
+        """``"surface"`` or ``"object"`` (priors.roles; unlisted classes are objects)."""
+        return "surface" if label in self.surfaces else "object"
 
     def missing_phi(self, accident_type: str) -> float:
         """φ for a pair the table lacks: k/(k·N) for laplace, the type's prior mean otherwise."""

@@ -54,17 +54,19 @@ def priors():
 @click.option("--min-share", type=float, default=0.0005, show_default=True, help="Exclude objects below this share of all reports.")
 @click.option("--types", default="cut,fire,fall", show_default=True, help="Comma-separated accident types.")
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
+@click.option("--roles", type=click.Path(dir_okay=False), default=None,
+              help="Roles CSV object,role (object|surface; default: the shipped one).")
 @click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
 @click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
 @with_selection
 @command_options()
-def build(k, min_share, types, vocabulary, smoothing, pair_smoothing, batches, sources, home, as_json):
+def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, batches, sources, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
 
     out = commands.build_priors(home, k=k, min_share=min_share, types=types,  # a Prefect flow run
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
-                                batches=_ints(batches), sources=_list(sources))
+                                batches=_ints(batches), sources=_list(sources), **({"roles": roles} if roles else {}))
     emit(out, as_json, lambda o: f"prior version {o['version']} "
          f"{'published' if o['published'] else 'already published (nothing new)'}: "
          f"{o['objects']} objects, {o['pairs']} pairs from {o['reports']} reports "
