@@ -303,7 +303,7 @@ class Scorer:
             values = {t: float(data["thresholds"][t]) for t in types}
             return values, {"threshold": None, "thresholds": values, "threshold_rule": "file",
                             "thresholds_file": {"path": str(Path(spec).resolve()), "sha256": sha256_file(Path(spec)),
-                                                **{k: data[k] for k in ("annotations", "mode") if k in data}}}
+                                                **{k: data[k] for k in ("annotations", "mode", "run", "cross_validated") if k in data}}}
         if isinstance(spec, Mapping):
             missing = [t for t in types if t not in spec]
             if missing:

@@ -6,7 +6,11 @@ For every annotated scene of the run and every mode:
   (the paper's protocol; a scene the humans found safe has no type, so it uses the highest type),
   and for *any* type the highest over all types; a scene is predicted risky at
   ``score >= threshold``. The same *before* propagation uses the highest ``risk_initial`` of
-  the scene's kept objects. ROC AUC sweeps the threshold.
+  the scene's kept objects. ROC AUC sweeps the threshold. Without a ``threshold`` the run's own
+  per-type thresholds decide (``run.json`` ``params.thresholds``): each type's score is then
+  ``estimator.decisions.calibrated`` (its threshold at 0.5), so types compare, and risky = ≥ 0.5.
+- ``fit_thresholds``: per-type thresholds fitted to the annotation (``evaluation.thresholds``),
+  judged by leave-one-scene-out cross-validation, written as a thresholds file.
 - type (scenes the humans found risky): the predicted type (a) by highest activation — the map
   with the highest peak, ties broken by its mean, then by type order
   (``estimator.decisions.highest_activation``, the scorer's rule) — and (b) by the paper's
@@ -31,7 +35,8 @@ import pandas as pd
 
 from evaluation import metrics
 from evaluation.annotations import NONE, agreement, aggregate, read_annotations
-from estimator.decisions import highest_activation, map_mean
+from estimator.decisions import calibrated, highest_activation, map_mean, write_thresholds
+from evaluation import thresholds as fitting
 from estimator.runs import heatmap_name
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
@@ -39,17 +44,29 @@ from warehouse.files import sha256_file
 STAGES = ("before", "after")
 
 
-def evaluate_run(run_dir, annotations_path, *, threshold: float = 0.5, iou_threshold: float = 0.5) -> dict:
-    """Metrics per mode of ``run_dir`` against ``annotations_path``; also written into the run folder."""
+def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, iou_threshold: float = 0.5,
+                 fit_thresholds: bool = False, thresholds_out=None) -> dict:
+    """Metrics per mode of ``run_dir`` against ``annotations_path``; also written into the run folder.
+
+    ``threshold``: one level for every type on the raw activations; None (default): the run's own
+    per-type thresholds. ``fit_thresholds``: also fit per-type thresholds to the annotation for the
+    primary mode (leave-one-scene-out cross-validated) and write them to ``thresholds_out``
+    (default ``<run>/thresholds.json``), for ``homerisk score --thresholds FILE``.
+    """
     run_dir = Path(run_dir)
-    if not 0.0 <= threshold <= 1.0 or not 0.0 < iou_threshold <= 1.0:
+    if (threshold is not None and not 0.0 <= threshold <= 1.0) or not 0.0 < iou_threshold <= 1.0:
         raise UserError(f"Thresholds must lie in [0, 1] (got threshold={threshold}, iou_threshold={iou_threshold}).")
     run = _read_run_json(run_dir)
     modes = list(run.get("modes") or ["primary"])
     types = _run_types(run, run_dir, modes[0])
+    run_thresholds = _run_thresholds(run, types)
+    by_type = {t: float(threshold) for t in types} if threshold is not None else run_thresholds
+    scale = (lambda t, v: v) if threshold is not None else (lambda t, v: calibrated(v, by_type[t]))  # noqa: E731
+    decision_level = float(threshold) if threshold is not None else 0.5
     annotations = read_annotations(annotations_path, types)
 
-    primary = RunMode(run_dir, modes[0], primary=True)
+    hide = (run.get("params") or {}).get("surfaces") == "context"   # surfaces never decide (docs/estimator.md)
+    primary = RunMode(run_dir, modes[0], primary=True, hide_surfaces=hide)
     run_scenes = set(primary.scenes["scene_id"].astype(str))
     annotated = list(dict.fromkeys(a.scene_id for a in annotations))
     present = [s for s in annotated if s in run_scenes]
@@ -63,19 +80,26 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float = 0.5, iou_thres
 
     per_mode, rows = {}, []
     for name in modes:
-        mode = primary if name == modes[0] else RunMode(run_dir, name, primary=False)
-        mode_rows = [_scene_row(mode, references[s], types, iou_threshold) for s in present]
+        mode = primary if name == modes[0] else RunMode(run_dir, name, primary=False, hide_surfaces=hide)
+        mode_rows = [_scene_row(mode, references[s], types, iou_threshold, scale) for s in present]
         for r in mode_rows:
             r["mode"] = name
-        per_mode[name] = _mode_metrics(mode_rows, types, threshold, iou_threshold)
+        per_mode[name] = _mode_metrics(mode_rows, types, decision_level, iou_threshold)
         rows.extend(mode_rows)
+    annotations_record = {"path": str(Path(annotations_path).resolve()), "sha256": sha256_file(Path(annotations_path))}
+    fitted = None
+    if fit_thresholds:
+        fitted = _fit(run, run_dir, primary, present, references, types, run_thresholds, annotations_record, thresholds_out)
 
     first = per_mode[modes[0]]["binary"]["annotated_type"]
     result = {
         "run": run.get("run", run_dir.name),
         "prior_version": run.get("prior_version"),
-        "annotations": {"path": str(Path(annotations_path).resolve()), "sha256": sha256_file(Path(annotations_path))},
-        "threshold": threshold,
+        "annotations": annotations_record,
+        "threshold": decision_level,
+        "thresholds": by_type,
+        "threshold_scale": "raw" if threshold is not None else "calibrated (each type's threshold at 0.5)",
+        "thresholds_fit": fitted or _fit_record_of_run(run, annotations_record),
         "iou_threshold": iou_threshold,
         "types": list(types),
         "modes": modes,
@@ -99,10 +123,48 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float = 0.5, iou_thres
     return result
 
 
+def _run_thresholds(run: dict, types) -> dict[str, float]:
+    """The run's per-type thresholds (``run.json`` params); a run from before them: its one threshold or 0.5."""
+    params = run.get("params") or {}
+    given = params.get("thresholds") or {}
+    single = params.get("threshold")
+    default = float(single) if isinstance(single, (int, float)) else 0.5
+    return {t: float(given.get(t, default)) for t in types}
+
+
+def _fit(run, run_dir: Path, primary: "RunMode", present, references, types, start, annotations_record, out) -> dict:
+    """Fit per-type thresholds on the primary mode's activations, write the thresholds file."""
+    scores = {t: [primary.max_risk(s, t, "after") for s in present] for t in types}
+    risk = [references[s].risk for s in present]
+    kinds = [references[s].type if references[s].risk else None for s in present]
+    fit = fitting.fit_cross_validated(scores, risk, kinds, types, start)
+    path = Path(out) if out is not None else run_dir / "thresholds.json"
+    facts = {"mode": primary.name, "run": run.get("run", run_dir.name), "prior_version": run.get("prior_version"),
+             "annotations": annotations_record, "scenes": len(present), "start": fit["start"], "rule": fit["rule"],
+             "cross_validated": fit["cross_validated"], "start_thresholds": fit["start_thresholds"]}
+    try:
+        write_thresholds(path, fit["thresholds"], **facts)
+    except OSError as err:
+        raise UserError(f"Cannot write the thresholds file {path} ({err.strerror}).") from None
+    return {"path": str(path.resolve()), "thresholds": fit["thresholds"], "in_sample": False, **facts}
+
+
+def _fit_record_of_run(run: dict, annotations_record: dict) -> dict | None:
+    """When the run was scored with a thresholds file: where it came from, its cross-validated
+    accuracy, and whether it was fitted on these very annotations (then this evaluation's own
+    accuracy is in-sample and must not be reported as the method's)."""
+    record = (run.get("params") or {}).get("thresholds_file")
+    if not record:
+        return None
+    fitted_on = (record.get("annotations") or {}).get("sha256")
+    return {"path": record.get("path"), "thresholds": (run.get("params") or {}).get("thresholds"),
+            "cross_validated": record.get("cross_validated"), "in_sample": fitted_on == annotations_record["sha256"]}
+
+
 class RunMode:
     """One propagation mode of a run folder (layout in docs/architecture.md)."""
 
-    def __init__(self, run_dir: Path, name: str, primary: bool):
+    def __init__(self, run_dir: Path, name: str, primary: bool, hide_surfaces: bool = False):
         self.name = name
         self.root = run_dir if primary else run_dir / "modes" / name
         if not self.root.is_dir():
@@ -116,6 +178,8 @@ class RunMode:
         self.objects["scene_id"] = self.objects["scene_id"].astype(str)
         self._max = self.scenes.set_index(["scene_id", "accident_type"])["max_risk"].to_dict()
         kept = self.objects[~self.objects["excluded"].astype(bool)]
+        if hide_surfaces and "role" in kept:
+            kept = kept[kept["role"] != "surface"]
         self._initial_max = kept.groupby(["scene_id", "accident_type"])["risk_initial"].max().to_dict()
 
     def max_risk(self, scene_id: str, kind: str, stage: str) -> float:
@@ -143,14 +207,14 @@ class RunMode:
         return tuple(shape[:2])
 
 
-def _scene_row(mode: RunMode, ref, types, iou_threshold: float) -> dict:
+def _scene_row(mode: RunMode, ref, types, iou_threshold: float, scale) -> dict:
     row = {"scene_id": ref.scene_id, "annotators": ref.annotators, "risk_votes": ref.risk_votes,
            "human_risk": ref.risk, "human_type": ref.type,
            "human_map_mass": float(ref.heatmap.mean()) if ref.heatmap is not None else None}
     human_c = metrics.centroid(ref.heatmap) if ref.heatmap is not None else None
     row["human_cx"], row["human_cy"] = human_c if human_c else (None, None)
     for stage in STAGES:
-        scores = {t: mode.max_risk(ref.scene_id, t, stage) for t in types}
+        scores = {t: scale(t, mode.max_risk(ref.scene_id, t, stage)) for t in types}
         row[f"score_any_{stage}"] = max(scores.values())
         row[f"score_annotated_{stage}"] = scores[ref.type] if ref.type in scores else row[f"score_any_{stage}"]
         maps = mode.maps(ref.scene_id, stage)

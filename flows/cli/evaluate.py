@@ -1,4 +1,4 @@
-"""``homerisk evaluate --run RUN --annotations FILE``: a run's metrics against human annotation."""
+"""``homerisk evaluate --run RUN --annotations FILE [--fit-thresholds]``: a run's metrics against human annotation."""
 from __future__ import annotations
 
 import click
@@ -27,6 +27,16 @@ def render(out: dict) -> str:
                      f"after {_fmt(c['after']['accuracy'])}; centroid distance after "
                      f"{_fmt(m['centroid_distance']['after']['euclidean_px']['mean'])} px; "
                      f"IoU@{m['iou']['threshold']} after {_fmt(m['iou']['after']['mean'])}")
+    fit = out.get("thresholds_fit")
+    if fit and fit.get("cross_validated"):
+        cv = fit["cross_validated"]
+        shown = ", ".join(f"{t} {v:.3f}" for t, v in (fit.get("thresholds") or {}).items())
+        lines.append(f"  fitted thresholds ({shown}): cross-validated ({cv['method']}, {cv['folds']} folds) "
+                     f"binary accuracy {_fmt(cv['accuracy'])}" + (f"; written: {fit['path']}" if fit.get("in_sample") is False
+                                                                  and "start" in fit else ""))
+        if fit.get("in_sample"):
+            lines.append("  (this run was scored with thresholds fitted on these annotations: its accuracy above is "
+                         "in-sample; the cross-validated figure is the one to quote)")
     lines.append(f"written: {out['evaluation_json']}")
     return "\n".join(lines)
 
@@ -34,16 +44,26 @@ def render(out: dict) -> str:
 @click.command()
 @click.option("--run", "run", required=True, help="Run id under $HOME/scores, `latest`, or a run folder.")
 @click.option("--annotations", type=click.Path(dir_okay=False), required=True, help="Human annotation, JSON lines (DESIGN §7).")
-@click.option("--threshold", type=float, default=0.5, show_default=True, help="Scene decision threshold.")
+@click.option("--threshold", type=float, default=None,
+              help="One scene decision threshold for every type (default: the run's per-type thresholds).")
 @click.option("--iou-threshold", type=float, default=0.5, show_default=True, help="Binarise both maps at this level for IoU.")
+@click.option("--fit-thresholds", is_flag=True, default=False,
+              help="Fit per-type thresholds to the annotations (leave-one-scene-out cross-validated) and write them.")
+@click.option("--thresholds-out", type=click.Path(dir_okay=False), default=None,
+              help="Where --fit-thresholds writes its file (default: <run>/thresholds.json).")
 @command_options()
-def evaluate(run, annotations, threshold, iou_threshold, home, as_json):
+def evaluate(run, annotations, threshold, iou_threshold, fit_thresholds, thresholds_out, home, as_json):
     """Metrics of a score run against human annotation, per propagation mode."""
     from evaluation.evaluate import evaluate_run
     from estimator.run_folders import resolve_run
 
     run_dir = resolve_run(home.scores, run)
-    out = evaluate_run(run_dir, annotations, threshold=threshold, iou_threshold=iou_threshold)
+    from warehouse.errors import UserError
+
+    if thresholds_out and not fit_thresholds:
+        raise UserError("--thresholds-out needs --fit-thresholds.")
+    out = evaluate_run(run_dir, annotations, threshold=threshold, iou_threshold=iou_threshold,
+                       fit_thresholds=fit_thresholds, thresholds_out=thresholds_out)
     out["evaluation_json"] = str(run_dir / "evaluation.json")
     out["evaluation_scenes"] = str(run_dir / "evaluation_scenes.parquet")
     emit(out, as_json, render)

@@ -1,6 +1,8 @@
 """``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T]``: score scenes into a run."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from flows.cli.common import command_options, emit, progress
@@ -20,8 +22,10 @@ def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
 
 def _human(out: dict) -> str:
     risky = ", ".join(f"{t} {n}" for t, n in out["risky_scenes"].items())
+    levels = ", ".join(f"{t} {v:.3g}" for t, v in out["thresholds"].items())
     return (f"run {out['run']}: {out['scenes']} scenes, {out['objects']} objects, prior {out['prior_version']}, "
-            f"modes {', '.join(out['modes'])}\n  risky scenes ({out['modes'][0]}, threshold {out['threshold']}): "
+            f"modes {', '.join(out['modes'])}, surfaces {out['surfaces']}\n  risky scenes ({out['modes'][0]}, "
+            f"thresholds {levels} [{out['threshold_rule']}]): "
             f"{risky or 'none'}\n  written: {out['path']}")
 
 
@@ -31,8 +35,15 @@ def _human(out: dict) -> str:
 @click.option("--frames", default=None, help="1-based NYU frame numbers, e.g. 1-20 or 1,5,9 (default: all).")
 @click.option("--mode", "mode", multiple=True, metavar="MODE[,MODE]",
               help="Propagation modes, the first is the primary one (default: damped,paper).")
-@click.option("--threshold", type=float, default=0.5, show_default=True,
-              help="A scene is risky for a type when its heatmap exceeds this.")
+@click.option("--threshold", type=float, default=None,
+              help="One threshold for every type (default: per type from the prior version, docs/estimator.md).")
+@click.option("--thresholds", "thresholds_file", type=click.Path(dir_okay=False), default=None,
+              help="Per-type thresholds file (written by 'homerisk evaluate --fit-thresholds').")
+@click.option("--surfaces", type=click.Choice(["context", "paint"]), default="context", show_default=True,
+              help="context: floors, walls, … raise their neighbours but are not painted and never decide; "
+                   "paint: treat them as objects.")
+@click.option("--classes", type=click.Path(dir_okay=False), default=None,
+              help="Class names of 894-class label PNGs in frame folders (line k = id k, e.g. nyu894_names.txt).")
 @click.option("--depth", type=click.Choice(["filled", "raw"]), default=None,
               help="Depth to take centroids from (NYU file and frame folders).")
 @click.option("--runner", default=None, metavar="threads|processes|dask[=ADDRESS]",
@@ -40,9 +51,9 @@ def _human(out: dict) -> str:
 @click.option("--workers", type=int, default=None, help="Workers for --runner.")
 @click.option("--chunk-size", type=int, default=None, help="Scenes per task with --runner (default 64).")
 @command_options()
-def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_size, home, as_json):
+def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, classes, depth, runner, workers,
+          chunk_size, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
-    from pathlib import Path
 
     from estimator.runs import read_run
     from estimator.sources import parse_frames
@@ -50,21 +61,28 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_
 
     modes = parse_modes(mode)
     wanted = parse_frames(frames)
-    if not 0.0 <= threshold <= 1.0:
+    if threshold is not None and not 0.0 <= threshold <= 1.0:
         raise UserError(f"--threshold {threshold} is outside [0, 1].")
+    if threshold is not None and thresholds_file:
+        raise UserError("Give --threshold or --thresholds, not both.")
+    level = threshold if threshold is not None else (str(Path(thresholds_file).resolve()) if thresholds_file else "prior")
     store = PriorStore(home.priors)
     version = store.resolve(prior)
-    params = {"frames": frames, "depth": depth}
+    params = {"frames": frames, "depth": depth, "classes": str(Path(classes).resolve()) if classes else None}
+    source_options = {k: v for k, v in (("depth", depth), ("classes", params["classes"])) if v}
     from flows import commands
 
     with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
-        run_dir = commands.score(home, source, version, frames, options={"modes": list(modes), "threshold": threshold},
-                                 source_options={"depth": depth} if depth else None, batch={}, params=params,
+        run_dir = commands.score(home, source, version, frames,
+                                 options={"modes": list(modes), "threshold": level, "surfaces": surfaces},
+                                 source_options=source_options or None, batch={}, params=params,
                                  runner=runner, workers=workers, chunk_size=chunk_size,
                                  run_source=str(Path(source).resolve()), progress=advance)  # a Prefect flow run
     run = read_run(run_dir)
     risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
            "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,
+           "thresholds": run.meta["params"].get("thresholds", {}), "threshold_rule": run.meta["params"].get("threshold_rule"),
+           "surfaces": run.meta["params"].get("surfaces", surfaces),
            "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}}
     emit(out, as_json, _human)
