@@ -63,3 +63,59 @@ def test_score_refuses_bad_input_with_one_sentence(scored_home):
         res = runner.invoke(cli, ["score", str(source), "--home", str(home), *args])
         assert res.exit_code == 1 and message in res.stderr and "Traceback" not in res.output
     assert not any((home / "scores").glob("*/run.json"))
+
+
+def _frame_894(folder, names_path):
+    """A frame folder whose labels.png holds NYU-894 ids (stove = 5, towel = 135, floor = 11 as in
+    nyu894_names.txt; a generated names file with those lines)."""
+    import cv2
+    import numpy as np
+
+    names = [f"class{k}" for k in range(1, 895)]
+    names[4], names[134], names[10] = "stove", "towel", "floor"
+    names_path.write_text("\n".join(names) + "\n", encoding="utf-8")
+    folder.mkdir(parents=True)
+    labels = np.zeros((48, 64), np.uint16)
+    labels[30:48, :] = 11
+    labels[5:20, 5:20] = 5
+    labels[5:20, 22:30] = 135
+    labels[0:4, 40:60] = 894          # an id above 255: 16-bit labels survive
+    cv2.imwrite(str(folder / "labels.png"), labels)
+    cv2.imwrite(str(folder / "depth_u16_mm.png"), np.full((48, 64), 2000, np.uint16))
+    cv2.imwrite(str(folder / "rgb.png"), np.full((48, 64, 3), 120, np.uint8))
+    return folder
+
+
+def test_score_classes_for_894_class_frames_surfaces_and_thresholds(home, tmp_path):
+    from estimator.decisions import write_thresholds
+    from estimator.runs import read_run
+    from priors.store import PriorStore
+
+    publish_kitchen(home / "priors")
+    names = tmp_path / "names894.txt"
+    frame = _frame_894(tmp_path / "frames" / "0007", names)
+    runner = CliRunner()
+    refused = runner.invoke(cli, ["score", str(frame), "--home", str(home)])
+    assert refused.exit_code == 1 and "pass --classes" in refused.stderr
+    res = runner.invoke(cli, ["score", str(frame), "--classes", str(names), "--home", str(home), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    run = read_run(home / "scores" / out["run"])
+    labels = set(run.objects["label"])
+    assert {"stove", "towel", "floor", "class894"} <= labels
+    assert run.meta["params"]["classes"] == str(names.resolve()) and out["surfaces"] == "context"
+    assert out["threshold_rule"].startswith("prior quantile") and set(out["thresholds"]) == {"cut", "fire", "fall"}
+    roles = dict(zip(run.objects["label"], run.objects["role"]))
+    assert roles["floor"] == "surface" and roles["stove"] == "object"   # a version without roles: the shipped ones
+    thresholds = tmp_path / "t.json"
+    write_thresholds(thresholds, {"cut": 0.9, "fire": 0.1, "fall": 0.9})
+    res = runner.invoke(cli, ["score", str(frame), "--classes", str(names), "--thresholds", str(thresholds),
+                              "--surfaces", "paint", "--home", str(home), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["thresholds"] == {"cut": 0.9, "fire": 0.1, "fall": 0.9} and out["surfaces"] == "paint"
+    assert out["risky_scenes"]["fire"] == 1 and out["risky_scenes"]["cut"] == 0
+    both = runner.invoke(cli, ["score", str(frame), "--classes", str(names), "--thresholds", str(thresholds),
+                               "--threshold", "0.5", "--home", str(home)])
+    assert both.exit_code == 1 and "not both" in both.stderr
+    assert PriorStore(home / "priors").load("latest").surfaces   # a version without roles: the shipped surfaces
