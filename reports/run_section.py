@@ -74,11 +74,13 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[
 
 
 def _names(objects: pd.DataFrame) -> dict:
-    """object id → label, with ``#id`` added where a label occurs more than once in the scene."""
+    """object id → label, with ``#id`` added where a label occurs more than once in the scene and
+    ``(surface)`` for surfaces (priors.roles), so tables and explanation edges show the roles."""
     first = objects.drop_duplicates("object_id")
     repeated = first["label"].value_counts()
-    return {oid: (f"{label} #{oid}" if repeated[label] > 1 else label)
-            for oid, label in zip(first["object_id"], first["label"])}
+    roles = first["role"] if "role" in first else [None] * len(first)
+    return {oid: (f"{label} #{oid}" if repeated[label] > 1 else label) + (" (surface)" if role == "surface" else "")
+            for oid, label, role in zip(first["object_id"], first["label"], roles)}
 
 
 def _object_tables(objects: pd.DataFrame, edges: pd.DataFrame, types, others: dict[str, dict]) -> dict[str, list[dict]]:
@@ -180,11 +182,22 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
         "primary": primary, "source": run.get("source"), "params": run.get("params") or {},
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
+        "decision": _decision_content(run.get("params") or {}),
     }
     if evaluation:
         content["evaluation"], more = _evaluation_content(evaluation)
         pictures.extend(more)
     return content, pictures
+
+
+def _decision_content(params: dict) -> dict:
+    """How the run decided: surfaces' treatment and the per-type thresholds with their rule."""
+    thresholds = params.get("thresholds") or ({} if params.get("threshold") is None else
+                                              {t: params["threshold"] for t in params.get("types") or []})
+    return {"surfaces": params.get("surfaces", "paint (run from before roles)"),
+            "surface_classes": ", ".join(params.get("surface_classes") or []),
+            "thresholds": ", ".join(f"{t} {float(v):.3f}" for t, v in thresholds.items()),
+            "rule": params.get("threshold_rule") or "uniform"}
 
 
 def _read_evaluation(run_dir: Path) -> dict | None:
@@ -208,8 +221,25 @@ def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: P
     return {k: v for k, v in aggregate(annotations, types, shapes).items() if v.heatmap is not None}
 
 
+# the figures that depend on the decision threshold: hidden when the run's thresholds were fitted on
+# the very annotations it is evaluated against (in-sample); the cross-validated accuracy is shown instead
+THRESHOLD_DEPENDENT = ("accuracy", "precision", "recall", "f1", "accuracy_any", "accuracy_before")
+
+
+def _fit_content(ev: dict) -> dict | None:
+    fit = ev.get("thresholds_fit")
+    if not fit or not fit.get("cross_validated"):
+        return None
+    cv = fit["cross_validated"]
+    return {"thresholds": ", ".join(f"{t} {float(v):.3f}" for t, v in (fit.get("thresholds") or {}).items()),
+            "accuracy": cv.get("accuracy"), "method": cv.get("method"), "folds": cv.get("folds"),
+            "in_sample": bool(fit.get("in_sample"))}
+
+
 def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     rows, pictures, curves, panels_by_mode = [], [], {}, {}
+    fit = _fit_content(ev)
+    in_sample = bool(fit and fit["in_sample"])
     primary = ev.get("primary_mode") or (ev.get("modes") or [None])[0]
     order = [primary, *(k for k in ev["per_mode"] if k != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
     for mode in order:
@@ -228,7 +258,9 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
             "distance_sq_after": m["centroid_distance"]["after"]["squared_px"]["mean"],
             "iou_before": m["iou"]["before"]["mean"], "iou_after": m["iou"]["after"]["mean"],
         })
-        panels = [("risky? (annotated type)", b["confusion"]["labels"], b["confusion"]["matrix"])]
+        if in_sample:
+            rows[-1].update({key: None for key in THRESHOLD_DEPENDENT})
+        panels = [] if in_sample else [("risky? (annotated type)", b["confusion"]["labels"], b["confusion"]["matrix"])]
         for rule in ("centroid", "activation"):
             for stage in ("before", "after"):
                 c = t[rule][stage]
@@ -241,6 +273,7 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     if curves:
         pictures.append(Picture("roc", charts.roc_chart(curves), "ROC curves of the scene decision"))
     content = {"rows": rows, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
+               "threshold_scale": ev.get("threshold_scale", "raw"), "fit": fit,
                "scenes": ev["scenes"], "agreement": ev["agreement"], "missing": len(ev.get("missing_scenes") or []),
                "reference": ev.get("reference"),
                "confusion_pictures": ["confusion"],

@@ -87,3 +87,30 @@ def test_long_runs_show_twelve_scenes_and_name_a_foreign_prior(tmp_path):
     assert "14 (12 shown)" in html and "Scene k11" in html and "Scene k12" not in html
     assert "not this report&#39;s version" in html or "not this report's version" in html
     assert "shown without the RGB" in html                     # the fake run's source cannot be reloaded
+
+
+def test_report_shows_roles_and_cross_validated_accuracy_never_in_sample(tmp_path):
+    import json
+
+    import pandas as pd
+
+    priors = tmp_path / "priors"
+    version = publish_fake_prior(priors, FAKE_REPORTS)
+    run_dir, annotations = standard_case(tmp_path)
+    objects = pd.read_parquet(run_dir / "objects.parquet")
+    objects["role"] = ["surface" if label == "towel" else "object" for label in objects["label"]]
+    objects.to_parquet(run_dir / "objects.parquet", index=False)
+    fitted = evaluate_run(run_dir, annotations, fit_thresholds=True)["thresholds_fit"]
+    meta = json.loads((run_dir / "run.json").read_text())       # score the run "with" the fitted file
+    meta["params"].update(thresholds=fitted["thresholds"], threshold=None, threshold_rule="file", surfaces="context",
+                          thresholds_file={"path": fitted["path"], "annotations": fitted["annotations"],
+                                           "cross_validated": fitted["cross_validated"]})
+    (run_dir / "run.json").write_text(json.dumps(meta))
+    ev = evaluate_run(run_dir, annotations)
+    assert ev["thresholds_fit"]["in_sample"]
+    md = write_report(priors, version, tmp_path / "reports", run_dir=run_dir).with_name("index.md").read_text()
+    cv = fitted["cross_validated"]["accuracy"]
+    assert f"cross-validated binary accuracy {cv:.3f}" in md and "in-sample and left out" in md
+    row = next(line for line in md.splitlines() if line.startswith("| paper |"))
+    assert row.split("|")[2].strip() == "–"                     # the in-sample accuracy is not printed
+    assert "towel (surface)" in md and "surfaces: context" in md and "(file)" in md
