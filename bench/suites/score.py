@@ -53,7 +53,8 @@ def prepare(size) -> Workload:
     frames = scenes.frames(size.frames, labels=project_prior.scene_labels(prior),
                            n_objects=size.objects_per_frame)
     mine = copy.deepcopy(frames)      # each side its own objects: the project's side fills centroids in
-    scorer = Scorer(prior, modes=(MODE,), maps=MAPS)
+    # the reference is the paper as written, which knows no roles: surfaces are painted like any object
+    scorer = Scorer(prior, modes=(MODE,), maps=MAPS, surfaces="paint")
     sides = {
         REFERENCE: lambda: [reference.score(f, ref_prior, maps=MAPS) for f in frames],
         PROJECT: lambda: [project_score(scorer, f) for f in mine],
