@@ -172,7 +172,8 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
         scenes.append({
             "id": sid, "picture": name, "objects": _object_tables(o, e, types, others), "edges": _edge_table(o, e),
             "excluded": sorted(dropped),
-            "decisions": [{"mode": m, "cells": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky)}
+            "decisions": [{"mode": m, "cells": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky),
+                                                 "threshold": getattr(r, "threshold", None)}
                                                 for r in d.itertuples(index=False)]} for m, d in decisions.items()],
             "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
                       if ref else None),
