@@ -69,6 +69,7 @@ def test_verify_fails_on_a_changed_byte(data_home):
 @pytest.mark.parametrize("args, message", [
     (["show", "nope"], "No prior version 'nope'"),
     (["build", "--vocabulary", "/absent.csv"], "Vocabulary file /absent.csv does not exist"),
+    (["build", "--roles", "/absent-roles.csv"], "Roles file /absent-roles.csv does not exist"),
     (["build", "--batches", "x"], "--batches takes comma-separated batch ids"),
     (["show", "latest"], "No prior version in"),
     (["build", "--types", "cut,,fire"], "--types 'cut,,fire' has an empty type name"),
