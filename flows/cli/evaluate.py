@@ -17,10 +17,12 @@ def render(out: dict) -> str:
              f"Fleiss' kappa risk {_fmt(agree['fleiss_kappa_risk'])}, type {_fmt(agree['fleiss_kappa_type'])}"]
     if out["missing_scenes"]:
         lines.append(f"  {len(out['missing_scenes'])} annotated scenes are not in the run and were left out")
+    levels = (f"threshold {out['threshold']}" if out.get("threshold_scale", "raw") == "raw" else
+              "thresholds " + ", ".join(f"{t} {v:.3f}" for t, v in out["thresholds"].items()))
     for mode, m in out["per_mode"].items():
         b = m["binary"]["annotated_type"]
         c = m["type"]["centroid"]
-        lines.append(f"  [{mode}] binary accuracy {_fmt(b['accuracy'])} (threshold {b['threshold']}), "
+        lines.append(f"  [{mode}] binary accuracy {_fmt(b['accuracy'])} ({levels}), "
                      f"precision {_fmt(b['precision'])}, recall {_fmt(b['recall'])}, F1 {_fmt(b['f1'])}, "
                      f"ROC AUC {_fmt(b['roc_auc'])}")
         lines.append(f"  [{mode}] type accuracy (closest centroid) before {_fmt(c['before']['accuracy'])} → "
