@@ -118,3 +118,16 @@ def test_calibrated_puts_each_threshold_at_one_half():
     assert calibrated(0.2, 0.2) == 0.5 and calibrated(0.0, 0.7) == 0.0 and calibrated(1.0, 0.7) == 1.0
     assert calibrated(0.35, 0.7) == pytest.approx(0.25) and calibrated(0.85, 0.7) == pytest.approx(0.75)
     assert calibrated(0.3, 0.5) == pytest.approx(0.3)          # threshold 0.5: the identity
+
+
+def test_surface_findings_measure_map_mass_on_surfaces_and_the_hottest_objects():
+    from estimator.surface_findings import scene_figures
+
+    scene = room(("floor", "wall", "chair", "knife"))
+    before = scene_figures(scene, Scorer(ROOM, surfaces="paint", threshold=0.5).score(scene))
+    after = scene_figures(scene, Scorer(ROOM).score(scene))
+    fall_before, fall_after = before["damped"]["fall"], after["damped"]["fall"]
+    assert fall_before["surface_share"] > 0.5 and fall_after["surface_share"] < 0.1
+    assert fall_before["top"][0] == {"label": "floor", "role": "surface", "value": pytest.approx(0.89, abs=5e-3)}
+    assert fall_after["top"][0]["label"] == "chair" and fall_after["top"][0]["role"] == "object"
+    assert fall_before["risky"] and fall_before["threshold"] == 0.5
