@@ -101,12 +101,14 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     if annotations:
         from evaluation.evaluate import evaluate_run
 
-        ev = evaluate_run(run_dir, annotations)
+        ev = evaluate_run(run_dir, annotations, fit_thresholds=True)   # per-type thresholds, cross-validated
         # primary mode (run.json modes[0]) first, whatever order the scorer was given
         out["evaluation"] = {"primary_mode": modes[0], "binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
                              "per_mode": {m: ev["per_mode"][m]["binary"]["annotated_type"]["accuracy"]
                                           for m in modes if m in ev["per_mode"]},
-                             "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"]}
+                             "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"],
+                             "fitted_thresholds": ev["thresholds_fit"]["thresholds"],
+                             "cross_validated_accuracy": ev["thresholds_fit"]["cross_validated"]["accuracy"]}
 
     stage("report")
     from reports.build import write_report

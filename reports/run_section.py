@@ -237,6 +237,14 @@ def _fit_content(ev: dict) -> dict | None:
             "in_sample": bool(fit.get("in_sample"))}
 
 
+def _threshold_text(ev: dict) -> str:
+    """``0.5`` for one raw threshold; the per-type ones otherwise (scores calibrated to put each at 0.5)."""
+    if ev.get("threshold_scale", "raw") == "raw" or not ev.get("thresholds"):
+        return f"{ev['threshold']}"
+    levels = ", ".join(f"{t} {float(v):.3f}" for t, v in ev["thresholds"].items())
+    return f"per type ({levels}; each type's score calibrated so that its threshold is 0.5)"
+
+
 def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     rows, pictures, curves, panels_by_mode = [], [], {}, {}
     fit = _fit_content(ev)
@@ -274,7 +282,7 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     if curves:
         pictures.append(Picture("roc", charts.roc_chart(curves), "ROC curves of the scene decision"))
     content = {"rows": rows, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
-               "threshold_scale": ev.get("threshold_scale", "raw"), "fit": fit,
+               "threshold_text": _threshold_text(ev), "fit": fit,
                "scenes": ev["scenes"], "agreement": ev["agreement"], "missing": len(ev.get("missing_scenes") or []),
                "reference": ev.get("reference"),
                "confusion_pictures": ["confusion"],

@@ -29,6 +29,10 @@ def render(out: dict) -> str:
         accuracy = lambda m: f"{ev['per_mode'][m]:.2f}" if ev["per_mode"][m] is not None else "n/a"
         lines.append("binary accuracy against the annotations: "
                      + ", ".join(f"{m} {accuracy(m)}" + (" (primary)" if m == primary else "") for m in order))
+        if ev.get("cross_validated_accuracy") is not None:
+            fitted = ", ".join(f"{t} {v:.2f}" for t, v in ev["fitted_thresholds"].items())
+            lines.append(f"per-type thresholds fitted to them ({fitted}): leave-one-scene-out cross-validated "
+                         f"accuracy {ev['cross_validated_accuracy']:.2f}")
     q = out.get("prior_quality")
     if q and q.get("log_loss") is not None:
         lines.append(f"prior quality (5-fold cross-validation, {q['cases']} held-out cases): log-loss {q['log_loss']:.3f} "
