@@ -116,3 +116,12 @@ def read_thresholds(path, types: Sequence[str]) -> dict:
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0.0 <= float(v) <= 1.0:
             raise UserError(f"Thresholds file {path}: the threshold of {name} must be a number in [0, 1], not {v!r}.")
     return data
+
+
+def run_thresholds(params: dict, types: Sequence[str]) -> dict[str, float]:
+    """A run's per-type decision thresholds from its ``run.json`` ``params``; a run from before them:
+    its one ``threshold`` for every type, else 0.5."""
+    given = (params or {}).get("thresholds") or {}
+    single = (params or {}).get("threshold")
+    default = float(single) if isinstance(single, (int, float)) and not isinstance(single, bool) else FALLBACK_THRESHOLD
+    return {t: float(given.get(t, default)) for t in types}

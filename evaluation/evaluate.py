@@ -36,6 +36,7 @@ import pandas as pd
 from evaluation import metrics
 from evaluation.annotations import NONE, agreement, aggregate, read_annotations
 from estimator.decisions import calibrated, highest_activation, map_mean, write_thresholds
+from estimator.decisions import run_thresholds as decided_by
 from evaluation import thresholds as fitting
 from estimator.runs import heatmap_name
 from warehouse.errors import UserError
@@ -59,7 +60,7 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, i
     run = _read_run_json(run_dir)
     modes = list(run.get("modes") or ["primary"])
     types = _run_types(run, run_dir, modes[0])
-    run_thresholds = _run_thresholds(run, types)
+    run_thresholds = decided_by(run.get("params") or {}, types)
     by_type = {t: float(threshold) for t in types} if threshold is not None else run_thresholds
     scale = (lambda t, v: v) if threshold is not None else (lambda t, v: calibrated(v, by_type[t]))  # noqa: E731
     decision_level = float(threshold) if threshold is not None else 0.5
@@ -121,15 +122,6 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, i
     }
     _write_outputs(run_dir, result, pd.DataFrame(rows, columns=SCENE_COLUMNS))
     return result
-
-
-def _run_thresholds(run: dict, types) -> dict[str, float]:
-    """The run's per-type thresholds (``run.json`` params); a run from before them: its one threshold or 0.5."""
-    params = run.get("params") or {}
-    given = params.get("thresholds") or {}
-    single = params.get("threshold")
-    default = float(single) if isinstance(single, (int, float)) else 0.5
-    return {t: float(given.get(t, default)) for t in types}
 
 
 def _fit(run, run_dir: Path, primary: "RunMode", present, references, types, start, annotations_record, out) -> dict:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from estimator.decisions import run_thresholds
 from estimator.run_folders import run_source
 from estimator.runs import read_run
 from estimator.scene import Scene
@@ -77,7 +78,8 @@ def export_run(run_dir, out_dir=None, *, scenes=None, mode: str | None = None, t
     meta, params = run.meta, run.meta.get("params") or {}
     available = list(meta.get("types") or params.get("types") or dict.fromkeys(run.scenes["accident_type"]))
     chosen = parse_types(types, available)
-    threshold = float(params.get("threshold", 0.5)) if keepout_threshold is None else float(keepout_threshold)
+    # default: the run's own decision thresholds, per type
+    threshold = run_thresholds(params, chosen) if keepout_threshold is None else float(keepout_threshold)
     _check(resolution, max_height, threshold)
     ids = [str(s) for s in (meta.get("scene_ids") or dict.fromkeys(run.scenes["scene_id"]))]
     wanted = list(dict.fromkeys([scenes] if isinstance(scenes, str) else scenes)) if scenes else ids

@@ -70,7 +70,7 @@ def keepout_image(costmap: Costmap, kind: str) -> np.ndarray:
     out = np.full(grid.shape, UNKNOWN, np.uint8)
     seen = costmap.seen
     out[seen] = FREE
-    out[seen & (np.nan_to_num(grid, nan=-1.0) >= costmap.keepout_threshold)] = OCCUPIED
+    out[seen & (np.nan_to_num(grid, nan=-1.0) >= costmap.keepout_level(kind))] = OCCUPIED
     return out
 
 
@@ -119,7 +119,8 @@ def write_scene(costmap: Costmap, folder: Path) -> list[dict]:
         cell_to_camera=costmap.cell_to_camera, plane_normal=np.array(costmap.plane.normal),
         plane_offset=np.float64(costmap.plane.offset), plane_source=np.array(costmap.plane.source),
         plane_residual_m=np.float64(np.nan if costmap.plane.residual_m is None else costmap.plane.residual_m),
-        keepout_threshold=np.float64(costmap.keepout_threshold))
+        keepout_threshold=np.array([costmap.keepout_level(t) for t in costmap.types], np.float64)
+        if isinstance(costmap.keepout_threshold, dict) else np.float64(costmap.keepout_threshold))
     record(npz, "grids")
     picture = folder / "preview.png"
     _png(picture, preview(costmap))

@@ -42,9 +42,14 @@ class Costmap:
     plane: FloorPlane
     axes: np.ndarray                   # 3×3, columns = map x, y, z axes in camera coordinates
     max_height: float
-    keepout_threshold: float
+    keepout_threshold: float | dict[str, float]   # one level, or one per type (the scorer's per-type thresholds)
     mode: str | None = None
     meta: dict = field(default_factory=dict)
+
+    def keepout_level(self, kind: str) -> float:
+        """The keep-out threshold of one accident type."""
+        t = self.keepout_threshold
+        return float(t[kind]) if isinstance(t, dict) else float(t)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -100,7 +105,7 @@ class Costmap:
                 "area_seen_m2": float(seen.sum() * self.resolution ** 2), "max_height": self.max_height,
                 "keepout_threshold": self.keepout_threshold, "plane": self.plane.as_dict(),
                 "max_risk": {t: (float(np.nanmax(g)) if seen.any() else None) for t, g in self.risk.items()},
-                "keepout_cells": {t: int(np.count_nonzero(g >= self.keepout_threshold)) for t, g in self.risk.items()}}
+                "keepout_cells": {t: int(np.count_nonzero(g >= self.keepout_level(t))) for t, g in self.risk.items()}}
 
 
 def map_axes(plane: FloorPlane) -> np.ndarray:
@@ -111,13 +116,14 @@ def map_axes(plane: FloorPlane) -> np.ndarray:
     return np.column_stack([ex, np.cross(n, ex), n])
 
 
-def _check(resolution: float, max_height: float, keepout_threshold: float) -> None:
+def _check(resolution: float, max_height: float, keepout_threshold) -> None:
     if not np.isfinite(resolution) or resolution <= 0:
         raise UserError(f"--resolution {resolution:g} must be a positive number of metres per cell.")
     if not np.isfinite(max_height) or max_height <= 0:
         raise UserError(f"--max-height {max_height:g} must be a positive number of metres.")
-    if not 0.0 <= keepout_threshold <= 1.0:
-        raise UserError(f"--keepout-threshold {keepout_threshold:g} is outside [0, 1].")
+    for level in (keepout_threshold.values() if isinstance(keepout_threshold, dict) else [keepout_threshold]):
+        if not 0.0 <= level <= 1.0:
+            raise UserError(f"--keepout-threshold {level:g} is outside [0, 1].")
 
 
 def _floor_mask(scene: Scene, classes) -> np.ndarray | None:
@@ -201,7 +207,7 @@ def _factor(axis: np.ndarray, fu: np.ndarray, fv: np.ndarray) -> np.ndarray:
 
 def scene_costmap(scene: Scene, maps: dict[str, np.ndarray], *, types=None, mode: str | None = None,
                   resolution: float = DEFAULT_RESOLUTION, max_height: float = DEFAULT_MAX_HEIGHT,
-                  keepout_threshold: float = 0.5, plane: FloorPlane | None = None, floor_classes=None,
+                  keepout_threshold: float | dict[str, float] = 0.5, plane: FloorPlane | None = None, floor_classes=None,
                   camera_height: float | None = None, camera_pitch: float | None = None) -> Costmap:
     """Top-down grids of ``maps`` (type → H×W risk in [0, 1], the scene's heatmaps) on the floor.
 
@@ -254,7 +260,19 @@ def scene_costmap(scene: Scene, maps: dict[str, np.ndarray], *, types=None, mode
     x0, y0 = round(float(c0) * resolution, 9), round(float(r0) * resolution, 9)
     return Costmap(scene.scene_id, types, float(resolution), (x0, y0), grids,
                    counts.astype(np.int32), plane, axes, float(max_height),
-                   float(keepout_threshold), mode, {"points_in_band": int(band.size)})
+                   _levels(keepout_threshold, types), mode, {"points_in_band": int(band.size)})
+
+
+def _levels(keepout_threshold, types) -> float | dict[str, float]:
+    """A float, or a dict with one float per type (a per-type dict must name every type; one level
+    for every type is kept as that number)."""
+    if not isinstance(keepout_threshold, dict):
+        return float(keepout_threshold)
+    missing = [t for t in types if t not in keepout_threshold]
+    if missing:
+        raise UserError(f"No keep-out threshold for {', '.join(missing)}.")
+    levels = {t: float(keepout_threshold[t]) for t in types}
+    return next(iter(levels.values())) if len(set(levels.values())) == 1 else levels
 
 
 def costmap(result, scene: Scene, *, mode: str | None = None, types=None, keepout_threshold: float | None = None,

@@ -23,7 +23,7 @@ def topdown(costmap: Costmap, kind: str, target_px: int = TARGET_PX) -> np.ndarr
     image = jet(grid)
     image[~costmap.seen] = UNKNOWN_RGB
     image = cv2.resize(image, (cols * scale, rows * scale), interpolation=cv2.INTER_NEAREST)
-    keepout = np.nan_to_num(grid, nan=-1.0) >= costmap.keepout_threshold
+    keepout = np.nan_to_num(grid, nan=-1.0) >= costmap.keepout_level(kind)
     if keepout.any():
         big = cv2.resize(keepout.astype(np.uint8), (cols * scale, rows * scale), interpolation=cv2.INTER_NEAREST)
         contours, _ = cv2.findContours(big, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -35,6 +35,11 @@ def topdown(costmap: Costmap, kind: str, target_px: int = TARGET_PX) -> np.ndarr
     triangle = np.array([[cx, cy - size], [cx - size // 2 - 2, cy + size // 2], [cx + size // 2 + 2, cy + size // 2]], np.int32)
     cv2.fillPoly(image, [triangle], (0, 0, 0))
     return image
+
+
+def _levels_text(costmap: Costmap) -> str:
+    t = costmap.keepout_threshold
+    return ", ".join(f"{k} {float(v):g}" for k, v in t.items()) if isinstance(t, dict) else f"{t:g}"
 
 
 def preview(costmap: Costmap) -> np.ndarray:
@@ -51,5 +56,5 @@ def preview(costmap: Costmap) -> np.ndarray:
     body = np.hstack(tiles)
     key = np.full((24, body.shape[1], 3), 255, np.uint8)
     cv2.putText(key, f"{costmap.resolution:g} m cells; grey: unknown, blue: free, red: risk 1; white: keep-out "
-                f"(risk >= {costmap.keepout_threshold:g})", (6, 16), FONT, 0.38, (60, 60, 60), 1, cv2.LINE_AA)
+                f"(risk >= {_levels_text(costmap)})", (6, 16), FONT, 0.38, (60, 60, 60), 1, cv2.LINE_AA)
     return np.vstack([body, key])

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
+from estimator.decisions import run_thresholds
 from estimator.run_folders import run_source as _source_spec
 from estimator.runs import heatmap_name
 from reports import charts
@@ -69,7 +70,7 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
     return out, None
 
 
-def topdown_maps(scene, maps: dict, types, threshold: float) -> dict | None:
+def topdown_maps(scene, maps: dict, types, threshold) -> dict | None:
     """Per type the top-down picture of the primary mode's map (navigation), None without depth or floor."""
     from navigation.grid import scene_costmap
     from navigation.preview import topdown
@@ -154,7 +155,7 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
     loaded: dict = {}
     images, image_note = scene_pictures_source(run, run_dir, shown, scenes=loaded)
-    threshold = float((run.get("params") or {}).get("threshold", 0.5))
+    threshold = run_thresholds(run.get("params") or {}, types)
 
     other_objects = {m: _read(_mode_dir(run_dir, m, primary) / "objects.parquet") for m in modes[1:]}
     other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}

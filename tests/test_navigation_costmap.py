@@ -214,3 +214,18 @@ def test_a_failed_write_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         write_costmaps([cm], tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_keep_out_follows_the_scorers_per_type_thresholds():
+    from navigation.files import keepout_image
+
+    scene = box_scene()
+    prior = FakePrior({"stove": {"cut": 0.1, "fire": 0.7, "fall": 0.05}, "floor": {"cut": 0.0, "fire": 0.0, "fall": 0.2}})
+    levels = {"cut": 0.05, "fire": 0.9, "fall": 0.5}
+    result = Scorer(prior, modes=("damped",), threshold=levels).score(scene)
+    cm = costmap(result, scene, resolution=0.05)
+    assert cm.keepout_threshold == levels and cm.keepout_level("cut") == 0.05
+    row, col = cm.cell_of(*BOX_CENTRE)
+    assert keepout_image(cm, "cut")[int(row), int(col)] == 0        # the stove's cut 0.1 ≥ 0.05: keep out
+    assert keepout_image(cm, "fire")[int(row), int(col)] != 0       # its fire 0.7 < 0.9: not
+    assert cm.summary()["keepout_cells"]["fire"] == 0
