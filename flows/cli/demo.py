@@ -30,6 +30,10 @@ def render(out: dict) -> str:
         whose = "the simulated annotators" if out["synthetic"].get("annotations") else "the annotations"
         lines.append(f"binary accuracy against {whose}: "
                      + ", ".join(f"{m} {accuracy(m)}" + (" (primary)" if m == primary else "") for m in order))
+        if ev.get("cross_validated_accuracy") is not None:
+            fitted = ", ".join(f"{t} {v:.2f}" for t, v in ev["fitted_thresholds"].items())
+            lines.append(f"per-type thresholds fitted to them ({fitted}): leave-one-scene-out cross-validated "
+                         f"accuracy {ev['cross_validated_accuracy']:.2f}")
     else:
         lines.append(f"no annotations to evaluate against: collect them with `homerisk annotate --run {out['run']}`")
     q = out.get("prior_quality")
