@@ -171,8 +171,15 @@ def _fields(prof: Profile) -> list[str]:
     return prof.used_columns()
 
 
-def _positions(fields: list[str], names) -> list[int]:
-    return [fields.index(n) + 1 if n else 0 for n in names]
+def _column(fields: list[str], name: str | None) -> str:
+    """The staged column of logical column ``name`` (``"f<position>"`` in ``fields``, 1-based), or a
+    null text for none: one column per kept field, so a statement reads only the fields it uses."""
+    return ident(f"f{fields.index(name) + 1}") if name else "null::varchar"
+
+
+def _column_list(fields: list[str], names) -> str:
+    """A list literal of the staged columns of ``names`` (nulls for absent ones), in order."""
+    return "[" + ", ".join(_column(fields, n) for n in names) + "]::varchar[]"
 
 
 def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) -> dict[str, str]:
@@ -189,7 +196,7 @@ def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) ->
     return {
         "id_expr": id_expr,
         "date_expr": col(prof.date_column),
-        "field_exprs": ", ".join(col(c) for c in _fields(prof)),
+        "field_columns": ", ".join(f"{col(c)}::varchar as {_column(_fields(prof), c)}" for c in _fields(prof)),
     }
 
 
@@ -257,10 +264,11 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
         con.execute(read_sql(f"ingest/{name}.sql"))
     date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
     fields = _fields(prof)
-    con.execute(read_sql("ingest/classify.sql"), {
+    con.execute(render("ingest/classify.sql", code_columns=_column_list(fields, prof.product_codes),
+                       name_columns=_column_list(fields, prof.product_names),
+                       field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
         "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
         "date_required": date_required, "absent": list(prof.product_absent),
-        "code_idx": _positions(fields, prof.product_codes), "name_idx": _positions(fields, prof.product_names),
     })
     con.execute("drop table rec")
     return fields
@@ -360,8 +368,7 @@ def field_sql(prof: Profile, fields: list[str], cols: dict[str, str | None]) -> 
     params: dict = {}
     values, unknown, raw = {}, {}, {}
     for n, fm in enumerate(mapped, 1):
-        params[f"fidx_{n}"] = fields.index(fm.column) + 1
-        text = f"nullif(trim(fields[$fidx_{n}]), '')"
+        text = f"nullif(trim({_column(fields, fm.column)}), '')"
         if fm.kind == "age":
             params[f"neiss_{n}"] = fm.unit == "neiss"
         elif fm.kind == "category":
@@ -422,13 +429,12 @@ def _count_fields(con: duckdb.DuckDBPyConnection, fs: FieldSQL, batch_id: int) -
 
 def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int,
                     fs: FieldSQL | None = None) -> None:
-    """reports for the batch's new reports (``insert_reports.sql``); text positions are bound;
+    """reports for the batch's new reports (``insert_reports.sql``); the text columns are read by name;
     the report fields of ``fs`` are read inline (no join)."""
     params: dict = {"source": prof.source, "batch_id": batch_id, **(fs.params if fs else {})}
     parts = []
-    for t, position in enumerate(_positions(fields, prof.text_columns), 1):
-        params[f"text_{t}"] = position
-        parts.append(f"nullif(trim(fields[$text_{t}]), '')")
+    for name in prof.text_columns:
+        parts.append(f"nullif(trim({_column(fields, name)}), '')")
     narrative = f"concat_ws(' | ', {', '.join(parts)})" if parts else "null::varchar"
     mapped = fs.mapped if fs else ()
     field_columns = "".join(f", {ident(fm.field)}" for fm in mapped)
@@ -447,7 +453,7 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
     params: dict = {"source": prof.source}
     by_type: dict[str, list[str]] = {}
     for n, rule in enumerate(prof.rules, 1):
-        params[f"rule_{n}"], params[f"idx_{n}"] = rule.name, _positions(fields, rule.columns)
+        params[f"rule_{n}"] = rule.name
         if rule.kind == "in":
             fragment, params[f"values_{n}"] = "rule_in.sql", list(rule.values)
         elif rule.kind == "keywords":
@@ -460,7 +466,7 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
             if rule.unless:
                 fragment = "rule_pattern_unless.sql"
                 params[f"unless_{n}"], params[f"replace_flags_{n}"] = rule.unless, "g" + flags
-        expression = _sql_body(read_sql(f"ingest/{fragment}")).format(n=n)
+        expression = _sql_body(read_sql(f"ingest/{fragment}")).format(n=n, columns=_column_list(fields, rule.columns))
         by_type.setdefault(rule.type, []).append(f"when {expression} then $rule_{n}")
     if not by_type:
         return

@@ -6,7 +6,8 @@
 -- Only the record's own fields are read here, so the chain is one pass (no self-join that would
 -- materialise every record's fields twice).
 -- $source, $date_formats, $date_required, $absent (upper-cased values that mean "no product"),
--- $code_idx / $name_idx (positions in fields of each product's code / name column, 0 for none).
+-- Brace placeholders (identifiers only): code_columns / name_columns (list literals of the staged
+-- columns of each product's code / name, null for none), field_columns (r."f1", r."f2", ...).
 create or replace temp table classified as
 with
 
@@ -17,11 +18,11 @@ parsed as (                -- grain: one row per accepted record
         g.byte_pos,
         nullif(trim(r.raw_id), '') as report_id,
         nullif(trim(r.raw_date), '') as date_text,
-        list_transform(list_select(r.fields, $code_idx),
+        list_transform({code_columns},
                        lambda c: case when list_contains($absent, upper(trim(c))) then null else trim(c) end) as codes,
-        list_transform(list_select(r.fields, $name_idx),
+        list_transform({name_columns},
                        lambda n: case when list_contains($absent, upper(trim(n))) then null else trim(n) end) as names,
-        r.fields
+        {field_columns}
     from rec as r
     left join good_lines as g on g.rec = r.rowid
 ),

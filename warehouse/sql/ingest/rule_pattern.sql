@@ -1,5 +1,5 @@
 -- A "pattern" rule without `unless`, as an expression over one record's fields (a fragment of
--- insert_types.sql, {n} = the rule's number): the rule columns (positions $idx_{n}, joined by
+-- insert_types.sql, {n} = the rule's number): the rule columns ({columns}, joined by
 -- newlines) match $pattern_{n} ($flags_{n}: RE2 options, 'i' for case-insensitive). The pattern
 -- is a constant of the statement, so DuckDB compiles it once.
-regexp_matches(array_to_string(list_select(fields, $idx_{n}), chr(10)), $pattern_{n}, $flags_{n})
+regexp_matches(array_to_string({columns}, chr(10)), $pattern_{n}, $flags_{n})
