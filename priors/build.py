@@ -104,12 +104,39 @@ def _register_populations(con: duckdb.DuckDBPyConnection, populations: Sequence[
     }))
 
 
+def population_bits(populations: Sequence[Population]) -> tuple[str, dict]:
+    """report_facts.sql's ``population_bits`` and its parameters: per population at position p, a
+    CASE over the conditions it sets (the SQL structure), with every value bound."""
+    terms, params = [], {}
+    for p, pop in enumerate(populations):
+        conditions = []
+        if pop.locations is not None:
+            params[f"locations_{p}"] = list(pop.locations)
+            conditions.append(f"list_contains($locations_{p}::varchar[], s.location)")
+        if pop.sexes is not None:
+            params[f"sexes_{p}"] = list(pop.sexes)
+            conditions.append(f"list_contains($sexes_{p}::varchar[], s.sex)")
+        if pop.age_min is not None:
+            params[f"age_min_{p}"] = float(pop.age_min)
+            conditions.append(f"s.age_years >= $age_min_{p}::double")
+        if pop.age_max is not None:
+            params[f"age_max_{p}"] = float(pop.age_max)
+            conditions.append(f"s.age_years < $age_max_{p}::double")
+        params[f"position_{p}"] = p
+        terms.append(f"case when {' and '.join(conditions) or 'true'} then 1::bigint << $position_{p}::bigint "
+                     "else 0::bigint end")
+    return " + ".join(terms) or "0::bigint", params
+
+
 def prepare_facts(con: duckdb.DuckDBPyConnection, types: Sequence[str], populations: Sequence[Population]) -> None:
     """Temp tables ``populations``, ``type_priors`` (accident_type, position), ``report_facts``,
     ``design_strata`` and ``population_sizes`` over the temp tables of :func:`select_inputs`."""
     _register_populations(con, populations)
     register_table(con, "type_priors", pa.table({"accident_type": list(types), "position": list(range(len(types)))}))
-    for name in ("report_facts", "design_strata", "population_sizes"):
+    bits, params = population_bits(populations)
+    con.execute("create or replace temp table report_facts as "
+                + sql("report_facts").format(population_bits=bits), params)
+    for name in ("design_strata", "population_sizes"):
         con.execute(f"create or replace temp table {name} as " + sql(name))   # name: a fixed identifier
 
 

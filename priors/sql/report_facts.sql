@@ -5,15 +5,13 @@
 -- on integers), and whether it maps to an object. Reports without a valid design have w null:
 -- they count in the unweighted figures only.
 -- Grain: one row per (source, report_id). Reads the warehouse's reports (of selected_batches),
--- report_types, report_objects, populations
--- (population, position, locations, age_min, age_max, sexes) and type_priors (accident_type, position).
+-- report_types, report_objects and type_priors (accident_type, position).
+-- Brace placeholder population_bits (priors.build.population_bits): per population at position p,
+-- `case when <its conditions on s.location, s.sex, s.age_years> then 1::bigint << p else 0 end`,
+-- joined with ' + '; a condition a population does not set is left out, every value (locations,
+-- sexes, age bounds) is a bound parameter. Constants per statement, so no per-row list of
+-- populations is built (it was a third of this statement at 1M reports).
 with
-
-population_list as (       -- grain: one row: every population as a struct
-    select list(struct_pack(position := position, locations := locations, age_min := age_min,
-                            age_max := age_max, sexes := sexes)) as pops
-    from populations
-),
 
 type_bits as (             -- grain: one row per typed report (of any batch: the left join below selects)
     select rt.source, rt.report_id, bit_or(1::bigint << tp.position) as tmask
@@ -25,12 +23,7 @@ type_bits as (             -- grain: one row per typed report (of any batch: the
 select
     s.source,
     s.report_id,
-    list_sum(list_transform(pl.pops, lambda p:
-        case when (p.locations is null or list_contains(p.locations, s.location))
-               and (p.sexes is null or list_contains(p.sexes, s.sex))
-               and (p.age_min is null or s.age_years >= p.age_min)
-               and (p.age_max is null or s.age_years < p.age_max)
-             then 1::bigint << p.position else 0::bigint end))::bigint as pmask,
+    ({population_bits})::bigint as pmask,
     coalesce(t.tmask, 0)::bigint as tmask,
     case when s.weight > 0 and isfinite(s.weight) and s.stratum is not null and s.psu is not null
          then s.weight end as w,
@@ -39,5 +32,4 @@ select
     exists (select 1 from report_objects as ro where ro.source = s.source and ro.report_id = s.report_id) as is_mapped
 from reports as s
 semi join selected_batches as b on s.batch_id = b.batch_id
-cross join population_list as pl
 left join type_bits as t on t.source = s.source and t.report_id = s.report_id
