@@ -177,6 +177,14 @@ def _column(fields: list[str], name: str | None) -> str:
     return ident(f"f{fields.index(name) + 1}") if name else "null::varchar"
 
 
+def _product_values(fields: list[str], names) -> str:
+    """classify.sql's list of one product column per position: trimmed, null when empty of a value
+    that means "no product" ($absent); one scalar expression per position (no per-row lambda)."""
+    values = [f"case when list_contains($absent, upper(trim({c}))) then null else trim({c}) end"
+              for c in (_column(fields, n) for n in names)]
+    return "[" + ", ".join(values) + "]::varchar[]"
+
+
 def _column_list(fields: list[str], names) -> str:
     """A list literal of the staged columns of ``names`` (nulls for absent ones), in order."""
     return "[" + ", ".join(_column(fields, n) for n in names) + "]::varchar[]"
@@ -264,8 +272,8 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
         con.execute(read_sql(f"ingest/{name}.sql"))
     date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
     fields = _fields(prof)
-    con.execute(render("ingest/classify.sql", code_columns=_column_list(fields, prof.product_codes),
-                       name_columns=_column_list(fields, prof.product_names),
+    con.execute(render("ingest/classify.sql", codes=_product_values(fields, prof.product_codes),
+                       names=_product_values(fields, prof.product_names),
                        field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
         "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
         "date_required": date_required, "absent": list(prof.product_absent),

@@ -6,8 +6,9 @@
 -- Only the record's own fields are read here, so the chain is one pass (no self-join that would
 -- materialise every record's fields twice).
 -- $source, $date_formats, $date_required, $absent (upper-cased values that mean "no product"),
--- Brace placeholders (identifiers only): code_columns / name_columns (list literals of the staged
--- columns of each product's code / name, null for none), field_columns (r."f1", r."f2", ...).
+-- Brace placeholders (identifiers only): codes / names (per product position, in a list literal:
+-- `case when list_contains($absent, upper(trim(<its staged column>))) then null else trim(...) end`,
+-- null for a position without that column), field_columns (r."f1", r."f2", ...).
 create or replace temp table classified as
 with
 
@@ -18,10 +19,8 @@ parsed as (                -- grain: one row per accepted record
         g.byte_pos,
         nullif(trim(r.raw_id), '') as report_id,
         nullif(trim(r.raw_date), '') as date_text,
-        list_transform({code_columns},
-                       lambda c: case when list_contains($absent, upper(trim(c))) then null else trim(c) end) as codes,
-        list_transform({name_columns},
-                       lambda n: case when list_contains($absent, upper(trim(n))) then null else trim(n) end) as names,
+        {codes} as codes,
+        {names} as names,
         {field_columns}
     from rec as r
     left join good_lines as g on g.rec = r.rowid
