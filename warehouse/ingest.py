@@ -191,7 +191,7 @@ def _column_list(fields: list[str], names) -> str:
 
 
 def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) -> dict[str, str]:
-    """Identifier fragments for stage.sql (quoted column names only, never values)."""
+    """Identifier fragments for classify.sql's read of the file (quoted column names only, never values)."""
     def col(logical: str | None) -> str:
         name = cols.get(logical) if logical else None
         return ident(name) if name else "null"
@@ -204,7 +204,7 @@ def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) ->
     return {
         "id_expr": id_expr,
         "date_expr": col(prof.date_column),
-        "field_columns": ", ".join(f"{col(c)}::varchar as {_column(_fields(prof), c)}" for c in _fields(prof)),
+        "field_columns_csv": ", ".join(f"{col(c)}::varchar as {_column(_fields(prof), c)}" for c in _fields(prof)),
     }
 
 
@@ -256,29 +256,28 @@ def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
 
 def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
                         cols: dict[str, str | None]) -> list[str]:
-    """Scan, stage and check the file's records into the temp table ``classified`` (no duplicate
-    check yet); returns the logical columns kept per record (``fields``)."""
+    """Scan the file's records, then read and check them into the temp table ``classified`` in one
+    statement (no duplicate check yet; their lines in ``good_lines``); returns the logical columns
+    kept per record (``fields``)."""
     records = _scan(con, prepared)
     if records == 0:
         raise UserError(f"File {path} has a header but no data rows.")
+    date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
+    fields = _fields(prof)
     try:
-        con.execute(render("ingest/stage.sql", **_fragments(prof, cols, header)), {
+        con.execute(render("ingest/classify.sql", **_fragments(prof, cols, header),
+                           codes=_product_values(fields, prof.product_codes),
+                           names=_product_values(fields, prof.product_names),
+                           field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
             "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},
             "delim": prepared.delimiter, "quote": prepared.quote,
+            "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
+            "date_required": date_required, "absent": list(prof.product_absent),
         })
     except duckdb.Error as err:
         raise UserError(f"File {path} cannot be read as delimited text ({str(err).splitlines()[0]}).") from None
     for name in ("rejected_records", "good_lines"):
         con.execute(read_sql(f"ingest/{name}.sql"))
-    date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
-    fields = _fields(prof)
-    con.execute(render("ingest/classify.sql", codes=_product_values(fields, prof.product_codes),
-                       names=_product_values(fields, prof.product_names),
-                       field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
-        "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
-        "date_required": date_required, "absent": list(prof.product_absent),
-    })
-    con.execute("drop table rec")
     return fields
 
 

@@ -6,4 +6,5 @@ where c.status <> 'new'
    or not exists (
         select 1 from reports as r
         where r.batch_id = $batch_id and r.source = $source
-          and r.report_id = c.report_id and r.line_no = c.line_no)
+          and r.report_id = c.report_id
+          and r.line_no = coalesce((select g.line_no from good_lines as g where g.rec = c.rowid), c.rowid + 2))

@@ -1,29 +1,54 @@
--- classified: every accepted record checked and classified as new or rejected (duplicates are
--- marked next, by classify_duplicates.sql).
--- Grain: one row per accepted record. Rejected: a missing report id, a missing (when required) or
+-- classified: every data record that DuckDB's CSV reader accepts, read from the file, checked and
+-- classified as new or rejected (duplicates are marked next, by classify_duplicates.sql). The
+-- reader's refusals go to its reject table csv_rejects (rejected_records.sql reads them next).
+-- Grain: one row per accepted record, in file order: its rowid is its index among them (the `rec`
+-- of good_lines, which gives its physical line: see insert_reports.sql). Only the columns the
+-- profile uses are kept, one column each ("f1", "f2", ... in the order of its logical columns, so a
+-- later statement reads only the fields it uses). Staged and checked in one statement: the text
+-- is materialised once (no staging table copied into this one).
+-- Rejected: a missing report id, a missing (when required) or
 -- unparseable date, a product code that is not a number. Duplicate: a report id seen earlier in
 -- this file or already in the warehouse for this source (each duplicate record counts once).
 -- Only the record's own fields are read here, so the chain is one pass (no self-join that would
 -- materialise every record's fields twice).
--- $source, $date_formats, $date_required, $absent (upper-cased values that mean "no product"),
--- Brace placeholders (identifiers only): codes / names (per product position, in a list literal:
+-- $path, $columns (header -> 'VARCHAR'), $delim, $quote (the file and its dialect), $source, $date_formats, $date_required, $absent (upper-cased values that mean "no product"),
+-- Brace placeholders (identifiers only): id_expr, date_expr (a header column or an expression over
+-- them), field_columns_csv (`<header column or null>::varchar as "f<n>"` per logical column), codes / names (per product position, in a list literal:
 -- `case when list_contains($absent, upper(trim(<its staged column>))) then null else trim(...) end`,
 -- null for a position without that column), field_columns (r."f1", r."f2", ...).
 create or replace temp table classified as
 with
 
+rec as (                   -- grain: one row per data record that DuckDB's CSV reader accepts, in file order
+    select
+        {id_expr}::varchar                       as raw_id,
+        {date_expr}::varchar                     as raw_date,
+        {field_columns_csv}                      -- the profile's columns: <expr>::varchar as "f<position>"
+    from read_csv(
+        $path,
+        columns = $columns,
+        auto_detect = false,
+        header = true,
+        delim = $delim,
+        quote = $quote,
+        escape = $quote,
+        strict_mode = true,
+        ignore_errors = true,
+        store_rejects = true,
+        rejects_table = 'csv_rejects',
+        rejects_scan = 'csv_reject_scans',
+        max_line_size = 16777216
+    )
+),
+
 parsed as (                -- grain: one row per accepted record
     select
-        r.rowid as rec,
-        coalesce(g.line_no, r.rowid + 2) as line_no,
-        g.byte_pos,
         nullif(trim(r.raw_id), '') as report_id,
         nullif(trim(r.raw_date), '') as date_text,
         {codes} as codes,
         {names} as names,
         {field_columns}
     from rec as r
-    left join good_lines as g on g.rec = r.rowid
 ),
 
 checked as (               -- grain: one row per accepted record, with the first reason to refuse it

@@ -1,5 +1,5 @@
 -- Marks the duplicates in classified: a valid record whose report id occurs earlier in this file,
--- or is already in the warehouse for $source. The first occurrence in the file stays new.
+-- or is already in the warehouse for $source (rec = a record's rowid in classified, its file order). The first occurrence in the file stays new.
 -- Ids are first grouped by their 64-bit hash (a cheap integer aggregate); only the ids whose hash
 -- occurs more than once are compared exactly. Grain of dup: one row per duplicate record.
 update classified
@@ -16,7 +16,7 @@ from (
     ),
 
     candidates as (        -- grain: one row per valid record whose id hash repeats
-        select c.rec, c.report_id
+        select c.rowid as rec, c.report_id
         from classified as c
         semi join repeated_hashes as r on r.h = hash(c.report_id)
         where c.status = 'new'
@@ -29,7 +29,7 @@ from (
     ),
 
     known as (             -- grain: one row per valid record whose id is already loaded for this source
-        select c.rec
+        select c.rowid as rec
         from classified as c
         semi join reports as k on k.source = $source and k.report_id = c.report_id
         where c.status = 'new'
@@ -39,4 +39,4 @@ from (
     union
     select rec from known
 ) as dup
-where classified.rec = dup.rec
+where classified.rowid = dup.rec

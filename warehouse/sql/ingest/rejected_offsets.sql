@@ -1,5 +1,7 @@
--- Where the records that the checks refused start in the file. Grain: one row per refused record.
-select rec, byte_pos
-from classified
-where status = 'rejected' and byte_pos is not null
+-- Where the records that the checks refused start in the file (rec = the record's rowid in
+-- classified; byte_pos from good_lines). Grain: one row per refused record with a known start.
+select c.rowid as rec, g.byte_pos
+from classified as c
+join good_lines as g on g.rec = c.rowid
+where c.status = 'rejected' and g.byte_pos is not null
 order by rec
