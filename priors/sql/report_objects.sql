@@ -64,11 +64,17 @@ by_name as (
     join name_objects as n on p.product_name = n.product_name
 ),
 
+narratives as materialized (  -- grain: one row per selected report with a narrative, lower-cased once
+                              -- (inside the join below, lower() ran once per report and keyword)
+    select source, report_id, lower(narrative) as text
+    from selected_reports
+    where narrative is not null
+),
+
 by_narrative as (
     select s.source, s.report_id, t.object
-    from selected_reports as s
-    join narrative_terms as t on contains(lower(s.narrative), t.term)
-    where s.narrative is not null
+    from narratives as s
+    join narrative_terms as t on contains(s.text, t.term)
 )
 
 select distinct source, report_id, object
