@@ -202,6 +202,7 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     has_design = bool(con.execute("select count(*) > 0 from design_strata").fetchall()[0][0])
     rules = [UNSTABLE_MIN_REPORTS, UNSTABLE_MIN_ESTIMATE, UNSTABLE_MAX_CV]
 
+    con.execute("create or replace temp table report_object_facts as " + sql("report_object_facts"))
     con.execute("create or replace temp table object_cells as " + sql("object_cells"))
     con.execute("create or replace temp table object_counts as " + sql("object_counts"))
     counts = con.sql("select population, object, accident_type, count, total from object_counts "
@@ -213,6 +214,7 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     object_risk = con.sql("select * from object_risk").to_arrow_table()
 
     con.execute("create or replace temp table pair_cells as " + sql("pair_cells"))
+    con.execute("drop table report_object_facts")
     con.execute("drop table report_facts")             # every later figure reads the cells (memory)
     con.execute("create or replace temp table pair_counts as " + sql("pair_counts"))
     pair_rows = con.sql("""

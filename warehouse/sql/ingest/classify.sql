@@ -2,18 +2,18 @@
 -- classified as new or rejected (duplicates are marked next, by classify_duplicates.sql). The
 -- reader's refusals go to its reject table csv_rejects (rejected_records.sql reads them next).
 -- Grain: one row per accepted record, in file order: its rowid is its index among them (the `rec`
--- of good_lines, which gives its physical line: see insert_reports.sql). Only the columns the
--- profile uses are kept, one column each ("f1", "f2", ... in the order of its logical columns, so a
--- later statement reads only the fields it uses). Staged and checked in one statement: the text
--- is materialised once (no staging table copied into this one).
--- Rejected: a missing report id, a missing (when required) or
--- unparseable date, a product code that is not a number. Duplicate: a report id seen earlier in
--- this file or already in the warehouse for this source (each duplicate record counts once).
--- Only the record's own fields are read here, so the chain is one pass (no self-join that would
--- materialise every record's fields twice).
--- $path, $columns (header -> 'VARCHAR'), $delim, $quote (the file and its dialect), $source, $date_formats, $date_required, $absent (upper-cased values that mean "no product"),
--- Brace placeholders (identifiers only): id_expr, date_expr (a header column or an expression over
--- them), field_columns_csv (`<header column or null>::varchar as "f<n>"` per logical column), codes / names (per product position, in a list literal:
+-- of good_lines, which gives its physical line). Only the columns the profile uses are kept, one
+-- column each ("f1", "f2", ... in the order of its logical columns), so a later statement reads
+-- only the fields it uses. Read and checked in one statement: the text is materialised once.
+-- Rejected: a missing report id, a missing (when required) or unparseable date, a product code
+-- that is not a number. Duplicate: a report id seen earlier in this file or already in the
+-- warehouse for this source (each duplicate record counts once). Only the record's own fields are
+-- read here, so the chain is one pass (no self-join that would materialise the fields twice).
+-- Bound: $path, $columns (header -> 'VARCHAR'), $delim, $quote (the file and its dialect),
+-- $date_formats, $date_required, $absent (upper-cased values that mean "no product").
+-- Brace placeholders (identifiers only): id_expr, date_expr (a header column, or an expression
+-- over them), field_columns_csv (`<header column or null>::varchar as "f<n>"` per logical
+-- column), codes / names (a list literal, per product position
 -- `case when list_contains($absent, upper(trim(<its staged column>))) then null else trim(...) end`,
 -- null for a position without that column), field_columns (r."f1", r."f2", ...).
 create or replace temp table classified as
