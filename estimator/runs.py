@@ -9,6 +9,8 @@ Layout (primary mode at the top, each other mode under ``modes/<mode>/``)::
     heatmaps/<scene>.npz          one float32 H×W map in [0, 1] per type (compressed), after propagation
     heatmaps_initial/<scene>.npz  the same before propagation
     modes/<mode>/{objects.parquet, scenes.parquet, edges.parquet, heatmaps/, heatmaps_initial/}
+    baseline/{objects.parquet, scenes.parquet, heatmaps/}   household runs: the same scenes for
+                         population ``all`` (primary mode, maps after propagation), for the report
 
 A run is written into a staging folder and renamed into place, so a reader never sees half a run.
 """
@@ -36,12 +38,14 @@ from warehouse.errors import UserError
 OBJECT_COLUMNS = [("scene_id", pa.string()), ("object_id", None), ("label", pa.string()),
                   ("accident_type", pa.string()), ("prior", pa.float64()), ("risk_initial", pa.float64()),
                   ("risk_final", pa.float64()), ("excluded", pa.bool_()), ("exclusion_reason", pa.string()),
-                  ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64())]
+                  ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64()),
+                  ("resident", pa.string())]   # who sets the risk (household runs; null otherwise)
 SCENE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("max_risk", pa.float64()),
                  ("risky", pa.bool_()), ("scene_type", pa.string()), ("iterations", pa.int64()),
                  ("converged", pa.bool_())]
 EDGE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("from_object", None),
                 ("to_object", None), ("weight", pa.float64()), ("contribution", pa.float64())]
+BASELINE = "baseline"
 _SAFE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 
 
@@ -131,6 +135,8 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
         all_ids_int = True
         types: list[str] = []
         scorer_params: dict = {}
+        baseline = _Tables()
+        baseline_mode = None
         for result in results:
             if modes is None:
                 modes, types, scorer_params = list(result.modes), list(result.types), dict(result.params)
@@ -150,6 +156,11 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
                 t.objects += result.object_rows(mode)
                 t.scenes += result.scene_rows(mode)
                 t.edges += result.edge_rows(mode)
+            if result.baseline is not None:
+                baseline_mode = next(iter(result.baseline.modes))
+                _save_maps(staging / BASELINE / "heatmaps" / name, result.baseline.primary.heatmaps)
+                baseline.objects += result.baseline.object_rows()
+                baseline.scenes += result.baseline.scene_rows()
         modes = modes or list((params or {}).get("modes", []))
         id_type = pa.int64() if all_ids_int else pa.string()
         n_objects = 0
@@ -162,10 +173,17 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
             pq.write_table(_table(t.edges, EDGE_COLUMNS, id_type), where / "edges.parquet")
             if mode == modes[0]:
                 n_objects = len({(r["scene_id"], r["object_id"]) for r in t.objects})
-        write_run_json(staging, {"run": run_id, "prior_version": prior_version,
-                                 "params": {**scorer_params, **(params or {})}, "source": str(source),
-                                 "modes": modes, "types": types, "scenes": len(scene_ids), "objects": n_objects,
-                                 "scene_ids": scene_ids})
+        meta = {"run": run_id, "prior_version": prior_version, "params": {**scorer_params, **(params or {})},
+                "source": str(source), "modes": modes, "types": types, "scenes": len(scene_ids),
+                "objects": n_objects, "scene_ids": scene_ids}
+        household = meta["params"].get("household")
+        if household:
+            meta["household"] = household["residents"]
+        if baseline_mode is not None:
+            pq.write_table(_table(baseline.objects, OBJECT_COLUMNS, id_type), staging / BASELINE / "objects.parquet")
+            pq.write_table(_table(baseline.scenes, SCENE_COLUMNS, id_type), staging / BASELINE / "scenes.parquet")
+            meta["baseline"] = {"folder": BASELINE, "population": "all", "mode": baseline_mode}
+        write_run_json(staging, meta)
     return Path(scores_dir) / run_id
 
 

@@ -89,6 +89,11 @@ class SceneResult:
     meta: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)   # the Scorer's parameters (recorded in run.json)
     centroids: np.ndarray | None = None          # objects × 3 metres (NaN: no valid depth)
+    # with a household (estimator.household): who sets each risk, objects × types index into
+    # ``household`` (the run's resident → population mapping; -1: unknown label)
+    residents: np.ndarray | None = None
+    household: list[dict] | None = None
+    baseline: "SceneResult | None" = None        # the same scene for population ``all`` (household runs)
 
     @property
     def primary(self) -> ModeResult:
@@ -114,7 +119,7 @@ class SceneResult:
                     "prior": _num(self.prior[k, a]), "risk_initial": _num(m.risk_initial[k, a]),
                     "risk_final": _num(m.risk_final[k, a]), "excluded": bool(self.excluded[k]),
                     "exclusion_reason": self.reasons[k], "depth_valid": bool(np.isfinite(cents[k]).all()),
-                    "x": x, "y": y, "z": z,
+                    "x": x, "y": y, "z": z, "resident": self.resident(k, a),
                 })
         return rows
 
@@ -134,6 +139,27 @@ class SceneResult:
                  "to_object": ids[d], "weight": w, "contribution": c}
                 for t, s, d, w, c in zip(e.type_index.tolist(), e.source.tolist(), e.target.tolist(),
                                          e.weight.tolist(), e.contribution.tolist())]
+
+    def resident(self, k: int, a: int) -> str | None:
+        """The name of the resident who sets object ``k``'s risk of type ``a`` (None without a household)."""
+        if self.residents is None or self.residents[k, a] < 0:
+            return None
+        return self.household[self.residents[k, a]]["name"]
+
+    def for_whom(self, object_id, accident_type: str) -> str | None:
+        """Whom an object's risk is for: ``"fall 0.62 for Grandpa (81): home-65-plus"`` (its initial
+        risk and the resident whose population sets it); None without a household or for an unknown label."""
+        ids = [o.id for o in self.objects]
+        if object_id not in ids:
+            raise UserError(f"Scene {self.scene_id} has no object {object_id!r}.")
+        if accident_type not in self.types:
+            raise UserError(f"Accident type {accident_type!r} was not scored; scored: {', '.join(self.types)}.")
+        k, a = ids.index(object_id), self.types.index(accident_type)
+        if self.residents is None or self.residents[k, a] < 0:
+            return None
+        from estimator.household import describe
+
+        return describe(accident_type, float(self.prior[k, a]), self.household[self.residents[k, a]])
 
     def explain(self, object_id, accident_type: str, mode: str | None = None) -> list[dict]:
         """Which neighbours raised ``object_id``'s risk of ``accident_type``, largest first."""
@@ -216,6 +242,7 @@ class _Prepared:
     excluded: np.ndarray
     reasons: list[str | None]
     centroids: np.ndarray
+    residents: np.ndarray | None = None
 
 
 class Scorer:
@@ -224,12 +251,15 @@ class Scorer:
     ``modes``: propagation modes, the first is the primary one (default ``damped`` then ``paper``,
     see docs/estimator.md); ``threshold``: a scene is risky
     for a type when its map (or, without maps, its riskiest object) exceeds it; ``maps``: which
-    heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``).
+    heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``);
+    ``household``: score for the people who live there (``estimator.household``: a ``Household``,
+    its dict or a TOML path; read once, here) — each object's initial risk is the highest over the
+    residents' population priors, and ``SceneResult.residents`` says whose.
     """
 
     def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold: float = 0.5, *,
                  maps: str = "all", epsilon: float = PAPER_EPSILON, tolerance: float = PAPER_TOLERANCE,
-                 max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA):
+                 max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA, household=None):
         modes = tuple(dict.fromkeys(modes))
         unknown = [m for m in modes if m not in MODES]
         if not modes or unknown:
@@ -241,7 +271,12 @@ class Scorer:
         if kappa <= 0:
             raise UserError(f"The damping kappa must be positive, not {kappa}.")
         self.prior = prior
-        self.tables = LabelTables(prior)
+        self.household = None
+        if household is not None:
+            from estimator.household import HouseholdPrior, as_household
+
+            self.household = HouseholdPrior(prior, as_household(household))
+        self.tables = LabelTables(self.household or prior)
         self.types = self.tables.types
         self.modes = modes
         self.threshold = float(threshold)
@@ -258,9 +293,12 @@ class Scorer:
     @property
     def params(self) -> dict:
         """The parameters that determine the scores (for a run's ``run.json``)."""
-        return {"modes": list(self.modes), "threshold": self.threshold, "maps": self.maps,
-                "types": list(self.types), "paper": dict(self.paper_params), "damped": dict(self.damped_params),
-                "map_normalisation": {m: MAP_NORMALISATION[m] for m in self.modes}, "sigma_px": 3.0}
+        params = {"modes": list(self.modes), "threshold": self.threshold, "maps": self.maps,
+                  "types": list(self.types), "paper": dict(self.paper_params), "damped": dict(self.damped_params),
+                  "map_normalisation": {m: MAP_NORMALISATION[m] for m in self.modes}, "sigma_px": 3.0}
+        if self.household is not None:
+            params["household"] = self.household.params
+        return params
 
     # -- one frame -------------------------------------------------------------------------
     def score(self, scene: Scene) -> SceneResult:
@@ -319,8 +357,9 @@ class Scorer:
         centroids = _centroids(scene)
         graph = build_graph(labels, [c if np.isfinite(c).all() else None for c in centroids], self.tables, excluded)
         weights = {m: graph.weights(m) for m in self.modes}
+        residents = self.household.resident_matrix(labels) if self.household is not None else None
         return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status],
-                         centroids)
+                         centroids, residents)
 
     def _propagate_frame(self, p: _Prepared, mode: str):
         """(initial (n, T), final (n, T), iterations (T,), converged (T,)) for one scene."""
@@ -366,7 +405,8 @@ class Scorer:
             modes[mode] = ModeResult(mode, initial, final, np.asarray(iterations), np.asarray(converged, dtype=bool),
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
-                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids)
+                           p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids,
+                           p.residents, self.household.mapping if self.household is not None else None)
 
     def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
         """``max_risk``, ``risky`` per type and the scene's type for one mode.

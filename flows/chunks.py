@@ -41,16 +41,16 @@ def stage_chunks(scenes: Iterable, staging: Path, chunk_size: int) -> Iterator[P
 
 
 @functools.lru_cache(maxsize=4)
-def _scorer(priors_dir: str, version: str, options: tuple):
+def _scorer(priors_dir: str, version: str, options: str):
     from estimator.scoring import Scorer
     from priors.store import PriorStore
 
-    return Scorer(PriorStore(priors_dir).load(version), **dict(options))
+    return Scorer(PriorStore(priors_dir).load(version), **json.loads(options))
 
 
-def freeze(options: dict) -> tuple:
-    """Scorer options as a hashable key (lists become tuples)."""
-    return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
+def freeze(options: dict) -> str:
+    """Scorer options (plain JSON values, e.g. a household's dict) as a hashable key."""
+    return json.dumps(options, sort_keys=True)
 
 
 def scorer_for(priors_dir, version: str, options: dict):
@@ -59,10 +59,18 @@ def scorer_for(priors_dir, version: str, options: dict):
 
 
 def iter_scores(scorer, scenes: Iterable, batch: dict | None) -> Iterator:
-    """``batch=None``: ``scorer.score`` scene by scene; else ``scorer.iter_score_many(scenes, **batch)``."""
-    if batch is None:
-        return (scorer.score(scene) for scene in scenes)
-    return scorer.iter_score_many(scenes, **batch)
+    """``batch=None``: ``scorer.score`` scene by scene; else ``scorer.iter_score_many(scenes, **batch)``.
+    A household scorer's results also carry the scene scored for population ``all`` (``baseline``)."""
+    def score(items):
+        if batch is None:
+            return (scorer.score(scene) for scene in items)
+        return scorer.iter_score_many(items, **batch)
+
+    if getattr(scorer, "household", None) is not None:
+        from estimator.household import with_baselines
+
+        return with_baselines(scorer, scenes, score)
+    return score(scenes)
 
 
 def score_scenes(scorer, scenes: Iterable, batch: dict | None) -> list:

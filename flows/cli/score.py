@@ -1,4 +1,4 @@
-"""``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T]``: score scenes into a run."""
+"""``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T] [--household FILE]``: score scenes into a run."""
 from __future__ import annotations
 
 import click
@@ -19,10 +19,15 @@ def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def _human(out: dict) -> str:
+    from estimator.household import title
+
     risky = ", ".join(f"{t} {n}" for t, n in out["risky_scenes"].items())
     return (f"run {out['run']}: {out['scenes']} scenes, {out['objects']} objects, prior {out['prior_version']}, "
             f"modes {', '.join(out['modes'])}\n  risky scenes ({out['modes'][0]}, threshold {out['threshold']}): "
-            f"{risky or 'none'}\n  written: {out['path']}")
+            f"{risky or 'none'}\n  written: {out['path']}"
+            + ("\n  household: " + "; ".join(f"{title(r)} → {r['population']}" for r in out["household"])
+               if out.get("household") else "")
+            + "".join(f"\nnote: {w}" for w in out.get("warnings", [])))
 
 
 @click.command()
@@ -35,12 +40,14 @@ def _human(out: dict) -> str:
               help="A scene is risky for a type when its heatmap exceeds this.")
 @click.option("--depth", type=click.Choice(["filled", "raw"]), default=None,
               help="Depth to take centroids from (NYU file and frame folders).")
+@click.option("--household", type=click.Path(), default=None,
+              help="Household TOML ([[resident]] name, age, sex): score for the people who live there.")
 @click.option("--runner", default=None, metavar="threads|processes|dask[=ADDRESS]",
               help="Score in chunks on a Prefect task runner (recorded as a flow run).")
 @click.option("--workers", type=int, default=None, help="Workers for --runner.")
 @click.option("--chunk-size", type=int, default=None, help="Scenes per task with --runner (default 64).")
 @command_options()
-def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_size, home, as_json):
+def score(source, prior, frames, mode, threshold, depth, household, runner, workers, chunk_size, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
     from pathlib import Path
 
@@ -55,10 +62,19 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_
     store = PriorStore(home.priors)
     version = store.resolve(prior)
     params = {"frames": frames, "depth": depth}
+    options = {"modes": list(modes), "threshold": threshold}
+    warnings = []
+    if household:   # checked here, before anything runs: one sentence per problem
+        from estimator.household import assign, definitions, fallback_sentence, read_household
+
+        residents = read_household(household)
+        note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
+        warnings += [note] if note else []
+        options["household"] = residents.to_dict()
     from flows import commands
 
     with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
-        run_dir = commands.score(home, source, version, frames, options={"modes": list(modes), "threshold": threshold},
+        run_dir = commands.score(home, source, version, frames, options=options,
                                  source_options={"depth": depth} if depth else None, batch={}, params=params,
                                  runner=runner, workers=workers, chunk_size=chunk_size,
                                  run_source=str(Path(source).resolve()), progress=advance)  # a Prefect flow run
@@ -67,4 +83,6 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
            "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,
            "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}}
+    if household:
+        out.update(household=run.meta.get("household"), warnings=warnings)
     emit(out, as_json, _human)
