@@ -44,10 +44,10 @@ from typing import Iterator, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from priors.populations import ALL, Population
 from priors.store import UNKNOWN_REASON
 from warehouse.errors import UserError
 
-ALL = "all"
 HOME = "home"
 HOUSEHOLD_KEYS = ("resident",)
 RESIDENT_KEYS = ("name", "age", "sex")
@@ -163,20 +163,9 @@ def as_household(value) -> Household:
 
 # -- populations --------------------------------------------------------------------------
 def contains(definition: Mapping, resident: Resident, location: str = HOME) -> bool:
-    """Whether a population (its manifest form) contains a resident at ``location`` (the
-    population filter's meaning: a condition that is set must hold; an unknown sex is in no sex)."""
-    locations = definition.get("locations")
-    if locations is not None and location not in {str(v).lower() for v in locations}:
-        return False
-    age_min, age_max = definition.get("age_min"), definition.get("age_max")
-    if age_min is not None and resident.age < float(age_min):
-        return False
-    if age_max is not None and resident.age >= float(age_max):
-        return False
-    sexes = definition.get("sexes")
-    if sexes is not None and (resident.sex is None or resident.sex not in {str(v).lower() for v in sexes}):
-        return False
-    return True
+    """Whether a population (its manifest form) contains a resident at ``location``: the meaning of
+    ``priors.populations.Population.keeps`` (a condition that is set must hold; an unknown sex is in no sex)."""
+    return Population.from_dict(dict(definition)).keeps(location, resident.age, resident.sex)
 
 
 def specificity(definition: Mapping) -> tuple:
