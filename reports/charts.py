@@ -229,3 +229,29 @@ def roc_chart(curves: dict[str, dict]) -> bytes:
     ax.set_title("scene decision over the threshold", fontsize=10)
     fig.tight_layout()
     return _png(fig)
+
+
+def comparison_grid(scene_id: str, rgb: np.ndarray | None, rows: dict[str, dict[str, np.ndarray] | None],
+                    types: Sequence[str], boxes: Sequence[tuple] = ()) -> bytes:
+    """A JPEG: the RGB (with labels) on the left, then per type a column with one map per entry of
+    ``rows`` (title → maps), top to bottom — e.g. population ``all`` above the household's maps."""
+    shape = next(iter(next(m for m in rows.values() if m).values())).shape
+    small = cv2.resize(rgb, PANEL, interpolation=cv2.INTER_AREA) if rgb is not None and rgb.shape[:2] == shape else None
+    scale = (PANEL[0] / shape[1], PANEL[1] / shape[0])
+    first = _panel(_labels(small, boxes, scale), f"{scene_id}: RGB") if small is not None else \
+        _panel(None, scene_id, "no RGB available")
+    columns = [np.vstack([first] + [np.full_like(first, 255)] * (len(rows) - 1))]
+    for kind in types:
+        cells = []
+        for title, maps in rows.items():
+            if maps and kind in maps:
+                heat = cv2.resize(maps[kind].astype(np.float32), PANEL, interpolation=cv2.INTER_AREA)
+                cells.append(_panel(overlay(small, heat), f"{kind} - {title}"))
+            else:
+                cells.append(_panel(None, f"{kind} - {title}", "no map"))
+        columns.append(np.vstack(cells))
+    gap = np.full((columns[0].shape[0], 6, 3), 255, np.uint8)
+    grid = np.hstack([c for col in columns for c in (col, gap)][:-1])
+    grid = np.vstack([grid, _legend(grid.shape[1])])
+    ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    return jpeg.tobytes()

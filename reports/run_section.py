@@ -12,7 +12,7 @@ import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
 from estimator.runs import heatmap_name
-from reports import charts
+from reports import charts, household_section
 from reports.prior_section import Picture
 
 MAX_SCENES = 12
@@ -145,6 +145,9 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}
     pictures: list[Picture] = []
     scenes = []
+    household = household_section.is_household_run(run)
+    if household:
+        base_objects, base_scenes = household_section.baseline_tables(run_dir, run)
     for sid in shown:
         afters = {mode: _maps(_mode_dir(run_dir, mode, primary) / "heatmaps" / heatmap_name(sid)) for mode in modes}
         if not afters[primary]:
@@ -174,10 +177,17 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
                                                 for r in d.itertuples(index=False)]} for m, d in decisions.items()],
             "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
                       if ref else None),
+            "household": None,
         })
+        if household:   # the household's maps beside population all's, and who drives each change
+            scenes[-1]["household"], picture = household_section.scene(
+                run_dir, run, sid, o, e, base_objects, base_scenes, scenes_table, types, rgb, boxes, _names(o))
+            pictures.extend([picture] if picture else [])
     content = {
         "id": run.get("run", run_dir.name), "prior_version": run.get("prior_version"), "modes": modes,
-        "primary": primary, "source": run.get("source"), "params": run.get("params") or {},
+        "primary": primary, "source": run.get("source"),
+        "params": {k: v for k, v in (run.get("params") or {}).items() if k != "household"},
+        "household": household_section.residents(run) if household else None,
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
     }

@@ -61,3 +61,30 @@ HOME = _scaled(KITCHEN, {"stove": {"fire": 1.05}})
 POPULATED = FakePopulationPrior(KITCHEN, {"home": HOME, "under-5": UNDER_5, "65-plus": OVER_65,
                                           "home-under-5": UNDER_5, "home-65-plus": OVER_65})
 ONLY_ALL = FakePopulationPrior(KITCHEN, {})
+
+
+def publish_populated(priors_dir, prior: FakePopulationPrior = POPULATED, version: str = "v-populated") -> str:
+    """Publish a fake prior with populations through the real store (one row set per population)."""
+    import hashlib
+
+    import pandas as pd
+    import pyarrow as pa
+
+    from priors.store import OBJECT_SCHEMA, PAIR_SCHEMA, publish
+
+    objects, pairs = [], []
+    for name in prior.populations:
+        view = prior.population(name)
+        objects.append(view.object_risk.assign(population=name, count=1, total=3, share=0.1,
+                                               risk_raw=view.object_risk["risk"]))
+        pairs.append(view.pair_risk.assign(population=name, count=1, total=3))
+    objects = pd.concat(objects, ignore_index=True).reindex(columns=OBJECT_SCHEMA.names)
+    pairs = pd.concat(pairs, ignore_index=True).reindex(columns=PAIR_SCHEMA.names)
+    manifest = {"version": version, "params": {"k": 1.0, "types": list(prior.types), "min_share": 0.005,
+                                               "populations": list(prior.population_defs.values())},
+                "smoothing": {}, "inputs": [], "reports": 1, "code_version": "test",
+                "vocabulary": {"sha256": hashlib.sha256(b"vocab").hexdigest()}}
+    publish(priors_dir, manifest, {"object_risk": pa.Table.from_pandas(objects, schema=OBJECT_SCHEMA, preserve_index=False),
+                                   "pair_risk": pa.Table.from_pandas(pairs, schema=PAIR_SCHEMA, preserve_index=False)},
+            b"vocab")
+    return version

@@ -18,7 +18,7 @@ def publish_kitchen(priors_dir):
 
     objects = KITCHEN.object_risk.assign(count=1, total=3, share=0.1, risk_raw=KITCHEN.object_risk["risk"])
     pairs = KITCHEN.pair_risk.assign(count=1, total=3)
-    objects, pairs = objects[OBJECT_SCHEMA.names], pairs[PAIR_SCHEMA.names]
+    objects, pairs = objects.reindex(columns=OBJECT_SCHEMA.names), pairs.reindex(columns=PAIR_SCHEMA.names)
     manifest = {"version": "v-kitchen", "params": {"k": 1.0, "types": list(KITCHEN.types), "min_share": 0.005},
                 "smoothing": {}, "inputs": [], "reports": 1, "code_version": "test",
                 "vocabulary": {"sha256": hashlib.sha256(b"vocab").hexdigest()}}

@@ -1,0 +1,98 @@
+"""What a report says about a household run (``homerisk score --household``): who lives there and
+which population speaks for them, and per scene the household's maps beside population ``all``'s
+(the run's ``baseline/``) with the residents that drive each risk the household changes."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from estimator.household import describe, title
+from estimator.runs import heatmap_name
+from reports import charts
+from reports.prior_section import Picture
+
+CHANGE = 0.005      # a risk that moves less than this is shown as unchanged
+TOP_CHANGES = 10    # changed risks listed per scene
+
+
+def is_household_run(run: dict) -> bool:
+    return bool(run.get("household")) and bool(run.get("baseline"))
+
+
+def residents(run: dict) -> list[dict]:
+    """The run's resident → population mapping, for the run's header."""
+    return [{"title": title(r), "population": r["population"], "fallback": bool(r.get("fallback")),
+             "sex": r.get("sex")} for r in run["household"]]
+
+
+def _maps(path: Path) -> dict[str, np.ndarray] | None:
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+
+
+def baseline_tables(run_dir: Path, run: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``baseline/objects.parquet`` and ``baseline/scenes.parquet`` (population ``all``)."""
+    folder = run_dir / run["baseline"]["folder"]
+    out = []
+    for name in ("objects", "scenes"):
+        frame = pd.read_parquet(folder / f"{name}.parquet")
+        frame["scene_id"] = frame["scene_id"].astype(str)
+        out.append(frame)
+    return out[0], out[1]
+
+
+def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, run: dict, names: dict) -> list[dict]:
+    """One scene's risks that the household moves by at least ``CHANGE`` (primary mode, after
+    propagation), largest rise first, each with whom it is for and the residents driving it: the
+    resident whose population sets the object's own prior (when that prior rose) and those who set
+    the priors of the neighbours whose edges raised it, by contribution."""
+    by_name = {r["name"]: r for r in run["household"]}
+    keys = ["object_id", "accident_type"]
+    cols = keys + ["label", "prior", "risk_initial", "risk_final", "resident", "excluded"]
+    both = objects[cols].merge(baseline[keys + ["risk_initial", "risk_final"]], on=keys, suffixes=("", "_all"))
+    both = both[both["risk_final"].notna() & both["risk_final_all"].notna()]
+    both = both.assign(change=both["risk_final"] - both["risk_final_all"])
+    both = both[both["change"].abs() >= CHANGE].sort_values("change", ascending=False, kind="stable")
+    who = dict(zip(zip(objects["object_id"], objects["accident_type"]), objects["resident"]))
+    out = []
+    for r in both.head(TOP_CHANGES).itertuples(index=False):
+        drivers = []
+        if r.resident and (r.risk_initial - r.risk_initial_all) >= CHANGE:
+            drivers.append(r.resident)
+        if len(edges):
+            raised = edges[(edges["to_object"] == r.object_id) & (edges["accident_type"] == r.accident_type)]
+            for source in raised.sort_values("contribution", ascending=False)["from_object"]:
+                drivers.append(who.get((source, r.accident_type)))
+        drivers = [d for d in dict.fromkeys(drivers) if d in by_name]
+        resident = by_name.get(r.resident)
+        out.append({"type": r.accident_type, "label": names.get(r.object_id, r.label), "all": r.risk_final_all,
+                    "household": r.risk_final, "change": r.change,
+                    "for_whom": describe(r.accident_type, r.prior, resident) if resident else "",
+                    "driven_by": ", ".join(title(by_name[d]) for d in drivers) if r.change > 0 else ""})
+    return out
+
+
+def scene(run_dir: Path, run: dict, sid: str, objects: pd.DataFrame, edges: pd.DataFrame,
+          base_objects: pd.DataFrame, base_scenes: pd.DataFrame, scenes: pd.DataFrame, types, rgb, boxes,
+          names: dict) -> tuple[dict, Picture | None]:
+    """The household part of one scene: its picture (``all`` above the household, per type), the
+    scene's activation per type for both, and the changed risks."""
+    mine = _maps(run_dir / "heatmaps" / heatmap_name(sid))
+    theirs = _maps(run_dir / run["baseline"]["folder"] / "heatmaps" / heatmap_name(sid))
+    picture = None
+    if mine or theirs:
+        picture = Picture(f"household_{sid}", charts.comparison_grid(sid, rgb, {"all": theirs, "household": mine},
+                                                                     types, boxes),
+                          f"Scene {sid}: population all (top) and the household (below), after propagation",
+                          kind="jpeg")
+    base = base_objects[base_objects["scene_id"] == sid]
+    peaks_all = base_scenes[base_scenes["scene_id"] == sid].set_index("accident_type")["max_risk"]
+    peaks = scenes[scenes["scene_id"] == sid].set_index("accident_type")["max_risk"]
+    return {"picture": picture.name if picture else None,
+            "peaks": [{"type": t, "all": float(peaks_all.get(t, np.nan)), "household": float(peaks.get(t, np.nan))}
+                      for t in types],
+            "changes": changes(objects, base, edges, run, names)}, picture
