@@ -7,9 +7,9 @@ from pathlib import Path
 from bench.workloads import neiss
 
 
-def build(scratch: Path):
-    """Ingest the seed export, build and publish priors, load the version; returns
-    ``(PriorVersion, Seed)``."""
+def build(scratch: Path, **params):
+    """Ingest the seed export, build and publish priors (``params``: more ``build_priors``
+    keywords, e.g. ``populations``), load the version; returns ``(PriorVersion, Seed)``."""
     from priors.build import build_priors
     from priors.store import PriorStore
     from warehouse.ingest import ingest_files
@@ -17,7 +17,7 @@ def build(scratch: Path):
     source = neiss.seed(scratch)
     db, priors_dir = scratch / "warehouse.duckdb", scratch / "priors"
     ingest_files(db, [source.path], source.profile, codes=source.codes)
-    built = build_priors(db, priors_dir)
+    built = build_priors(db, priors_dir, **params)
     return PriorStore(priors_dir).load(built["version"]), source
 
 

@@ -12,7 +12,7 @@ from bench import machine
 from bench.sizes import Size
 from bench.suites import PROJECT, REFERENCE, memory_of
 
-SUITES = ("score", "batched", "priors")
+SUITES = ("score", "batched", "priors", "household")
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 # headline key -> (suite, how to read it from the suite's figures, target)
 HEADLINES = {
@@ -20,6 +20,8 @@ HEADLINES = {
     "frames_per_second_one_core": ("score", lambda r: r["frames_per_second"][PROJECT], 100.0),
     "batched_propagation_speedup": ("batched", lambda r: r["timing"]["ratio"], 20.0),
     "priors_speedup_vs_pandas": ("priors", lambda r: r["timing"]["ratio"], 3.0),
+    # scoring for nobody / for a three-resident household: ≥ 0.9 means the household costs under 10 %
+    "household_scoring_ratio": ("household", lambda r: r["timing"]["ratio"], 0.9),
 }
 
 

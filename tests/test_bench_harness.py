@@ -33,7 +33,7 @@ def test_smoke_json_has_every_headline_key(smoke):
     for key in HEADLINES:
         assert isinstance(smoke[key], float) and smoke[key] > 0, key
     assert smoke["errors"] == {}
-    assert set(smoke["medians_s"]) == {"score", "batched", "priors"}
+    assert set(smoke["medians_s"]) == {"score", "batched", "priors", "household"}
     for medians in smoke["medians_s"].values():
         assert medians["reference"] > 0 and medians["project"] > 0
     assert smoke["machine"]["cores"] >= 1 and smoke["machine"]["cpu_model"]
@@ -50,6 +50,7 @@ def test_smoke_sides_agree(smoke):
     assert suites["batched"]["agreement"]["max_abs_difference_per_scene_vs_pure_python"] < 1e-9
     assert suites["priors"]["agreement"]["identical"] is True
     assert suites["priors"]["agreement"]["object_rows"] > 0 and suites["priors"]["agreement"]["pair_rows"] > 0
+    assert suites["household"]["agreement"]["max_abs_prior_difference"] < 1e-12
 
 
 def test_readme_section_from_results(smoke, tmp_path):
