@@ -19,7 +19,8 @@ TEMPLATES = Path(__file__).with_name("templates")
 
 
 def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_quality: dict | None = None,
-                 synthetic: bool | None = None, warehouse=None, quality_origin: str | None = None) -> Path:
+                 synthetic: bool | None = None, warehouse=None, quality_origin: str | None = None,
+                 household_run=None) -> Path:
     """Render the report of ``version`` (an id or ``latest``) and return the path of ``index.html``.
 
     ``warehouse``: the DuckDB warehouse the version was built from; the prior quality is then computed
@@ -27,17 +28,19 @@ def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_qualit
     ``prior_quality``: figures of ``homerisk priors evaluate V --json`` to show instead; they must be
     of this version (``quality_origin`` names where they came from in the error). ``synthetic``
     forces the synthetic-data notice (default: detected from the manifest and the run).
-    The folder is replaced as a whole, so a reader never sees half a report.
+    ``household_run``: a household run of the same scenes whose maps go beside ``run_dir``'s
+    (a household run as ``run_dir`` brings its own). The folder is replaced as a whole, so a
+    reader never sees half a report.
     """
     from priors.store import PriorStore
 
     return render_report(PriorStore(priors_dir), version, reports_dir, run_dir=run_dir,
                          prior_quality=prior_quality, synthetic=synthetic, warehouse=warehouse,
-                         quality_origin=quality_origin)
+                         quality_origin=quality_origin, household_run=household_run)
 
 
 def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=None, synthetic=None,
-                  warehouse=None, quality_origin=None) -> Path:
+                  warehouse=None, quality_origin=None, household_run=None) -> Path:
     """:func:`write_report` on any object with the ``PriorStore`` methods (``resolve``, ``load``, ``list``, ``diff``)."""
     version = store.resolve(version)
     prior = store.load(version)
@@ -56,7 +59,7 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
     if run_dir is not None:
         from reports.run_section import run_content
 
-        run, run_pictures = run_content(Path(run_dir))
+        run, run_pictures = run_content(Path(run_dir), Path(household_run) if household_run else None)
         pictures.extend(run_pictures)
     flagged = synthetic if synthetic is not None else (
         prior_section.is_synthetic(manifest) or bool(run and "synthetic" in str(run.get("source", "")).lower()))

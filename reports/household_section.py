@@ -3,6 +3,7 @@ which population speaks for them, and per scene the household's maps beside popu
 (the run's ``baseline/``) with the residents that drive each risk the household changes."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -21,12 +22,6 @@ def is_household_run(run: dict) -> bool:
     return bool(run.get("household")) and bool(run.get("baseline"))
 
 
-def residents(run: dict) -> list[dict]:
-    """The run's resident → population mapping, for the run's header."""
-    return [{"title": title(r), "population": r["population"], "fallback": bool(r.get("fallback")),
-             "sex": r.get("sex")} for r in run["household"]]
-
-
 def _maps(path: Path) -> dict[str, np.ndarray] | None:
     if not path.is_file():
         return None
@@ -34,15 +29,54 @@ def _maps(path: Path) -> dict[str, np.ndarray] | None:
         return {k: data[k].astype(np.float32, copy=False) for k in data.files}
 
 
-def baseline_tables(run_dir: Path, run: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """``baseline/objects.parquet`` and ``baseline/scenes.parquet`` (population ``all``)."""
-    folder = run_dir / run["baseline"]["folder"]
-    out = []
-    for name in ("objects", "scenes"):
-        frame = pd.read_parquet(folder / f"{name}.parquet")
-        frame["scene_id"] = frame["scene_id"].astype(str)
-        out.append(frame)
-    return out[0], out[1]
+def _read(path: Path) -> pd.DataFrame:
+    frame = pd.read_parquet(path)
+    frame["scene_id"] = frame["scene_id"].astype(str)
+    return frame
+
+
+class HouseholdRun:
+    """A household run's tables (primary mode) and its ``all`` baseline, read once."""
+
+    def __init__(self, run_dir: Path, run: dict):
+        self.dir, self.run = Path(run_dir), run
+        self.base_dir = self.dir / run["baseline"]["folder"]
+        self.objects, self.edges, self.scenes = (_read(self.dir / f"{n}.parquet") for n in ("objects", "edges", "scenes"))
+        self.base_objects, self.base_scenes = (_read(self.base_dir / f"{n}.parquet") for n in ("objects", "scenes"))
+
+    @classmethod
+    def open(cls, run_dir) -> "HouseholdRun | None":
+        """The household run in ``run_dir``, or None when it is not one."""
+        if run_dir is None or not (Path(run_dir) / "run.json").is_file():
+            return None
+        run = json.loads((Path(run_dir) / "run.json").read_text(encoding="utf-8"))
+        return cls(Path(run_dir), run) if is_household_run(run) else None
+
+    @property
+    def residents(self) -> list[dict]:
+        """The run's resident → population mapping, for the run's header."""
+        return [{"title": title(r), "population": r["population"], "fallback": bool(r.get("fallback")),
+                 "sex": r.get("sex"), "run": self.run.get("run")} for r in self.run["household"]]
+
+    def scene(self, sid: str, types, rgb, boxes, names: dict) -> tuple[dict, Picture | None]:
+        """The household part of one scene: its picture (``all`` above the household, per type), the
+        scene's activation per type for both, and the changed risks."""
+        mine = _maps(self.dir / "heatmaps" / heatmap_name(sid))
+        theirs = _maps(self.base_dir / "heatmaps" / heatmap_name(sid))
+        picture = None
+        if mine or theirs:
+            picture = Picture(f"household_{sid}", charts.comparison_grid(
+                sid, rgb, {"all": theirs, "household": mine}, types, boxes),
+                f"Scene {sid}: population all (top) and the household (below), after propagation", kind="jpeg")
+        pick = lambda frame: frame[frame["scene_id"] == sid]   # noqa: E731
+        peaks_all = pick(self.base_scenes).set_index("accident_type")["max_risk"]
+        peaks = pick(self.scenes).set_index("accident_type")["max_risk"]
+        objects = pick(self.objects)
+        edges = pick(self.edges) if len(self.edges) else self.edges
+        return {"picture": picture.name if picture else None,
+                "peaks": [{"type": t, "all": float(peaks_all.get(t, np.nan)), "household": float(peaks.get(t, np.nan))}
+                          for t in types],
+                "changes": changes(objects, pick(self.base_objects), edges, self.run, names)}, picture
 
 
 def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, run: dict, names: dict) -> list[dict]:
@@ -76,23 +110,3 @@ def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, 
     return out
 
 
-def scene(run_dir: Path, run: dict, sid: str, objects: pd.DataFrame, edges: pd.DataFrame,
-          base_objects: pd.DataFrame, base_scenes: pd.DataFrame, scenes: pd.DataFrame, types, rgb, boxes,
-          names: dict) -> tuple[dict, Picture | None]:
-    """The household part of one scene: its picture (``all`` above the household, per type), the
-    scene's activation per type for both, and the changed risks."""
-    mine = _maps(run_dir / "heatmaps" / heatmap_name(sid))
-    theirs = _maps(run_dir / run["baseline"]["folder"] / "heatmaps" / heatmap_name(sid))
-    picture = None
-    if mine or theirs:
-        picture = Picture(f"household_{sid}", charts.comparison_grid(sid, rgb, {"all": theirs, "household": mine},
-                                                                     types, boxes),
-                          f"Scene {sid}: population all (top) and the household (below), after propagation",
-                          kind="jpeg")
-    base = base_objects[base_objects["scene_id"] == sid]
-    peaks_all = base_scenes[base_scenes["scene_id"] == sid].set_index("accident_type")["max_risk"]
-    peaks = scenes[scenes["scene_id"] == sid].set_index("accident_type")["max_risk"]
-    return {"picture": picture.name if picture else None,
-            "peaks": [{"type": t, "all": float(peaks_all.get(t, np.nan)), "household": float(peaks.get(t, np.nan))}
-                      for t in types],
-            "changes": changes(objects, base, edges, run, names)}, picture

@@ -123,8 +123,10 @@ def _read(path: Path, columns=None) -> pd.DataFrame:
     return pd.DataFrame(columns=columns or ["scene_id"])
 
 
-def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
-    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures."""
+def run_content(run_dir: Path, household_run: Path | None = None) -> tuple[dict, list[Picture]]:
+    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures; for a
+    household run (or with ``household_run``, one of the same scenes) each scene also gets the
+    household's maps beside population all's."""
     run = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
     modes = list(run.get("modes") or ["primary"])
     primary = modes[0]
@@ -145,9 +147,7 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}
     pictures: list[Picture] = []
     scenes = []
-    household = household_section.is_household_run(run)
-    if household:
-        base_objects, base_scenes = household_section.baseline_tables(run_dir, run)
+    household = household_section.HouseholdRun.open(run_dir) or household_section.HouseholdRun.open(household_run)
     for sid in shown:
         afters = {mode: _maps(_mode_dir(run_dir, mode, primary) / "heatmaps" / heatmap_name(sid)) for mode in modes}
         if not afters[primary]:
@@ -180,14 +180,13 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
             "household": None,
         })
         if household:   # the household's maps beside population all's, and who drives each change
-            scenes[-1]["household"], picture = household_section.scene(
-                run_dir, run, sid, o, e, base_objects, base_scenes, scenes_table, types, rgb, boxes, _names(o))
+            scenes[-1]["household"], picture = household.scene(sid, types, rgb, boxes, _names(o))
             pictures.extend([picture] if picture else [])
     content = {
         "id": run.get("run", run_dir.name), "prior_version": run.get("prior_version"), "modes": modes,
         "primary": primary, "source": run.get("source"),
         "params": {k: v for k, v in (run.get("params") or {}).items() if k != "household"},
-        "household": household_section.residents(run) if household else None,
+        "household": household.residents if household else None,
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
     }
