@@ -52,8 +52,10 @@ HOME = "home"
 HOUSEHOLD_KEYS = ("resident",)
 RESIDENT_KEYS = ("name", "age", "sex")
 MAX_AGE = 130.0
+# the built-in populations a household's residents map to (what the demo and the bench build)
+HOUSEHOLD_POPULATIONS = ("home", "under-5", "65-plus", "home-under-5", "home-65-plus")
 POPULATION_HINT = ("build population priors with 'homerisk priors build --population "
-                   "home,under-5,65-plus,home-under-5,home-65-plus'")
+                   f"{','.join(HOUSEHOLD_POPULATIONS)}'")
 
 
 @dataclass(frozen=True)
@@ -235,51 +237,85 @@ def fallback_sentence(assignments: Sequence[Assignment], version: str) -> str | 
             f"so scored with 'all'.")
 
 
+@dataclass
+class Whose:
+    """Whom one scene's risks are for: per object and type the resident who sets the prior and the
+    population it comes from (indices into ``mapping`` and ``populations``; -1: unknown label)."""
+
+    resident: np.ndarray
+    population: np.ndarray
+    mapping: list[dict]
+    populations: tuple[str, ...]
+
+    def name(self, k: int, a: int) -> str | None:
+        return self.mapping[self.resident[k, a]]["name"] if self.resident[k, a] >= 0 else None
+
+    def population_name(self, k: int, a: int) -> str | None:
+        return self.populations[self.population[k, a]] if self.population[k, a] >= 0 else None
+
+    def describe(self, k: int, a: int, accident_type: str, risk: float) -> str | None:
+        """``fall 0.62 for Grandpa (81): home-65-plus`` (None for an unknown label)."""
+        if self.resident[k, a] < 0:
+            return None
+        return describe(accident_type, risk, {**self.mapping[self.resident[k, a]],
+                                              "population": self.population_name(k, a)})
+
+
 class HouseholdPrior:
     """The estimator's prior (``estimator.graph.Prior``) for a household: per object and type the
-    highest of the residents' population risks, the resident who sets it, and the ``all``
-    population's pair φ. Built once; every lookup afterwards is by label."""
+    highest of the residents' risks, the resident who sets it, and the ``all`` population's pair φ.
+
+    A resident's risk for an object comes from the most specific of the resident's populations
+    whose share filter keeps the object (so an object a thin population has no reports of falls
+    back to a broader one that has: ``home-under-5`` → ``under-5`` → ``home`` → ``all``). Only
+    residents who keep the object compete; an object no resident keeps (``all`` excludes it too)
+    stays excluded with the highest of their risks painted. Built once; lookups are by label."""
 
     def __init__(self, prior, household: Household):
         self.base = prior
         self.household = household
-        self.assignments = assign(household, definitions(prior), prior.version)
+        populations = definitions(prior)
+        self.assignments = assign(household, populations, prior.version)
         self.version = prior.version
         self.manifest = prior.manifest
         self.types = tuple(prior.types)
-        used = list(dict.fromkeys(a.population for a in self.assignments))
-        views = {name: prior.population(name) for name in used}
-        known = set()
-        for view in views.values():
-            known.update(view.object_risk["object"].unique())
-        labels = sorted(known)
+        chains = [[name for name in sorted(populations, key=lambda n: (specificity(populations[n]),
+                                                                        -list(populations).index(n)), reverse=True)
+                   if contains(populations[name], a.resident)] or [ALL] for a in self.assignments]
+        self.populations = tuple(dict.fromkeys(name for chain in chains for name in chain))
+        views = {name: prior.population(name) for name in self.populations}
+        labels = sorted(set().union(*(set(v.object_risk["object"]) for v in views.values())))
         self.labels = labels
         self._index = {label: k for k, label in enumerate(labels)}
-        n, t, residents = len(labels), len(self.types), len(self.assignments)
-        risk = {name: np.asarray(v.risk_matrix(labels), dtype=np.float64).reshape(n, t) for name, v in views.items()}
-        status = {name: [v.is_excluded(label) for label in labels] for name, v in views.items()}
-        kept = {name: np.array([not s[0] for s in status[name]], dtype=bool) & ~np.isnan(risk[name]).any(axis=1)
-                for name in used}
-        per = np.stack([risk[a.population] for a in self.assignments]) if residents else np.zeros((0, n, t))
-        keeps = np.stack([kept[a.population] for a in self.assignments]) if residents else np.zeros((0, n), bool)
+        n, t, r = len(labels), len(self.types), len(self.assignments)
+        risk = {p: np.asarray(v.risk_matrix(labels), dtype=np.float64).reshape(n, t) for p, v in views.items()}
+        status = {p: [v.is_excluded(label) for label in labels] for p, v in views.items()}
+        kept = {p: np.array([not s[0] for s in status[p]], dtype=bool) & ~np.isnan(risk[p]).any(axis=1)
+                for p in self.populations}
+        # per resident and object: the first population of the resident's chain that keeps it
+        pick = np.full((r, n), -1, dtype=np.int64)
+        for i, chain in enumerate(chains):
+            for name in reversed(chain):
+                pick[i, kept[name]] = self.populations.index(name)
+        stacked = np.stack([risk[p] for p in self.populations])                       # P × n × T
+        keeps = pick >= 0                                                              # r × n
+        own = np.array([self.populations.index(chain[-1]) for chain in chains], dtype=np.int64)  # broadest
+        source = np.where(keeps, pick, own[:, None])                                   # r × n
+        per = stacked[source, np.arange(n)[None, :]]                                   # r × n × T
         any_kept = keeps.any(axis=0)
-        # an object is propagated when some resident's population keeps it; only those risks compete
         candidates = np.where(any_kept[None, :, None], np.where(keeps[:, :, None], per, -np.inf),
                               np.where(np.isnan(per), -np.inf, per))
-        who = np.argmax(candidates, axis=0) if residents else np.zeros((n, t), np.int64)   # first resident on ties
-        best = np.take_along_axis(candidates, who[None], axis=0)[0] if residents else np.full((n, t), -np.inf)
+        who = np.argmax(candidates, axis=0) if r else np.zeros((n, t), np.int64)     # first resident on ties
+        best = np.take_along_axis(candidates, who[None], axis=0)[0] if r else np.full((n, t), -np.inf)
         unknown = ~np.isfinite(best)
         self._risk = np.where(unknown, np.nan, best)
         self._who = np.where(unknown, -1, who).astype(np.int64)
+        self._population = np.where(unknown, -1, source[who, np.arange(n)[:, None]]).astype(np.int64) \
+            if r else np.full((n, t), -1, np.int64)
         self._excluded = ~any_kept
         self._reason: list[str | None] = [None] * n
         for k in np.flatnonzero(self._excluded):
-            reasons = [(name, status[name][k][1]) for name in used if not np.isnan(risk[name][k]).any()]
-            if not reasons:
-                self._reason[k] = status[used[0]][k][1]
-            else:
-                self._reason[k] = f"{reasons[0][1]} (excluded in every resident's population: " \
-                                  f"{', '.join(name for name, _ in reasons)})"
+            self._reason[k] = status[self.populations[own[0]]][k][1] if r else UNKNOWN_REASON
         # LabelTables indexes the labels from here (estimator.scoring)
         self.object_risk = pd.DataFrame({"object": labels})
 
@@ -289,6 +325,9 @@ class HouseholdPrior:
             raise UserError(f"Accident type '{accident_type}' is not in prior version {self.version} "
                             f"(its types: {', '.join(self.types)}).")
         return self.types.index(accident_type)
+
+    def _rows(self, labels: Sequence[str]) -> np.ndarray:
+        return np.fromiter((self._index.get(label, -1) for label in labels), dtype=np.int64, count=len(labels))
 
     def risk(self, label: str, accident_type: str) -> float | None:
         k = self._index.get(label)
@@ -303,7 +342,7 @@ class HouseholdPrior:
         return bool(self._excluded[k]), self._reason[k]
 
     def risk_matrix(self, labels: Sequence[str]) -> np.ndarray:
-        idx = np.fromiter((self._index.get(label, -1) for label in labels), dtype=np.int64, count=len(labels))
+        idx = self._rows(labels)
         out = np.full((len(idx), len(self.types)), np.nan)
         out[idx >= 0] = self._risk[idx[idx >= 0]]
         return out
@@ -315,12 +354,14 @@ class HouseholdPrior:
         return self.base.missing_phi(accident_type)
 
     # -- who a risk is for ---------------------------------------------------------------------
-    def resident_matrix(self, labels: Sequence[str]) -> np.ndarray:
-        """``[n, T]`` index into :attr:`assignments` of the resident who sets each risk (-1: unknown label)."""
-        idx = np.fromiter((self._index.get(label, -1) for label in labels), dtype=np.int64, count=len(labels))
-        out = np.full((len(idx), len(self.types)), -1, dtype=np.int64)
-        out[idx >= 0] = self._who[idx[idx >= 0]]
-        return out
+    def whose(self, labels: Sequence[str]) -> Whose:
+        """For one scene's labels: the resident and population setting each risk (-1: unknown label)."""
+        idx = self._rows(labels)
+        resident = np.full((len(idx), len(self.types)), -1, dtype=np.int64)
+        population = resident.copy()
+        resident[idx >= 0] = self._who[idx[idx >= 0]]
+        population[idx >= 0] = self._population[idx[idx >= 0]]
+        return Whose(resident, population, self.mapping, self.populations)
 
     @property
     def mapping(self) -> list[dict]:
@@ -331,7 +372,7 @@ class HouseholdPrior:
     def params(self) -> dict:
         """The household part of the Scorer's parameters (``run.json``)."""
         return {"path": self.household.path, "residents": self.mapping, "phi_population": ALL,
-                "rule": "max over residents"}
+                "rule": "max over residents; per object the resident's most specific population that keeps it"}
 
 
 def describe(accident_type: str, risk: float, resident: Mapping) -> str:

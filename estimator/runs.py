@@ -39,7 +39,7 @@ OBJECT_COLUMNS = [("scene_id", pa.string()), ("object_id", None), ("label", pa.s
                   ("accident_type", pa.string()), ("prior", pa.float64()), ("risk_initial", pa.float64()),
                   ("risk_final", pa.float64()), ("excluded", pa.bool_()), ("exclusion_reason", pa.string()),
                   ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64()),
-                  ("resident", pa.string())]   # who sets the risk (household runs; null otherwise)
+                  ("resident", pa.string()), ("population", pa.string())]   # whose prior (household runs; else null)
 SCENE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("max_risk", pa.float64()),
                  ("risky", pa.bool_()), ("scene_type", pa.string()), ("iterations", pa.int64()),
                  ("converged", pa.bool_())]

@@ -89,10 +89,7 @@ class SceneResult:
     meta: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)   # the Scorer's parameters (recorded in run.json)
     centroids: np.ndarray | None = None          # objects × 3 metres (NaN: no valid depth)
-    # with a household (estimator.household): who sets each risk, objects × types index into
-    # ``household`` (the run's resident → population mapping; -1: unknown label)
-    residents: np.ndarray | None = None
-    household: list[dict] | None = None
+    whose: "Whose | None" = None                  # with a household: who sets each risk (estimator.household)
     baseline: "SceneResult | None" = None        # the same scene for population ``all`` (household runs)
 
     @property
@@ -120,6 +117,7 @@ class SceneResult:
                     "risk_final": _num(m.risk_final[k, a]), "excluded": bool(self.excluded[k]),
                     "exclusion_reason": self.reasons[k], "depth_valid": bool(np.isfinite(cents[k]).all()),
                     "x": x, "y": y, "z": z, "resident": self.resident(k, a),
+                    "population": None if self.whose is None else self.whose.population_name(k, a),
                 })
         return rows
 
@@ -142,9 +140,7 @@ class SceneResult:
 
     def resident(self, k: int, a: int) -> str | None:
         """The name of the resident who sets object ``k``'s risk of type ``a`` (None without a household)."""
-        if self.residents is None or self.residents[k, a] < 0:
-            return None
-        return self.household[self.residents[k, a]]["name"]
+        return None if self.whose is None else self.whose.name(k, a)
 
     def for_whom(self, object_id, accident_type: str) -> str | None:
         """Whom an object's risk is for: ``"fall 0.62 for Grandpa (81): home-65-plus"`` (its initial
@@ -155,11 +151,7 @@ class SceneResult:
         if accident_type not in self.types:
             raise UserError(f"Accident type {accident_type!r} was not scored; scored: {', '.join(self.types)}.")
         k, a = ids.index(object_id), self.types.index(accident_type)
-        if self.residents is None or self.residents[k, a] < 0:
-            return None
-        from estimator.household import describe
-
-        return describe(accident_type, float(self.prior[k, a]), self.household[self.residents[k, a]])
+        return None if self.whose is None else self.whose.describe(k, a, accident_type, float(self.prior[k, a]))
 
     def explain(self, object_id, accident_type: str, mode: str | None = None) -> list[dict]:
         """Which neighbours raised ``object_id``'s risk of ``accident_type``, largest first."""
@@ -242,7 +234,7 @@ class _Prepared:
     excluded: np.ndarray
     reasons: list[str | None]
     centroids: np.ndarray
-    residents: np.ndarray | None = None
+    whose: object = None
 
 
 class Scorer:
@@ -254,7 +246,7 @@ class Scorer:
     heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``);
     ``household``: score for the people who live there (``estimator.household``: a ``Household``,
     its dict or a TOML path; read once, here) — each object's initial risk is the highest over the
-    residents' population priors, and ``SceneResult.residents`` says whose.
+    residents' population priors, and ``SceneResult.whose`` says whose.
     """
 
     def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold: float = 0.5, *,
@@ -357,9 +349,9 @@ class Scorer:
         centroids = _centroids(scene)
         graph = build_graph(labels, [c if np.isfinite(c).all() else None for c in centroids], self.tables, excluded)
         weights = {m: graph.weights(m) for m in self.modes}
-        residents = self.household.resident_matrix(labels) if self.household is not None else None
+        whose = self.household.whose(labels) if self.household is not None else None
         return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status],
-                         centroids, residents)
+                         centroids, whose)
 
     def _propagate_frame(self, p: _Prepared, mode: str):
         """(initial (n, T), final (n, T), iterations (T,), converged (T,)) for one scene."""
@@ -406,7 +398,7 @@ class Scorer:
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
                            p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids,
-                           p.residents, self.household.mapping if self.household is not None else None)
+                           p.whose)
 
     def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
         """``max_risk``, ``risky`` per type and the scene's type for one mode.

@@ -58,7 +58,9 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     from priors.build import build_priors
     from priors.store import PriorStore
 
-    built = build_priors(home.warehouse, home.priors)
+    from estimator.household import HOUSEHOLD_POPULATIONS
+
+    built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS)  # for the household
     version = built["version"]
     prior = PriorStore(home.priors).load(version)
     out.update(version=version, published=built["published"], objects=built.get("objects"), pairs=built.get("pairs"))
@@ -91,6 +93,9 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
                              source=source_text))
     modes = list(json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["modes"])
     out.update(run=run_dir.name, run_dir=str(run_dir), scenes=len(scenes), modes=modes, primary_mode=modes[0])
+    household_dir = _score_household(home, prior, scenes, version, source_text, synthetic_neiss or synthetic_scenes)
+    meta = json.loads((household_dir / "run.json").read_text(encoding="utf-8"))
+    out.update(household_run=household_dir.name, household=meta["household"])
 
     stage("annotations")
     if annotations is None and synthetic_scenes:
@@ -111,11 +116,26 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     stage("report")
     from reports.build import write_report
 
-    report = write_report(home.priors, version, home.reports, run_dir=run_dir,
+    report = write_report(home.priors, version, home.reports, run_dir=run_dir, household_run=household_dir,
                           synthetic=synthetic_neiss or synthetic_scenes, warehouse=home.warehouse)
     out["report"] = str(report)
     out["prior_quality"] = _quality_summary(report.with_name("quality.json"), prior.manifest)
     return out
+
+
+def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic: bool) -> Path:
+    """The same scenes scored for the demo's household (a toddler and an older adult), with the
+    ``all`` baseline beside it: the run the report's household section reads."""
+    from demo_data.household import write_demo_household
+    from estimator.household import read_household, with_baselines
+    from estimator.runs import write_run
+    from estimator.scoring import Scorer
+
+    household = read_household(write_demo_household(home.inbox / "demo_household.toml"))
+    scorer = Scorer(prior, household=household)
+    results = with_baselines(scorer, scenes, lambda items: (scorer.score(scene) for scene in items))
+    return Path(write_run(home.scores, results, prior_version=version, source=source,
+                          params={"types": list(prior.types), "demo": True, "synthetic": synthetic}))
 
 
 def _quality_summary(path: Path, manifest: dict) -> dict | None:

@@ -86,7 +86,7 @@ def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, 
     the priors of the neighbours whose edges raised it, by contribution."""
     by_name = {r["name"]: r for r in run["household"]}
     keys = ["object_id", "accident_type"]
-    cols = keys + ["label", "prior", "risk_initial", "risk_final", "resident", "excluded"]
+    cols = keys + ["label", "prior", "risk_initial", "risk_final", "resident", "population", "excluded"]
     both = objects[cols].merge(baseline[keys + ["risk_initial", "risk_final"]], on=keys, suffixes=("", "_all"))
     both = both[both["risk_final"].notna() & both["risk_final_all"].notna()]
     both = both.assign(change=both["risk_final"] - both["risk_final_all"])
@@ -105,7 +105,8 @@ def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, 
         resident = by_name.get(r.resident)
         out.append({"type": r.accident_type, "label": names.get(r.object_id, r.label), "all": r.risk_final_all,
                     "household": r.risk_final, "change": r.change,
-                    "for_whom": describe(r.accident_type, r.prior, resident) if resident else "",
+                    "for_whom": describe(r.accident_type, r.prior, {**resident, "population": r.population})
+                    if resident else "",
                     "driven_by": ", ".join(title(by_name[d]) for d in drivers) if r.change > 0 else ""})
     return out
 

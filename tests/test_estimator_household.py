@@ -115,12 +115,14 @@ def test_risk_is_the_highest_over_the_residents_and_says_whose():
     assert [(a.resident.name, a.population) for a in prior.assignments] == [("Mia", "home-under-5"),
                                                                             ("Grandpa", "home-65-plus")]
     labels = ["knife", "stove", "towel", "chair", "lamp", "unicorn"]
-    got, who = prior.risk_matrix(labels), prior.resident_matrix(labels)
+    got, whose = prior.risk_matrix(labels), prior.whose(labels)
+    who = whose.resident
     want = np.fmax(UNDER_5.risk_matrix(labels[:4]), OVER_65.risk_matrix(labels[:4]))
     np.testing.assert_array_equal(got[:4], want)
     t = {a: i for i, a in enumerate(KITCHEN.types)}
     assert who[0, t["cut"]] == 0 and who[1, t["fire"]] == 0          # Mia: knife cut, stove fire
     assert who[2, t["fall"]] == 1 and who[3, t["fall"]] == 1         # Grandpa: towel and chair falls
+    assert whose.population_name(3, t["fall"]) == "home-65-plus" and whose.population_name(0, t["cut"]) == "home-under-5"
     # lamp: 'all' and the 65-plus view exclude or lack it, Mia's population keeps it
     assert prior.is_excluded("lamp") == (False, None)
     np.testing.assert_array_equal(got[4], UNDER_5.risk_matrix(["lamp"])[0]) and (who[4] == 0).all()
@@ -128,16 +130,25 @@ def test_risk_is_the_highest_over_the_residents_and_says_whose():
     np.testing.assert_array_equal(prior.phi_tensor(["stove", "towel"]), KITCHEN.phi_tensor(["stove", "towel"]))
 
 
+def test_an_object_a_thin_population_lacks_falls_back_to_a_broader_one():
+    from household_fakes import HOME, _scaled
+
+    no_chairs = _scaled(OVER_65, {}, drop=("chair",))
+    populated = FakePopulationPrior(KITCHEN, {"home": HOME, "home-65-plus": no_chairs})
+    prior = HouseholdPrior(populated, Household((Resident("Grandpa", 81),)))
+    t = KITCHEN.types.index("fall")
+    assert prior.risk("chair", "fall") == HOME.risk("chair", "fall")          # from 'home', not excluded
+    assert prior.whose(["chair"]).population_name(0, t) == "home"
+    assert prior.risk("towel", "fall") == no_chairs.risk("towel", "fall")
+    assert prior.whose(["towel"]).describe(0, t, "fall", 0.84) == "fall 0.84 for Grandpa (81): home-65-plus"
+
+
 def test_an_object_every_resident_excludes_stays_excluded():
-    toddler = FakePrior({**UNDER_5._risks}, UNDER_5._pairs, excluded={"lamp": "share 0.0001 below min_share 0.005"})
-    toddler.__class__ = type(UNDER_5)
-    populated = FakePopulationPrior(KITCHEN, {"home-under-5": toddler, "home-65-plus": OVER_65})
-    prior = HouseholdPrior(populated, FAMILY)
-    excluded, reason = prior.is_excluded("lamp")      # Mia's population excludes it, Grandpa's lacks it
-    assert excluded and reason.startswith("share 0.0001 below min_share") and "home-under-5" in reason
-    np.testing.assert_array_equal(prior.risk_matrix(["lamp"]), UNDER_5.risk_matrix(["lamp"]))  # still painted
-    assert HouseholdPrior(POPULATED, Household((Resident("Grandpa", 81),))).is_excluded("lamp") == \
-        (True, "not in prior vocabulary")
+    grandparents = Household((Resident("Grandpa", 81), Resident("Gran", 79)))
+    prior = HouseholdPrior(POPULATED, grandparents)   # lamp: 65-plus lacks it, home and all exclude it
+    assert prior.is_excluded("lamp") == KITCHEN.is_excluded("lamp")
+    np.testing.assert_array_equal(prior.risk_matrix(["lamp"]), KITCHEN.risk_matrix(["lamp"]))   # still painted
+    assert HouseholdPrior(POPULATED, FAMILY).is_excluded("lamp") == (False, None)   # Mia's population keeps it
 
 
 def test_scorer_with_a_household_propagates_the_household_prior_as_today():
@@ -163,7 +174,7 @@ def test_scorer_with_a_household_propagates_the_household_prior_as_today():
 def test_without_a_household_nothing_changes():
     scene = kitchen_scene()
     before, after = Scorer(KITCHEN).score(scene), Scorer(POPULATED).score(scene)
-    assert "household" not in after.params and after.residents is None
+    assert "household" not in after.params and after.whose is None
     assert all(r["resident"] is None for r in after.object_rows()) and after.for_whom(1, "fire") is None
     for mode in before.modes:
         np.testing.assert_array_equal(before.modes[mode].risk_final, after.modes[mode].risk_final)
@@ -179,7 +190,7 @@ def test_batched_scoring_with_a_household_matches_per_frame():
     many = scorer.score_many(scenes, backend="torch")
     for a, b in zip(one, many):
         np.testing.assert_allclose(a.modes["damped"].risk_final, b.modes["damped"].risk_final, atol=1e-9)
-        np.testing.assert_array_equal(a.residents, b.residents)
+        np.testing.assert_array_equal(a.whose.resident, b.whose.resident)
 
 
 def test_a_household_run_records_the_mapping_and_the_all_baseline(tmp_path):
@@ -191,6 +202,7 @@ def test_a_household_run_records_the_mapping_and_the_all_baseline(tmp_path):
     run = read_run(run_dir)
     assert [r["population"] for r in run.meta["household"]] == ["home-under-5", "home-65-plus"]
     assert set(run.objects["resident"].dropna()) <= {"Mia", "Grandpa"} and run.objects["resident"].notna().all()
+    assert set(run.objects["population"]) <= {"home-under-5", "home-65-plus", "under-5", "65-plus", "home", "all"}
     assert run.meta["baseline"] == {"folder": "baseline", "population": "all", "mode": "damped"}
     plain = Scorer(POPULATED, modes=("damped",), maps="final")
     for scene in scenes:
@@ -199,7 +211,7 @@ def test_a_household_run_records_the_mapping_and_the_all_baseline(tmp_path):
             for a in KITCHEN.types:
                 np.testing.assert_allclose(maps[a], expected[a], atol=1e-7)
     base = json.loads((run_dir / "run.json").read_text())
-    assert base["params"]["household"]["rule"] == "max over residents"
+    assert base["params"]["household"]["rule"].startswith("max over residents")
 
 
 def test_a_run_without_household_has_a_null_resident_column(tmp_path):
@@ -207,5 +219,6 @@ def test_a_run_without_household_has_a_null_resident_column(tmp_path):
     scorer = Scorer(KITCHEN)
     run = read_run(write_run(tmp_path, [scorer.score(random_scene(rng, ["knife", "stove"]))], prior_version="v",
                              params=None, source="t"))
-    assert run.objects["resident"].isna().all() and "household" not in run.meta and "baseline" not in run.meta
+    assert run.objects["resident"].isna().all() and run.objects["population"].isna().all()
+    assert "household" not in run.meta and "baseline" not in run.meta
     assert not (run.path / "baseline").exists()

@@ -16,7 +16,6 @@ from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
 from bench.suites.score import MAPS, MODE, project_score
 from bench.workloads import scenes
 
-POPULATIONS = "all,home,under-5,65-plus,home-under-5,home-65-plus"
 RESIDENTS = ({"name": "toddler", "age": 2}, {"name": "parent", "age": 38}, {"name": "grandparent", "age": 81})
 
 
@@ -47,7 +46,9 @@ def prepare(size) -> Workload:
     from estimator.scoring import Scorer
 
     scratch = scratch_dir("household")
-    prior, source = project_prior.build(scratch, populations=POPULATIONS)
+    from estimator.household import HOUSEHOLD_POPULATIONS
+
+    prior, source = project_prior.build(scratch, populations=HOUSEHOLD_POPULATIONS)
     frames = scenes.frames(size.frames, labels=project_prior.scene_labels(prior), n_objects=size.objects_per_frame)
     plain_frames, household_frames = copy.deepcopy(frames), copy.deepcopy(frames)
     plain = Scorer(prior, modes=(MODE,), maps=MAPS)

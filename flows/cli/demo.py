@@ -22,6 +22,11 @@ def render(out: dict) -> str:
     modes = out.get("modes") or []
     lines.append(f"scored {out['scenes']} scenes: run {out['run']}"
                  + (f" (modes {', '.join(modes)}; primary {primary})" if primary else ""))
+    if out.get("household"):
+        from estimator.household import title
+
+        lines.append(f"scored them for the household: run {out['household_run']} ("
+                     + "; ".join(f"{title(r)} → {r['population']}" for r in out["household"]) + ")")
     ev = out.get("evaluation")
     if ev:
         primary = ev.get("primary_mode", primary)
