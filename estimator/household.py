@@ -24,14 +24,15 @@ So ``home-under-5`` before ``under-5`` before ``home`` before ``all``. A residen
 ``all`` contains falls back to it (``Assignment.fallback``).
 
 :class:`HouseholdPrior` answers the estimator's prior calls (``estimator.graph.Prior``) for a
-household: an object's risk of type a is the **highest over the residents' population priors**
-(among the populations whose share filter keeps the object; an object that every resident's
-population excludes stays excluded, with the highest of their risks painted), and
-:meth:`HouseholdPrior.resident_matrix` says which resident sets it (the first in file order on a
-tie). Pair correlations and the missing-pair φ are the version's ``all`` population's: which
-objects act together in an accident is a property of the objects, and the populations split the
-pair evidence thinly. Everything is looked up once per label, when the prior is built, never per
-frame or pixel.
+household: an object's risk of type a is the **highest over the residents' risks**, where a
+resident's risk comes from the most specific of the populations containing them whose share
+filter keeps the object (an object a thin population has no reports of falls back along
+``home-under-5`` → ``under-5`` → ``home`` → ``all``). An object that no resident keeps (so ``all``
+excludes it as well) stays excluded, exactly as without a household. :meth:`HouseholdPrior.whose`
+says which resident and population set each risk (the first resident in file order on a tie).
+Pair correlations and the missing-pair φ are the version's ``all`` population's: which objects act
+together in an accident is a property of the objects, and the populations split the pair evidence
+thinly. Everything is looked up once per label, when the prior is built, never per frame or pixel.
 """
 from __future__ import annotations
 
