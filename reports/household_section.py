@@ -79,7 +79,8 @@ class HouseholdRun:
                 "changes": changes(objects, pick(self.base_objects), edges, self.run, names)}, picture
 
 
-def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, run: dict, names: dict) -> list[dict]:
+def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, run: dict, names: dict,
+            top: int | None = TOP_CHANGES) -> list[dict]:
     """One scene's risks that the household moves by at least ``CHANGE`` (primary mode, after
     propagation), largest rise first, each with whom it is for and the residents driving it: the
     resident whose population sets the object's own prior (when that prior rose) and those who set
@@ -93,7 +94,7 @@ def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, 
     both = both[both["change"].abs() >= CHANGE].sort_values("change", ascending=False, kind="stable")
     who = dict(zip(zip(objects["object_id"], objects["accident_type"]), objects["resident"]))
     out = []
-    for r in both.head(TOP_CHANGES).itertuples(index=False):
+    for r in (both if top is None else both.head(top)).itertuples(index=False):
         drivers = []
         if r.resident and (r.risk_initial - r.risk_initial_all) >= CHANGE:
             drivers.append(r.resident)
@@ -104,10 +105,42 @@ def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, 
         drivers = [d for d in dict.fromkeys(drivers) if d in by_name]
         resident = by_name.get(r.resident)
         out.append({"type": r.accident_type, "label": names.get(r.object_id, r.label), "all": r.risk_final_all,
-                    "household": r.risk_final, "change": r.change,
+                    "household": r.risk_final, "change": r.change, "all_initial": r.risk_initial_all,
+                    "household_initial": r.risk_initial,
                     "for_whom": describe(r.accident_type, r.prior, {**resident, "population": r.population})
                     if resident else "",
                     "driven_by": ", ".join(title(by_name[d]) for d in drivers) if r.change > 0 else ""})
     return out
 
 
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m reports.household_section RUN_DIR``: every risk a household run changes against
+    population ``all`` (primary mode, after propagation; before it in brackets), scene by scene."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m reports.household_section", description=main.__doc__)
+    parser.add_argument("run_dir")
+    args = parser.parse_args(argv)
+    run = HouseholdRun.open(args.run_dir)
+    if run is None:
+        print(f"{args.run_dir} is not a household run (homerisk score --household).")
+        return 1
+    print("household: " + "; ".join(f"{r['title']} -> {r['population']}" for r in run.residents))
+    for sid in dict.fromkeys(run.scenes["scene_id"]):
+        pick = lambda frame: frame[frame["scene_id"] == sid]   # noqa: E731
+        objects = pick(run.objects)
+        names = {oid: f"{label} #{oid}" for oid, label in zip(objects["object_id"], objects["label"])}
+        rows = changes(objects, pick(run.base_objects), pick(run.edges), run.run, names, top=None)
+        kept = objects.drop_duplicates("object_id")
+        print(f"scene {sid}: {len(kept)} objects, {len(rows)} (object, type) risks changed by >= {CHANGE}")
+        for r in rows:
+            print(f"  {r['type']:<5} {r['label']:<24} all {r['all']:.3f} ({r['all_initial']:.3f})  household "
+                  f"{r['household']:.3f} ({r['household_initial']:.3f})  {r['change']:+.3f}  {r['for_whom']}"
+                  + (f"  driven by {r['driven_by']}" if r['driven_by'] else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
