@@ -26,15 +26,27 @@ def household():
 
 
 def expected_priors(prior, labels, assignments) -> np.ndarray:
-    """The household's R(o, a), straight from the population tables with pandas: per object and
-    type the highest risk over the residents' populations that keep the object."""
+    """The household's R(o, a), straight from the population tables with pandas: per resident and
+    object the most specific of the resident's populations that keeps the object, then per object
+    and type the highest over the residents."""
     import pandas as pd
 
-    frames = []
+    from estimator.household import contains, definitions, specificity
+
+    populations = definitions(prior)
+    order = list(populations)
+    per_resident = []
     for a in assignments:
-        table = prior.population(a.population).object_risk
-        frames.append(table.loc[~table["excluded"].astype(bool), ["object", "accident_type", "risk"]])
-    best = pd.concat(frames).groupby(["object", "accident_type"])["risk"].max()
+        chain = sorted((n for n in order if contains(populations[n], a.resident)),
+                       key=lambda n: (specificity(populations[n]), -order.index(n)), reverse=True)
+        parts = []
+        for rank, name in enumerate(chain):
+            table = prior.population(name).object_risk
+            parts.append(table.loc[~table["excluded"].astype(bool), ["object", "accident_type", "risk"]].assign(rank=rank))
+        rows = pd.concat(parts)
+        first = rows[rows["rank"] == rows.groupby("object")["rank"].transform("min")]
+        per_resident.append(first[["object", "accident_type", "risk"]])
+    best = pd.concat(per_resident).groupby(["object", "accident_type"])["risk"].max()
     out = np.full((len(labels), len(prior.types)), np.nan)
     for k, label in enumerate(labels):
         for t, kind in enumerate(prior.types):
