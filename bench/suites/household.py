@@ -102,15 +102,33 @@ def agreement(workload, frames: int = 2) -> dict:
     return {"max_abs_prior_difference": worst, "priors_changed_by_household": differ, "prior_cells": cells}
 
 
+def cpu_times(workload, repetitions: int) -> dict:
+    """The process's CPU seconds per side, interleaved (the sides are single-threaded, so on a
+    shared machine this is steadier than wall time): medians and their ratio."""
+    import statistics
+    import time
+
+    samples = {REFERENCE: [], PROJECT: []}
+    for _ in range(repetitions):
+        for side in (REFERENCE, PROJECT):
+            start = time.process_time()
+            workload.sides[side]()
+            samples[side].append(time.process_time() - start)
+    medians = {side: statistics.median(v) for side, v in samples.items()}
+    return {"median_s": medians, "samples_s": samples, "ratio": medians[REFERENCE] / medians[PROJECT]}
+
+
 def run(size) -> dict:
     before = single_core.pin_libraries()
     workload = prepare(size)
     try:
         agree = agreement(workload)
         timing = timed(workload, size.score_repetitions)
+        cpu = cpu_times(workload, size.score_repetitions)
     finally:
         workload.close()
         single_core.restore(before)
     frames = workload.facts["frames"]
-    return {"facts": workload.facts, "agreement": agree, "timing": timing,
-            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)}}
+    return {"facts": workload.facts, "agreement": agree, "timing": timing, "cpu": cpu,
+            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)},
+            "cpu_ms_per_frame": {side: 1000 * cpu["median_s"][side] / frames for side in (REFERENCE, PROJECT)}}
