@@ -134,7 +134,11 @@ def main(argv: list[str] | None = None) -> int:
         names = {oid: f"{label} #{oid}" for oid, label in zip(objects["object_id"], objects["label"])}
         rows = changes(objects, pick(run.base_objects), pick(run.edges), run.run, names, top=None)
         kept = objects.drop_duplicates("object_id")
-        print(f"scene {sid}: {len(kept)} objects, {len(rows)} (object, type) risks changed by >= {CHANGE}")
+        peaks = {frame_name: pick(frame).set_index("accident_type")["max_risk"]
+                 for frame_name, frame in (("all", run.base_scenes), ("household", run.scenes))}
+        shown = ", ".join(f"{t} {peaks['all'][t]:.3f} -> {peaks['household'][t]:.3f}" for t in peaks["all"].index)
+        print(f"scene {sid}: {len(kept)} objects, {len(rows)} (object, type) risks changed by >= {CHANGE}; "
+              f"activation all -> household: {shown}")
         for r in rows:
             print(f"  {r['type']:<5} {r['label']:<24} all {r['all']:.3f} ({r['all_initial']:.3f})  household "
                   f"{r['household']:.3f} ({r['household_initial']:.3f})  {r['change']:+.3f}  {r['for_whom']}"
