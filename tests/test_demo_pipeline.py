@@ -33,8 +33,13 @@ def test_demo_on_generated_data(home):
     assert report == home / "reports" / out["version"] / "index.html"
     html = report.read_text()
     assert "Synthetic data." in html and "Evaluation against human annotation" in html
-    # 2 prior charts + calibration + confusion + ROC; the 6 scenes
-    assert html.count("data:image/png;base64,") == 2 + 1 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6
+    # 2 prior charts + calibration + confusion + ROC; the 6 scenes, and each beside the household's maps
+    assert html.count("data:image/png;base64,") == 2 + 1 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6 + 6
+    household = json.loads((home / "scores" / out["household_run"] / "run.json").read_text())
+    assert [(r["name"], r["population"]) for r in out["household"]] == [("Mia", "home-under-5"),
+                                                                        ("Grandpa", "home-65-plus")]
+    assert household["household"] == out["household"] and household["baseline"]["population"] == "all"
+    assert "Household against population all" in html and "for Mia (2)" in html
     assert 'id="quality"' in html and "laplace (this version)" in html and (report.parent / "quality.json").is_file()
     primary = json.loads((run_dir / "run.json").read_text())["modes"][0]
     assert out["primary_mode"] == primary == out["evaluation"]["primary_mode"]
@@ -46,6 +51,7 @@ def test_demo_on_generated_data(home):
     assert text.splitlines()[-1] == f"Report: {report}"
     assert f"primary {primary})" in text and f"annotations: {primary} " in text and "(primary)" in text
     assert "prior quality (5-fold cross-validation" in text
+    assert "scored them for the household: run " in text and "Mia (2) → home-under-5" in text
 
 
 def test_demo_summary_names_the_runs_primary_mode():
