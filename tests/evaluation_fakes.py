@@ -114,7 +114,7 @@ def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file=
 
     import pyarrow as pa
 
-    from priors.store import publish
+    from priors.store import OBJECT_SCHEMA, PAIR_SCHEMA, publish
 
     n = len(TYPES)
     objects = sorted({o for objs, _ in reports for o in objs})
@@ -125,7 +125,7 @@ def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file=
         for t in TYPES:
             count = sum(o in objs and t in kinds for objs, kinds in reports)
             excluded = share < min_share
-            rows.append({"object": o, "accident_type": t, "count": count, "total": total, "share": share,
+            rows.append({"population": "all", "object": o, "accident_type": t, "count": count, "total": total, "share": share,
                          "risk_raw": count / total, "risk": (count + k) / (total + k * n), "excluded": excluded,
                          "exclusion_reason": f"share {share:.3f} < min_share {min_share}" if excluded else None})
     pairs = []
@@ -134,7 +134,7 @@ def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file=
         if total:
             for t in TYPES:
                 count = sum(a in objs and b in objs and t in kinds for objs, kinds in reports)
-                pairs.append({"object_a": a, "object_b": b, "accident_type": t, "count": count, "total": total,
+                pairs.append({"population": "all", "object_a": a, "object_b": b, "accident_type": t, "count": count, "total": total,
                               "phi": (count + k) / (total + k * n)})
     version = "v" + hashlib.sha256(repr((reports, k, min_share, tag)).encode()).hexdigest()[:16]
     vocabulary = b"object,match,value\nknife,product_code,464\n"
@@ -143,8 +143,8 @@ def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file=
                             "rows_loaded": len(reports)}],
                 "vocabulary": {"sha256": hashlib.sha256(vocabulary).hexdigest()}, "code_version": "test",
                 "reports": len(reports), "smoothing": {"mode": "laplace", "missing_phi": {t: 1 / n for t in TYPES}}}
-    publish(priors_dir, manifest, {"object_risk": pa.Table.from_pylist(rows), "pair_risk": pa.Table.from_pylist(pairs)},
-            vocabulary)
+    publish(priors_dir, manifest, {"object_risk": pa.Table.from_pylist(rows, schema=OBJECT_SCHEMA),   # other columns null
+                                   "pair_risk": pa.Table.from_pylist(pairs, schema=PAIR_SCHEMA)}, vocabulary)
     return version
 
 
