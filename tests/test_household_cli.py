@@ -35,7 +35,7 @@ def household_home(home, tmp_path):
     return home, source, family, version
 
 
-def test_score_with_a_household_records_who_and_the_all_baseline(household_home, tmp_path):
+def test_score_with_a_household_records_who_and_the_all_baseline(household_home, tmp_path, capsys):
     home, source, family, version = household_home
     res = CliRunner().invoke(cli, ["score", str(source), "--prior", version, "--household", str(family),
                                    "--home", str(home), "--json"])
@@ -62,7 +62,16 @@ def test_score_with_a_household_records_who_and_the_all_baseline(household_home,
     text = report.with_name("index.md").read_text()
     assert "### Household" in text and "| Mia (2) | home-under-5 |" in text
     assert "#### Household against population all" in text and "fire 0.91 for Mia (2): home-under-5" in text
-    assert "household_s0" in report.read_text() or "Household against population all" in report.read_text()
+    assert "Household against population all" in report.read_text()
+
+    from reports.household_section import main
+
+    capsys.readouterr()
+    assert main([str(run_dir)]) == 0
+    listed = capsys.readouterr().out.splitlines()
+    assert listed[0] == "household: Mia (2) -> home-under-5; Grandpa (81) -> home-65-plus"
+    assert any("fire 0.91 for Mia (2): home-under-5" in line and "+0.2" in line for line in listed)
+    assert main([str(home / "scores")]) == 1
 
 
 def test_score_without_a_household_is_unchanged(household_home):
