@@ -70,7 +70,9 @@ def publish_populated(priors_dir, prior: FakePopulationPrior = POPULATED, versio
     import pandas as pd
     import pyarrow as pa
 
-    from priors.store import OBJECT_SCHEMA, PAIR_SCHEMA, publish
+    from priors.store import SCHEMAS, publish
+
+    OBJECT_SCHEMA, PAIR_SCHEMA = SCHEMAS["object_risk"], SCHEMAS["pair_risk"]   # with the population column
 
     objects, pairs = [], []
     for name in prior.populations:
