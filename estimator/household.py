@@ -280,6 +280,7 @@ class HouseholdPrior:
         self.version = prior.version
         self.manifest = prior.manifest
         self.types = tuple(prior.types)
+        self.surfaces = getattr(prior, "surfaces", None)    # roles are the version's (LabelTables reads them)
         chains = [[name for name in sorted(populations, key=lambda n: (specificity(populations[n]),
                                                                         -list(populations).index(n)), reverse=True)
                    if contains(populations[name], a.resident)] or [ALL] for a in self.assignments]
@@ -395,8 +396,8 @@ def baseline_scorer(scorer):
     if cached is None:
         from estimator.scoring import Scorer
 
-        cached = Scorer(scorer.prior, modes=scorer.modes[:1], threshold=scorer.threshold,
-                        maps="none" if scorer.maps == "none" else "final",
+        cached = Scorer(scorer.prior, modes=scorer.modes[:1], threshold=dict(scorer.threshold),
+                        surfaces=scorer.surfaces, maps="none" if scorer.maps == "none" else "final",
                         epsilon=scorer.paper_params["epsilon"], tolerance=scorer.paper_params["tolerance"],
                         max_iterations=scorer.paper_params["max_iterations"], kappa=scorer.damped_params["kappa"])
         scorer._baseline_scorer = cached

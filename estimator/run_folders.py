@@ -36,7 +36,8 @@ def resolve_run(scores_dir: str | Path, run: str) -> Path:
 
 
 def run_source(meta: dict) -> tuple[str | None, object]:
-    """The scene source a run was scored from and its frame selection, as ``run.json`` records them."""
+    """The scene source a run was scored from and its frames, as ``run.json`` records them
+    (``source`` a path, or a dict with ``path``/``source`` and ``frames``; else ``params.frames``)."""
     source = meta.get("source")
     frames = (meta.get("params") or {}).get("frames")
     if isinstance(source, dict):
