@@ -53,7 +53,9 @@ def task_runner(spec: RunnerSpec):
     if spec.kind == "processes":
         from prefect.task_runners import ProcessPoolTaskRunner
 
-        return ProcessPoolTaskRunner(max_workers=workers)
+        from flows.hygiene import die_with_parent
+
+        return ProcessPoolTaskRunner(max_workers=workers, initializer=die_with_parent)  # no orphans after kill -9
     from prefect_dask import DaskTaskRunner
 
     if spec.address:

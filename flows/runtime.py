@@ -1,90 +1,96 @@
 """Running flows offline and cheaply: Prefect's settings, its API server, its console.
 
-Call :func:`configure` before Prefect is imported (the CLI does, through :func:`run_flow`):
+This is the one place that configures Prefect. :func:`configure` (called for every CLI command by
+``flows.cli.common``) sets the environment before Prefect is imported:
 
 - ``PREFECT_HOME`` inside the data home, analytics off, ``DO_NOT_TRACK=1`` (DESIGN §8);
-- an API server: the one ``homerisk serve`` runs for this data home when it is up (recorded in
-  ``$HOME/prefect/server.json``; a command then pays nothing to start one), else Prefect's temporary
-  local server, started in the background by :func:`warm_up` while the command imports and reads
-  its inputs (it costs a few seconds of CPU, see docs/orchestration.md);
 - Prefect's console logging off for CLI commands (runs are still logged to the Prefect database),
   so that a failure reaches the user as the CLI's one sentence, never as a logged traceback.
   ``HOMERISK_PREFECT_LOGS=1`` shows them.
+
+:func:`warm_up` (work commands) finds the data home's API server or starts it
+(:mod:`flows.home_server`: one server per home, shared by all commands on it, stopped when idle;
+``homerisk serve``'s when it runs), before Prefect is imported, so the command's own imports
+overlap the server's start; :func:`wait_ready` waits for it to answer. A ``PREFECT_API_URL`` you
+set is used as is, and checked up front.
 """
 from __future__ import annotations
 
-import atexit
-import json
+import functools
 import os
-import socket
-import subprocess
 import sys
 import threading
-import time
-import urllib.request
 from pathlib import Path
 from typing import Any, Callable
 
+from flows import home_server
 from warehouse.errors import UserError
 from warehouse.home import Home
 
-SERVER_RECORD = "server.json"
+SERVER_RECORD = home_server.RECORD
 _warm: threading.Thread | None = None
 _warm_error: list[BaseException] = []
-_process: subprocess.Popen | None = None
-_process_url: str | None = None
+_record: dict | None = None
+_prefect_home: Path | None = None
+_user_url: str | None = None
 #: The running CLI command's progress callback (``advance(n)``), for tasks that run in-process.
 progress_hook: Callable[[int], None] | None = None
 
 
 def configure(home: Home, *, quiet: bool = True) -> None:
-    """Set Prefect's environment for this data home (before ``import prefect``)."""
+    """Set Prefect's environment for this data home (before ``import prefect``; no I/O)."""
     os.environ.setdefault("PREFECT_HOME", str(home.prefect))
     os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
     os.environ.setdefault("DO_NOT_TRACK", "1")
     os.environ.setdefault("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90")  # Prefect's 20 s is short on 2 busy cores
     os.environ.setdefault("PREFECT_API_BLOCKS_REGISTER_ON_START", "false")  # ~2 s per start; no flow here uses blocks
-    Path(os.environ["PREFECT_HOME"]).mkdir(parents=True, exist_ok=True)  # Prefect makes no parents
     if quiet and not os.environ.get("HOMERISK_PREFECT_LOGS"):
         os.environ["PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL"] = "CRITICAL"
-    if not os.environ.get("PREFECT_API_URL"):
-        url = served_api_url(home)
-        if url:
-            os.environ["PREFECT_API_URL"] = url
 
 
-def served_api_url(home: Home) -> str | None:
-    """The API URL of a live server that ``homerisk serve`` started for this home, or None."""
-    record = Path(os.environ.get("PREFECT_HOME", home.prefect)) / SERVER_RECORD
+def startup_timeout() -> float:
+    return float(os.environ.get("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90"))
+
+
+def prefect_home(home: Home) -> Path:
+    """Prefect's home for this data home, created (Prefect makes no parents)."""
+    path = Path(os.environ.get("PREFECT_HOME", home.prefect))
     try:
-        url = json.loads(record.read_text())["api_url"]
-        with urllib.request.urlopen(f"{url}/health", timeout=0.5) as response:
-            return url if response.status == 200 else None
-    except (OSError, ValueError, KeyError):
-        return None
-
-
-def write_server_record(prefect_home: Path, api_url: str, pid: int) -> Path:
-    prefect_home.mkdir(parents=True, exist_ok=True)
-    path = prefect_home / SERVER_RECORD
-    path.write_text(json.dumps({"api_url": api_url, "pid": pid}))
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"Cannot create Prefect's folder {path} ({err.strerror or err}); "
+                        f"is the data home writable?") from None
     return path
 
 
-def warm_up(home: Home) -> None:
-    """Start a temporary API server for this process in the background (no-op when one is configured).
+def served_api_url(home: Home) -> str | None:
+    """The API URL of the live server recorded for this home (``homerisk serve``'s or the shared one), or None."""
+    record = home_server.read_record(Path(os.environ.get("PREFECT_HOME", home.prefect)))
+    return record["api_url"] if record else None
 
-    Before Prefect is imported (a CLI command) it launches Prefect's own server app under uvicorn,
-    as Prefect's temporary server does, and points ``PREFECT_API_URL`` at it, so the command never
-    imports Prefect's server stack (~4 s of CPU on this machine); once Prefect is imported (tests,
-    notebooks) it starts Prefect's ``SubprocessASGIServer`` in a thread instead.
+
+def write_server_record(prefect_home: Path, api_url: str, pid: int, owner: str = "serve") -> Path:
+    return home_server.write_record(prefect_home, api_url, pid, owner)
+
+
+def warm_up(home: Home) -> None:
+    """Find or start this home's API server (no-op when one is configured); do not wait for it.
+
+    Before Prefect is imported (a CLI command) it uses the home's shared server (:mod:`flows.home_server`)
+    and points ``PREFECT_API_URL`` at it; once Prefect is imported (tests, notebooks) it starts
+    Prefect's ``SubprocessASGIServer`` in a thread instead.
     """
-    global _warm
+    global _warm, _record, _prefect_home, _user_url
     configure(home)
-    if os.environ.get("PREFECT_API_URL") or _warm is not None or _process is not None:
+    if _warm is not None or _record is not None or _user_url is not None:
+        return
+    _prefect_home = prefect_home(home)
+    if os.environ.get("PREFECT_API_URL"):
+        _user_url = os.environ["PREFECT_API_URL"]
         return
     if "prefect" not in sys.modules:
-        _launch()
+        _record = home_server.find_or_start(_prefect_home, startup_timeout())
+        os.environ["PREFECT_API_URL"] = _record["api_url"]
         return
 
     def start() -> None:
@@ -99,59 +105,15 @@ def warm_up(home: Home) -> None:
     _warm.start()
 
 
-def _launch() -> None:
-    """Prefect's server app on a free 127.0.0.1 port, in a child process stopped at exit."""
-    global _process, _process_url
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    env = dict(os.environ, PREFECT_UI_ENABLED="0", PREFECT__SERVER_EPHEMERAL="1", PREFECT__SERVER_FINAL="1")
-    env.pop("PREFECT_API_URL", None)
-    _process = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "prefect.server.api.server:create_app", "--host", "127.0.0.1",
-         "--port", str(port), "--log-level", "error", "--lifespan", "on"],
-        env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _process_url = f"http://127.0.0.1:{port}/api"
-    os.environ["PREFECT_API_URL"] = _process_url
-    atexit.register(_stop_process)
-
-
-def _stop_process() -> None:
-    """SIGTERM: the server finishes recording what it received and exits on its own; the command
-    does not wait for that (it would add about a second to every command)."""
-    global _process
-    if _process is not None and _process.poll() is None:
-        _process.terminate()
-    _process = None
-
-
-def _wait_launched(timeout_s: float, retries: int = 1) -> None:
-    """Wait until the launched server answers; relaunch once on a fresh port if it exited (a port race)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if _process.poll() is not None:
-            detail = (_process.stderr.read() or b"").decode(errors="replace").strip().splitlines()
-            if retries > 0:
-                _launch()
-                return _wait_launched(max(1.0, deadline - time.monotonic()), retries - 1)
-            raise UserError(f"Prefect's local API server exited at start (code {_process.returncode}"
-                            f"{': ' + detail[-1] if detail else ''}); see docs/orchestration.md.")
-        try:
-            with urllib.request.urlopen(f"{_process_url}/health", timeout=1) as response:
-                if response.status == 200:
-                    return
-        except OSError:
-            pass
-        time.sleep(0.1)
-    _stop_process()
-    raise UserError(f"Prefect's local API server did not answer within {timeout_s:.0f} s; the machine may be "
-                    f"overloaded (raise PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS) or run `homerisk serve`.")
-
-
 def wait_ready() -> None:
     """Wait for :func:`warm_up`'s server (Prefect's client would otherwise race its start)."""
-    if _process is not None:
-        _wait_launched(float(os.environ.get("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90")))
+    global _user_url
+    if _record is not None:
+        home_server.wait_healthy(_record, _prefect_home, startup_timeout())
+    if _user_url is not None:
+        if not home_server.healthy(_user_url, timeout=5):
+            raise UserError(f"PREFECT_API_URL={_user_url} does not answer (no Prefect API there); "
+                            f"unset it to use the data home's own server.")
     if _warm is not None:
         _warm.join()
     if _warm_error:
@@ -177,7 +139,30 @@ def _share_api_url() -> None:
 
 
 def run_flow(home: Home, flow: Callable[..., Any], /, **parameters: Any) -> Any:
-    """Run a flow for a CLI command: configured, server ready, the flow's own exception re-raised."""
+    """Run a flow for a CLI command: configured, server ready, the flow's own exception re-raised.
+
+    When the flow's body completed but Prefect failed to record the end of the run (its database
+    could not grow, its server went away), the work is done and published: the result is returned
+    with a warning on stderr instead of failing the command.
+    """
     warm_up(home)
     wait_ready()
-    return flow(**parameters)
+    outcome: dict[str, Any] = {}
+    body = flow.fn
+
+    @functools.wraps(body)
+    def recorded(*args: Any, **kwargs: Any) -> Any:
+        outcome["result"] = result = body(*args, **kwargs)
+        return result
+
+    wrapped = flow.with_options()
+    wrapped.fn = recorded
+    try:
+        return wrapped(**parameters)
+    except Exception as err:
+        if "result" not in outcome or isinstance(err, UserError):
+            raise
+        first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        print(f"homerisk: warning: the work is done, but Prefect could not record the end of the run ({first}).",
+              file=sys.stderr)
+        return outcome["result"]

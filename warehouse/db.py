@@ -1,7 +1,9 @@
 """The warehouse database: connecting (schema applied), the writers' lock, transactions."""
 from __future__ import annotations
 
+import math
 import os
+import weakref
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -13,7 +15,28 @@ from warehouse.errors import UserError
 from warehouse.sqlfiles import read_sql
 
 CONFIG = {"autoinstall_known_extensions": False}
-LOCK_TIMEOUT_S = float(os.environ.get("HOMERISK_LOCK_TIMEOUT", "120"))
+_OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
+
+
+def lock_timeout_s() -> float:
+    """``HOMERISK_LOCK_TIMEOUT`` (seconds a second writer waits; default 120), checked."""
+    text = os.environ.get("HOMERISK_LOCK_TIMEOUT", "120")
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value < 0:
+        raise UserError(f"HOMERISK_LOCK_TIMEOUT={text!r} is not a number of seconds (e.g. 120).")
+    return value
+
+
+def interrupt_all() -> None:
+    """Interrupt the queries running on every open connection (from a signal watcher thread)."""
+    for con in list(_OPEN):
+        try:
+            con.interrupt()
+        except Exception:  # closed meanwhile
+            pass
 
 
 def connect(path: str | os.PathLike, read_only: bool = False, *,
@@ -36,6 +59,7 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
         raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
     except (duckdb.Error, ValueError) as err:
         raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
+    _OPEN.add(con)
     if not read_only:
         con.execute(read_sql("schema.sql"))
     return con
@@ -50,7 +74,7 @@ def lock_path(db_path: str | os.PathLike) -> Path:
 @contextmanager
 def write_lock(db_path: str | os.PathLike, timeout: float | None = None) -> Iterator[None]:
     """Hold the warehouse's writer lock; a second writer waits up to ``timeout`` seconds, then refuses."""
-    timeout = LOCK_TIMEOUT_S if timeout is None else timeout
+    timeout = lock_timeout_s() if timeout is None else timeout
     path = lock_path(db_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     lock = FileLock(str(path))

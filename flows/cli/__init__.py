@@ -50,15 +50,17 @@ def cli():
 
 def main():
     """Run the CLI; a usage mistake is one sentence on stderr (exit 2), never a usage dump."""
+    from flows import interrupts
     from flows.cli.common import fail
 
+    interrupts.install()  # SIGINT / SIGTERM: one sentence, exit 130 / 143, within 2 s
     try:
         code = cli.main(prog_name="homerisk", standalone_mode=False)
     except click.UsageError as err:
         where = f"homerisk {err.ctx.command_path.partition(' ')[2]}".strip() if err.ctx else "homerisk"
         fail(f"{err.format_message().rstrip('.')}; see '{where} --help'", code=2)
-    except click.Abort:
-        fail("Aborted", code=130)
+    except (click.Abort, KeyboardInterrupt):
+        interrupts.finish(interrupts.exit_code())
     except click.ClickException as err:
         fail(err.format_message(), code=err.exit_code)
     sys.exit(code if isinstance(code, int) else 0)

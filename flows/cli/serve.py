@@ -9,53 +9,40 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
-import urllib.request
+from pathlib import Path
 
 import click
 
+from flows import home_server
 from flows.cli.common import command_options, emit
 from warehouse.errors import UserError
 
 
-def _port_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        return sock.connect_ex(("127.0.0.1", port)) != 0
-
-
-def healthy(api_url: str) -> bool:
-    """Whether a Prefect API answers its health check."""
-    try:
-        with urllib.request.urlopen(f"{api_url}/health", timeout=1) as response:
-            return response.status == 200
-    except OSError:
-        return False
+healthy = home_server.healthy  # one Prefect health probe, shared by the command and its test
 
 
 def start_server(prefect_home, port: int, timeout_s: float = 120.0) -> tuple[subprocess.Popen, str]:
-    """``prefect server start`` on 127.0.0.1:``port``; returns the process and its API URL once healthy."""
-    if not _port_free(port):
-        raise UserError(f"Port {port} on 127.0.0.1 is already in use; pass --port with a free one.")
-    env = dict(os.environ, PREFECT_HOME=str(prefect_home), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
-    for key in ("PREFECT_API_URL", "PREFECT_API_BLOCKS_REGISTER_ON_START"):  # the UI's server registers blocks
-        env.pop(key, None)
-    process = subprocess.Popen([sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
-                                "--port", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                               start_new_session=True)
+    """Prefect's server (API and UI) on 127.0.0.1:``port``; returns the process and its API URL once healthy.
+
+    It runs in its own session and stops by itself if this process dies (``kill -9`` included).
+    """
+    prefect_home = Path(prefect_home)
+    prefect_home.mkdir(parents=True, exist_ok=True)
+    sock = home_server.bind(port)
+    try:
+        process = home_server.spawn(prefect_home, sock, parent=os.getpid(), ui=True)
+    finally:
+        sock.close()
     api_url = f"http://127.0.0.1:{port}/api"
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise UserError(f"The Prefect server on port {port} exited at start (code {process.returncode}): "
-                            f"{(process.stderr.read() or b'').decode(errors='replace').strip()[-300:]}")
-        if healthy(api_url):
-            return process, api_url
-        time.sleep(0.25)
-    stop_server(process)
-    raise UserError(f"The Prefect server on port {port} did not answer within {timeout_s:.0f} seconds.")
+    try:
+        home_server.wait_healthy({"api_url": api_url, "pid": process.pid}, prefect_home, timeout_s)
+    except BaseException:
+        stop_server(process)
+        raise
+    return process, api_url
 
 
 def stop_server(process: subprocess.Popen) -> None:
@@ -78,7 +65,7 @@ def _raise_interrupt(signum, frame):
 
 @click.command()
 @click.option("--cron", default=None, help='Schedule of the rebuild (UTC unless configured), e.g. "0 3 * * *".')
-@click.option("--port", type=int, default=4200, show_default=True, help="Port of the Prefect server it starts.")
+@click.option("--port", type=click.IntRange(1, 65535), default=4200, show_default=True, help="Port of the Prefect server it starts.")
 @click.option("--list", "list_only", is_flag=True, help="Print the deployments and their schedules; start nothing.")
 @command_options()
 def serve(cron, port, list_only, home, as_json):
@@ -94,10 +81,21 @@ def serve(cron, port, list_only, home, as_json):
         return
     started = None
     if not os.environ.get("PREFECT_API_URL"):
-        started, api_url = start_server(home.prefect, port)
+        prefect_home = runtime.prefect_home(home)
+        with home_server.start_lock(prefect_home, runtime.startup_timeout()):  # one start at a time per home
+            existing = home_server.read_record(prefect_home)
+            if existing and existing.get("owner") == "serve":
+                raise UserError(f"`homerisk serve` already runs for {home.root} (pid {existing['pid']}, "
+                                f"{existing['api_url'][:-4]}).")
+            if existing:  # a command's shared server: let it finish creating the database first
+                home_server.wait_healthy(existing, prefect_home, runtime.startup_timeout())
+            started, api_url = start_server(prefect_home, port)
+            runtime.write_server_record(prefect_home, api_url, started.pid, "serve")
         os.environ["PREFECT_API_URL"] = api_url
-        runtime.write_server_record(home.prefect, api_url, started.pid)
         click.echo(f"Prefect server and UI at {api_url[:-4]} (database in {home.prefect})", err=True)
+    from flows import interrupts
+
+    interrupts.grace_s = 20.0  # time to stop the server it started (SIGKILL after 15 s)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         specs = deployment_specs(home, cron)  # after PREFECT_API_URL is set: this imports Prefect
@@ -110,10 +108,11 @@ def serve(cron, port, list_only, home, as_json):
         prefect_serve(*build_deployments(specs), print_starting_message=False)
     except KeyboardInterrupt:
         click.echo("stopping", err=True)
+        interrupts.clear()  # Ctrl-C / SIGTERM is how serve is stopped: exit 0
     finally:
         signal.signal(signal.SIGTERM, previous)
         if started is not None:
-            (home.prefect / runtime.SERVER_RECORD).unlink(missing_ok=True)
+            home_server.remove_record(home.prefect, started.pid)
             stop_server(started)
     if as_json:
         emit({"stopped": True, "deployments": [s.full_name for s in specs]}, as_json)

@@ -1,0 +1,133 @@
+"""Ctrl-C and SIGTERM for CLI commands: one sentence, exit 130 / 143, within two seconds.
+
+:func:`install` (called by ``homerisk``'s ``main``) sets Python handlers for SIGINT and SIGTERM that
+raise :class:`Interrupted` in the main thread, and a wake-up socket (``signal.set_wakeup_fd``)
+read by a watcher thread, which learns of the signal at once even while the main thread is inside
+C code. The watcher interrupts the open DuckDB queries (``con.interrupt()``), sends SIGTERM to the
+command's worker processes (its children in its own session; the data home's shared Prefect
+server has a session of its own and is left to serve the other commands), and gives the main
+thread :data:`GRACE_S` to unwind (writers remove their staging folders on the way); then it prints
+the sentence and ends the process with :func:`finish`, whatever is still running (a thread pool,
+Prefect's API calls). Everything published is published by rename, so nothing is half-written;
+staging left by a hard end is removed by :mod:`flows.hygiene` on a later command.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+
+MESSAGE = "interrupted; nothing half-written was left behind"
+CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+GRACE_S = 1.0
+#: Seconds the main thread gets to unwind after a signal (``serve`` takes longer to stop its server).
+grace_s = GRACE_S
+_received: list[int] = []
+_finish_lock = threading.Lock()
+_installed = False
+
+
+class Interrupted(KeyboardInterrupt):
+    """Raised in the main thread by SIGINT or SIGTERM."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def received() -> int | None:
+    """The first signal received, or None."""
+    return _received[0] if _received else None
+
+
+def clear() -> None:
+    """The signal was the expected way to stop (``serve``): exit normally."""
+    _received.clear()
+
+
+def exit_code(signum: int | None = None) -> int:
+    signum = signum or received() or signal.SIGINT
+    return CODES.get(signum, 128 + signum)
+
+
+def _handler(signum, frame):
+    if not _received:
+        _received.append(signum)
+    raise Interrupted(signum)
+
+
+def install() -> None:
+    """Handle SIGINT and SIGTERM as described above (main thread only; once)."""
+    global _installed
+    if _installed or threading.current_thread() is not threading.main_thread():
+        return
+    reader, writer = socket.socketpair()
+    writer.setblocking(False)
+    signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+    for signum in CODES:
+        signal.signal(signum, _handler)
+    threading.Thread(target=_watch, args=(reader, writer), name="homerisk-signals", daemon=True).start()
+    _installed = True
+
+
+def _watch(reader: socket.socket, writer: socket.socket) -> None:
+    while True:
+        data = reader.recv(16)
+        signums = [s for s in data if s in CODES]
+        if signums:
+            break
+    if not _received:
+        _received.append(signums[0])
+    stop_work()
+    time.sleep(grace_s)
+    finish()
+
+
+def stop_work() -> None:
+    """Interrupt DuckDB queries and stop this command's worker processes."""
+    db = sys.modules.get("warehouse.db")
+    if db is not None and hasattr(db, "interrupt_all"):
+        db.interrupt_all()
+    for pid in _worker_children():
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
+
+
+def _worker_children() -> list[int]:
+    """Children of this process in its own session (not the shared server, which has its own)."""
+    me, session = os.getpid(), os.getsid(0)
+    found = []
+    try:
+        entries = os.listdir("/proc")
+    except OSError:
+        return found
+    for entry in entries:
+        if not entry.isdigit():
+            continue
+        try:
+            fields = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[1]) == me and int(fields[3]) == session:  # ppid, session
+            found.append(int(entry))
+    return found
+
+
+def finish(code: int | None = None) -> None:
+    """Print the sentence and end the process now (no interpreter shutdown: it would wait for threads)."""
+    with _finish_lock:
+        try:
+            sys.stdout.flush()
+        except Exception:
+            pass
+        try:
+            sys.stderr.write(f"homerisk: {MESSAGE}.\n")
+            sys.stderr.flush()
+        except Exception:
+            pass
+        os._exit(code if code is not None else exit_code())
