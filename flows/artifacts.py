@@ -88,3 +88,14 @@ def publish_run(run_dir: str | Path) -> None:
     markdown, rows = run_summary(run_dir)
     create_markdown_artifact(markdown=markdown, key="score-run", description=f"Score run {Path(run_dir).name}")
     create_table_artifact(table=rows, key="score-run-types", description=f"Risky scenes per type, run {Path(run_dir).name}")
+
+
+def best_effort(publish, *args) -> None:
+    """Artifacts are a record of the work, not the work: a failure to publish one (Prefect's database
+    cannot grow, its server went away) is a warning in the run's log, never a failed command."""
+    from prefect import get_run_logger
+
+    try:
+        publish(*args)
+    except Exception as err:  # noqa: BLE001
+        get_run_logger().warning("artifacts not published: %s: %s", type(err).__name__, err)

@@ -3,8 +3,9 @@
 ``python -m flows.measure runners --scenes 192``: scenes per second of ``score`` on each runner
 (the demo's six synthetic NYU frames repeated into one labeled .mat; the same prior for all).
 ``python -m flows.measure overhead``: what running through Prefect adds to a work command, in fresh
-processes: the plain core call, the flow on Prefect's temporary server, the flow on a running
-server (what a command pays while ``homerisk serve`` is up).
+processes: the plain core call; the flow when the command is the first on its home (it starts the
+home's shared server); the flow while that server is up (a later command); the flow on Prefect's own
+temporary server; the flow while ``homerisk serve`` runs.
 """
 from __future__ import annotations
 
@@ -102,31 +103,81 @@ def overhead(repeats: int) -> dict:
     env = dict(os.environ, PREFECT_HOME=str(h.prefect), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
     env.pop("PREFECT_API_URL", None)
 
-    def timed(mode: str) -> list[float]:
+    def timed(mode: str, extra_env: dict | None = None, warm: bool = False) -> list[float]:
         runs = []
-        for _ in range(repeats):  # the whole process, interpreter start and exit (server stop) included
+        for i in range(repeats + (1 if warm else 0)):  # the whole process, interpreter start and exit included
             started = time.perf_counter()
             subprocess.run([sys.executable, "-c", _SNIPPET, str(h.root), mode], capture_output=True, text=True,
-                           env=env, check=True)
-            runs.append(time.perf_counter() - started)
+                           env=dict(env, **(extra_env or {})), check=True)
+            if not (warm and i == 0):  # the first of a warm series starts the home's server
+                runs.append(time.perf_counter() - started)
+            if not warm:
+                _wait_no_server(h)
         return runs
 
-    result = {"command": "priors build (nothing new)", "repeats": repeats}
+    result = {"command": "priors build (nothing new)", "repeats": repeats, "load_average_start": os.getloadavg()[0]}
     result["plain_s"] = timed("plain")
-    result["flow_temporary_server_s"] = timed("flow")
+    # the first command on a home starts its server (it stops at once here: idle 0 s)
+    result["flow_first_command_s"] = timed("flow", {"HOMERISK_PREFECT_IDLE_S": "0"})
+    # later commands while the home's server is up (within HOMERISK_PREFECT_IDLE_S of the last one)
+    result["flow_shared_server_s"] = timed("flow", {"HOMERISK_PREFECT_IDLE_S": "30"}, warm=True)
+    _wait_no_server(h, 60)
     result["flow_prefects_own_temporary_server_s"] = timed("prefect-server")
     server, api_url = start_server(h.prefect, _free_port())
     try:
         write_server_record(h.prefect, api_url, server.pid)
-        result["flow_served_s"] = timed("flow")
+        result["flow_served_s"] = timed("flow", warm=True)
     finally:
         stop_server(server)
-    for key in ("plain_s", "flow_temporary_server_s", "flow_prefects_own_temporary_server_s", "flow_served_s"):
+    keys = ("plain_s", "flow_first_command_s", "flow_shared_server_s", "flow_prefects_own_temporary_server_s",
+            "flow_served_s")
+    for key in keys:
         result[key] = round(statistics.median(result[key]), 2)
-    result["added_temporary_s"] = round(result["flow_temporary_server_s"] - result["plain_s"], 2)
-    result["added_prefects_own_s"] = round(result["flow_prefects_own_temporary_server_s"] - result["plain_s"], 2)
-    result["added_served_s"] = round(result["flow_served_s"] - result["plain_s"], 2)
+    for key in keys[1:]:
+        result["added_" + key.removeprefix("flow_")] = round(result[key] - result["plain_s"], 2)
+    result["load_average_end"] = os.getloadavg()[0]
     return result
+
+
+def _wait_no_server(h, timeout: float = 30.0) -> None:
+    """Wait until the home's shared server has stopped (idle), so the next command starts its own."""
+    from flows.home_server import read_record
+
+    deadline = time.monotonic() + timeout
+    while read_record(h.prefect) and time.monotonic() < deadline:
+        time.sleep(0.2)
+
+
+def race(trials: int, processes: int) -> dict:
+    """``processes`` CLI ``priors build`` started at once on a fresh home (no ``prefect/`` yet), ``trials``
+    times: how many failed, how many printed a traceback, how many Prefect servers the home had."""
+    from priors.build import build_priors  # noqa: F401  (warm imports for the set-up)
+    from warehouse.home import Home
+    from warehouse.ingest import ingest_files
+    from demo_data.neiss import write_neiss_export
+
+    cli = str(Path(sys.executable).with_name("homerisk"))
+    root = Path(tempfile.mkdtemp(prefix="measure-race-"))
+    export = write_neiss_export(root / "s.csv", 3000, 0, style="yearly")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    failed = tracebacks = 0
+    servers = []
+    for trial in range(trials):
+        h = Home.resolve(root / f"home{trial}")
+        ingest_files(h.warehouse, [export], "neiss")
+        started = time.perf_counter()
+        procs = [subprocess.Popen([cli, "priors", "build", "--home", str(h.root), "--json"], env=env, text=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(processes)]
+        for p in procs:
+            out, err = p.communicate()
+            failed += p.returncode != 0
+            tracebacks += "Traceback" in err or "Traceback" in out
+        log = h.prefect / "server.log"
+        servers.append(sum(1 for _ in (h.prefect).glob("server.json")))
+        print(json.dumps({"trial": trial, "wall_s": round(time.perf_counter() - started, 1),
+                          "server_log_bytes": log.stat().st_size if log.exists() else None}), file=sys.stderr)
+    return {"trials": trials, "processes_per_trial": processes, "commands": trials * processes,
+            "failed": failed, "tracebacks": tracebacks}
 
 
 def _free_port() -> int:
@@ -147,11 +198,16 @@ def main(argv=None) -> None:
     r.add_argument("--runners", default="default,threads,processes,dask")
     o = sub.add_parser("overhead")
     o.add_argument("--repeats", type=int, default=3)
+    c = sub.add_parser("race")
+    c.add_argument("--trials", type=int, default=4)
+    c.add_argument("--processes", type=int, default=2)
     args = parser.parse_args(argv)
     os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
     os.environ.setdefault("DO_NOT_TRACK", "1")
     if args.what == "runners":
         out = runners(args.scenes, args.chunk_size, args.workers, args.runners.split(","))
+    elif args.what == "race":
+        out = race(args.trials, args.processes)
     else:
         out = overhead(args.repeats)
     print(json.dumps(out))

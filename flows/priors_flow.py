@@ -20,11 +20,11 @@ def build_task(db_path: str, priors_dir: str, params: dict) -> dict:
 @task(name="publish-build-artifacts")
 def build_artifacts_task(priors_dir: str, version: str, report_path: str | None) -> None:
     """A Markdown artifact (version, lineage, top risks, report link) and a table of the top rows."""
-    from flows.artifacts import publish_build
+    from flows.artifacts import best_effort, publish_build
     from priors.store import PriorStore
 
     store = PriorStore(priors_dir)
-    publish_build(store.manifest(version), store.load(version).object_risk, report_path)
+    best_effort(lambda: publish_build(store.manifest(version), store.load(version).object_risk, report_path))
 
 
 @flow(name="build-priors")

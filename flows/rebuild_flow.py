@@ -43,8 +43,11 @@ def plan_task(home: str) -> dict:
 @flow(name="rebuild")
 def rebuild_flow(home: str, fetch: bool = True, params: dict | None = None) -> dict:
     """Fetch the configured sources, ingest the inbox, build, report; publishes only what is new."""
+    from flows.hygiene import hold_home
+
     logger = get_run_logger()
     h = Home.resolve(home)
+    hold_home(h)  # a served run is a process of its own: it cleans stale staging and protects its own
     settings = load_settings(h)
     fetched = []
     if fetch and settings.sources:

@@ -74,9 +74,9 @@ def merge_run_task(parts: list[str], scores_dir: str) -> str:
 @task(name="publish-run-artifacts")
 def run_artifacts_task(run_dir: str) -> None:
     """A Markdown summary of the run and a table of risky scenes per type."""
-    from flows.artifacts import publish_run
+    from flows.artifacts import best_effort, publish_run
 
-    publish_run(run_dir)
+    best_effort(publish_run, run_dir)
 
 
 @flow(name="score")
