@@ -1,7 +1,7 @@
 """Ctrl-C and SIGTERM for CLI commands: one sentence, exit 130 / 143, within two seconds.
 
 :func:`install` (called by ``homerisk``'s ``main``) sets Python handlers for SIGINT and SIGTERM that
-raise :class:`Interrupted` in the main thread, and a wake-up socket (``signal.set_wakeup_fd``)
+raise :class:`Interrupted` in the main thread (except during an import), and a wake-up socket (``signal.set_wakeup_fd``)
 read by a watcher thread, which learns of the signal at once even while the main thread is inside
 C code. The watcher interrupts the open DuckDB queries (``con.interrupt()``), sends SIGTERM to the
 command's worker processes (its children in its own session; the data home's shared Prefect
@@ -56,7 +56,17 @@ def exit_code(signum: int | None = None) -> int:
 def _handler(signum, frame):
     if not _received:
         _received.append(signum)
+    if _importing(frame):  # an exception raised into a module's import (a C extension's init) can abort
+        return             # the interpreter; the watcher ends the process after the grace time instead
     raise Interrupted(signum)
+
+
+def _importing(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def install() -> None:

@@ -93,9 +93,9 @@ def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_serve
         proc = subprocess.Popen([CLI, "priors", "build", "--home", str(h.root), "--json"], env=env, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         deadline = time.monotonic() + 120
-        while not (h.prefect / "server.json").exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(1.0)
+        while not _holds(proc.pid, h.prefect / "server.lease") and time.monotonic() < deadline:
+            time.sleep(0.05)  # until it has found or started the home's server
+        time.sleep(0.5)
         sent = time.monotonic()
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=30)
@@ -113,6 +113,13 @@ def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_serve
     while read_record(h.prefect) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert read_record(h.prefect) is None, "the home's Prefect server outlived its idle time"
+
+
+def _holds(pid: int, path: Path) -> bool:
+    try:
+        return any(os.readlink(f"/proc/{pid}/fd/{fd}") == str(path) for fd in os.listdir(f"/proc/{pid}/fd"))
+    except OSError:
+        return False
 
 
 # --- process hygiene -----------------------------------------------------------------------------
