@@ -8,7 +8,7 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 export DO_NOT_TRACK := 1
 unexport PREFECT_API_URL
 
-.PHONY: demo test bench bench-quick clean install
+.PHONY: demo test stress bench bench-quick clean install
 
 install: $(STAMP)
 
@@ -23,6 +23,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# 8 commands at once on one home, 12 rounds, signals and kill -9 thrown in (the suite runs 2 rounds)
+STRESS_ROUNDS ?= 12
+stress: $(STAMP)
+	$(BIN)/python -m flows.stress --processes 8 --rounds $(STRESS_ROUNDS)
 
 bench-quick: $(STAMP)
 	$(BIN)/python -m bench --quick

@@ -22,7 +22,7 @@ import time
 
 MESSAGE = "interrupted; nothing half-written was left behind"
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
-GRACE_S = 1.0
+GRACE_S = 0.5
 #: Seconds the main thread gets to unwind after a signal (``serve`` takes longer to stop its server).
 grace_s = GRACE_S
 _received: list[int] = []

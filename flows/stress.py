@@ -185,7 +185,10 @@ class Stress:
                 "signal_exit_max_s": max((c["exit_after_s"] for c in self.commands if "exit_after_s" in c
                                           and c["signal"] != "SIGKILL"), default=None), "tracebacks": tracebacks, "refused_one_sentence": refused,
                 "batches": batches, "data_lost": lost, "versions_verified": versions, "runs_complete": runs,
-                "leftovers": leftovers, "problems": problems, "ok": not problems}
+                "leftovers": leftovers,
+                "signalled": [{k: c.get(k) for k in ("kind", "round", "signal", "rc", "exit_after_s")}
+                              for c in self.commands if c.get("signal")],
+                "problems": problems, "ok": not problems}
 
     def check_accounting(self, problems: list[str]) -> tuple[int, int]:
         import duckdb
@@ -231,14 +234,16 @@ class Stress:
             try:
                 meta = json.loads((run / "run.json").read_text())
                 tables = sorted(run.rglob("*.parquet"))
-                if not tables:
-                    raise ValueError("no tables")
+                if not (run / "scenes.parquet").exists():
+                    raise ValueError("no scenes.parquet")
                 for table in tables:
                     pq.read_table(table)
-                scenes = pq.read_table(tables[0].with_name("scenes.parquet")) if tables[0].with_name(
-                    "scenes.parquet").exists() else None
-                if scenes is not None and "scenes" in meta and scenes.num_rows != meta["scenes"]:
-                    raise ValueError(f"{scenes.num_rows} scenes, run.json says {meta['scenes']}")
+                scenes = set(pq.read_table(run / "scenes.parquet", columns=["scene_id"]).column(0).to_pylist())
+                if len(scenes) != meta["scenes"]:
+                    raise ValueError(f"{len(scenes)} scenes, run.json says {meta['scenes']}")
+                maps = run / "heatmaps"
+                if maps.is_dir() and len(list(maps.glob("*.npz"))) != meta["scenes"]:
+                    raise ValueError(f"{len(list(maps.glob('*.npz')))} heatmaps for {meta['scenes']} scenes")
             except Exception as err:  # noqa: BLE001
                 problems.append(f"run {run.name} incomplete: {type(err).__name__}: {err}")
         return len(runs)

@@ -110,6 +110,7 @@ def serve(cron, port, list_only, home, as_json):
         click.echo("stopping", err=True)
         interrupts.clear()  # Ctrl-C / SIGTERM is how serve is stopped: exit 0
     finally:
+        interrupts.clear()  # however serving ended, a signal is how serve is stopped: exit 0
         signal.signal(signal.SIGTERM, previous)
         if started is not None:
             home_server.remove_record(home.prefect, started.pid)

@@ -1,0 +1,25 @@
+"""8 commands at once on one home (ingest, priors build, score, report, evaluate, beside a running
+``serve``), with SIGINT/SIGTERM and ``kill -9`` injected: no traceback, nothing lost, nothing left.
+
+Two rounds here (a few minutes on 2 busy cores); ``make stress`` runs twelve. See ``flows.stress``.
+"""
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.mark.stress
+@pytest.mark.prefect
+def test_eight_commands_at_once_on_one_home(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "flows.stress", "--processes", "8", "--rounds", "2",
+                           "--home", str(tmp_path / "home")], capture_output=True, text=True, timeout=1200)
+    result = json.loads(proc.stdout)
+    assert result["problems"] == [], result["problems"]
+    assert proc.returncode == 0
+    assert result["tracebacks"] == 0 and result["data_lost"] == 0
+    assert result["faults_injected"] >= 3
+    assert result["versions_verified"] >= 1 and result["runs_complete"] >= 1
+    assert result["leftovers"] == {**result["leftovers"], "staging_left": 0, "server_left": False}
+    assert result["signal_exit_max_s"] is None or result["signal_exit_max_s"] < 2.0
