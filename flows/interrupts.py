@@ -129,7 +129,13 @@ def _worker_children() -> list[int]:
 
 
 def finish(code: int | None = None) -> None:
-    """Print the sentence and end the process now (no interpreter shutdown: it would wait for threads)."""
+    """Print the sentence and end the process now (no interpreter shutdown: it would wait for threads).
+
+    Without :func:`install` (a command run in-process, e.g. by click's ``CliRunner``) it raises
+    ``SystemExit`` instead, after the same sentence."""
+    if not _installed:
+        sys.stderr.write(f"homerisk: {MESSAGE}.\n")
+        raise SystemExit(code if code is not None else exit_code())
     with _finish_lock:
         try:
             sys.stdout.flush()

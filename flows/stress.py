@@ -162,6 +162,7 @@ class Stress:
     def check(self) -> dict:
         problems: list[str] = []
         tracebacks = refused = 0
+        refusals: list[str] = []
         for c in self.commands:
             text = c["stdout"] + c["stderr"]
             if "Traceback" in text:
@@ -173,6 +174,7 @@ class Stress:
             lines = [x for x in c["stderr"].splitlines() if x.strip() and not x.startswith("homerisk: warning")]
             if c["rc"] == 1 and len(lines) == 1 and lines[0].startswith("homerisk: "):
                 refused += 1
+                refusals.append(f"{c['kind']}: {lines[0]}")
                 continue
             problems.append(f"{c['kind']} (round {c['round']}) exited {c['rc']}: {c['stderr'][-800:]}")
         lost, batches = self.check_accounting(problems)
@@ -183,7 +185,7 @@ class Stress:
                 "by_kind": {k: sum(c["kind"] == k for c in self.commands) for k in (*KINDS, "serve")},
                 "faults_injected": sum(self.faults.values()), "faults": dict(self.faults),
                 "signal_exit_max_s": max((c["exit_after_s"] for c in self.commands if "exit_after_s" in c
-                                          and c["signal"] != "SIGKILL"), default=None), "tracebacks": tracebacks, "refused_one_sentence": refused,
+                                          and c["signal"] != "SIGKILL"), default=None), "tracebacks": tracebacks, "refused_one_sentence": refused, "refusals": refusals,
                 "batches": batches, "data_lost": lost, "versions_verified": versions, "runs_complete": runs,
                 "leftovers": leftovers,
                 "signalled": [{k: c.get(k) for k in ("kind", "round", "signal", "rc", "exit_after_s")}
