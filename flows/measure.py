@@ -140,11 +140,21 @@ def overhead(repeats: int) -> dict:
 
 
 def _wait_no_server(h, timeout: float = 30.0) -> None:
-    """Wait until the home's shared server has stopped (idle), so the next command starts its own."""
-    from flows.home_server import read_record
-
+    """Wait until the home's shared server process has exited (idle), so the next command starts its own."""
+    marker = str(h.prefect).encode()
     deadline = time.monotonic() + timeout
-    while read_record(h.prefect) and time.monotonic() < deadline:
+    while time.monotonic() < deadline:
+        alive = False
+        for entry in os.listdir("/proc"):
+            try:
+                if entry.isdigit() and b"flows.home_server" in (cmd := Path(f"/proc/{entry}/cmdline").read_bytes()) \
+                        and marker in cmd:
+                    alive = True
+                    break
+            except OSError:
+                continue
+        if not alive:
+            return
         time.sleep(0.2)
 
 
