@@ -238,10 +238,10 @@ def _read_parquet(path: Path, run_dir: Path) -> pd.DataFrame:
 
 
 def _write_outputs(run_dir: Path, result: dict, scenes: pd.DataFrame) -> None:
-    """Write both files next to each other, each through a temporary name and a rename."""
-    tmp_json = run_dir / ".evaluation.json.tmp"
+    """Write both files next to each other, each through a temporary name (this process's) and a rename."""
+    tmp_json = run_dir / f".evaluation.json.{os.getpid()}.tmp"
     tmp_json.write_text(json.dumps(result, indent=2, default=_json_default), encoding="utf-8")
-    tmp_parquet = run_dir / ".evaluation_scenes.parquet.tmp"
+    tmp_parquet = run_dir / f".evaluation_scenes.parquet.{os.getpid()}.tmp"
     scenes.to_parquet(tmp_parquet, index=False)
     os.replace(tmp_parquet, run_dir / "evaluation_scenes.parquet")
     os.replace(tmp_json, run_dir / "evaluation.json")
