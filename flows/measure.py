@@ -161,7 +161,6 @@ def _wait_no_server(h, timeout: float = 30.0) -> None:
 def race(trials: int, processes: int) -> dict:
     """``processes`` CLI ``priors build`` started at once on a fresh home (no ``prefect/`` yet), ``trials``
     times: how many failed, how many printed a traceback, how many Prefect servers the home had."""
-    from priors.build import build_priors  # noqa: F401  (warm imports for the set-up)
     from warehouse.home import Home
     from warehouse.ingest import ingest_files
     from demo_data.neiss import write_neiss_export
@@ -171,7 +170,6 @@ def race(trials: int, processes: int) -> dict:
     export = write_neiss_export(root / "s.csv", 3000, 0, style="yearly")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
     failed = tracebacks = 0
-    servers = []
     for trial in range(trials):
         h = Home.resolve(root / f"home{trial}")
         ingest_files(h.warehouse, [export], "neiss")
@@ -183,7 +181,6 @@ def race(trials: int, processes: int) -> dict:
             failed += p.returncode != 0
             tracebacks += "Traceback" in err or "Traceback" in out
         log = h.prefect / "server.log"
-        servers.append(sum(1 for _ in (h.prefect).glob("server.json")))
         print(json.dumps({"trial": trial, "wall_s": round(time.perf_counter() - started, 1),
                           "server_log_bytes": log.stat().st_size if log.exists() else None}), file=sys.stderr)
     return {"trials": trials, "processes_per_trial": processes, "commands": trials * processes,

@@ -107,7 +107,6 @@ def warm_up(home: Home) -> None:
 
 def wait_ready() -> None:
     """Wait for :func:`warm_up`'s server (Prefect's client would otherwise race its start)."""
-    global _user_url
     if _record is not None:
         home_server.wait_healthy(_record, _prefect_home, startup_timeout())
     if _user_url is not None:
