@@ -8,7 +8,7 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 export DO_NOT_TRACK := 1
 unexport PREFECT_API_URL
 
-.PHONY: demo test stress bench bench-quick clean install
+.PHONY: demo test stress bench bench-quick clean install screenshot
 
 install: $(STAMP)
 
@@ -28,6 +28,9 @@ test: $(STAMP)
 STRESS_ROUNDS ?= 12
 stress: $(STAMP)
 	$(BIN)/python -m flows.stress --processes 8 --rounds $(STRESS_ROUNDS)
+
+screenshot: $(STAMP)   # the README's picture of the annotation app (needs chromium + chromedriver)
+	$(BIN)/python docs/images/screenshot_annotate.py
 
 bench-quick: $(STAMP)
 	$(BIN)/python -m bench --quick

@@ -19,6 +19,7 @@ import socket
 import sys
 import threading
 import time
+from contextlib import contextmanager
 
 MESSAGE = "interrupted; nothing half-written was left behind"
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -41,6 +42,22 @@ class Interrupted(KeyboardInterrupt):
 def received() -> int | None:
     """The first signal received, or None."""
     return _received[0] if _received else None
+
+
+@contextmanager
+def serving(grace: float = 20.0):
+    """For a command that runs until stopped (``serve``, ``annotate``): SIGINT / SIGTERM is its normal stop.
+
+    Inside the block the main thread gets ``grace`` seconds to shut down cleanly; after it, the
+    signal is forgotten, so the command ends with its own output and exit 0.
+    """
+    global grace_s
+    previous, grace_s = grace_s, grace
+    try:
+        yield
+    finally:
+        clear()
+        grace_s = previous
 
 
 def clear() -> None:

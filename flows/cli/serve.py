@@ -93,25 +93,23 @@ def serve(cron, port, list_only, home, as_json):
         click.echo(f"Prefect server and UI at {api_url[:-4]} (database in {home.prefect})", err=True)
     from flows import interrupts
 
-    interrupts.grace_s = 20.0  # time to stop the server it started (SIGKILL after 15 s)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        specs = deployment_specs(home, cron)  # after PREFECT_API_URL is set: this imports Prefect
-        from prefect import serve as prefect_serve
+    with interrupts.serving(20.0):  # Ctrl-C / SIGTERM is how serve stops (its server's stop may take 15 s): exit 0
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        try:
+            specs = deployment_specs(home, cron)  # after PREFECT_API_URL is set: this imports Prefect
+            from prefect import serve as prefect_serve
 
-        from flows.deployments import build_deployments
+            from flows.deployments import build_deployments
 
-        for spec in specs:
-            click.echo(f"serving {spec.full_name} on cron {spec.cron!r} ({spec.timezone})", err=True)
-        prefect_serve(*build_deployments(specs), print_starting_message=False)
-    except KeyboardInterrupt:
-        click.echo("stopping", err=True)
-        interrupts.clear()  # Ctrl-C / SIGTERM is how serve is stopped: exit 0
-    finally:
-        interrupts.clear()  # however serving ended, a signal is how serve is stopped: exit 0
-        signal.signal(signal.SIGTERM, previous)
-        if started is not None:
-            home_server.remove_record(home.prefect, started.pid)
-            stop_server(started)
+            for spec in specs:
+                click.echo(f"serving {spec.full_name} on cron {spec.cron!r} ({spec.timezone})", err=True)
+            prefect_serve(*build_deployments(specs), print_starting_message=False)
+        except KeyboardInterrupt:
+            click.echo("stopping", err=True)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            if started is not None:
+                home_server.remove_record(home.prefect, started.pid)
+                stop_server(started)
     if as_json:
         emit({"stopped": True, "deployments": [s.full_name for s in specs]}, as_json)
