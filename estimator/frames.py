@@ -8,6 +8,7 @@ An optional ``frame.json`` sidecar describes frames that the file names do not (
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Iterator
@@ -18,7 +19,7 @@ import numpy as np
 from warehouse.errors import UserError
 
 from .classes import ClassTable, builtin, class_table
-from .geometry import GUPTA_CROP, NYU_RGB, attach_geometry, cropped
+from .geometry import GUPTA_CROP, NYU_RGB, attach_geometry, cropped, warn_without_depth
 from .scene import Intrinsics, Scene, SceneObject
 
 SIDECAR = "frame.json"
@@ -54,7 +55,10 @@ def frame_folders(root: str | Path) -> list[Path]:
 def frame_number(folder: Path, sidecar: dict) -> int | None:
     """The NYU frame number (sidecar ``frame``, else a numeric folder name such as ``0001``)."""
     if "frame" in sidecar:
-        return int(sidecar["frame"])
+        value = sidecar["frame"]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise UserError(f"{folder / SIDECAR}: frame must be a 1-based NYU frame number, not {value!r}.")
+        return value
     return int(folder.name) if folder.name.isdigit() else None
 
 
@@ -122,7 +126,7 @@ def depth_scale(path: Path, sidecar: dict) -> float:
     """Metres per depth unit: sidecar ``depth_scale_m``, else from the name (``_1e-4m``, ``_mm``)."""
     if "depth_scale_m" in sidecar:
         value = sidecar["depth_scale_m"]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise UserError(f"depth_scale_m in {path.parent / SIDECAR} must be a positive number (metres per unit).")
         return float(value)
     name = path.stem.lower()
@@ -159,6 +163,8 @@ def _sidecar_intrinsics(folder: Path, spec) -> Intrinsics:
         values = {k: float(spec[k]) for k in ("fx", "fy", "cx", "cy")}
     except (KeyError, TypeError, ValueError):
         raise UserError(f"{folder / SIDECAR}: intrinsics must give numbers fx, fy, cx and cy.") from None
+    if not all(map(math.isfinite, values.values())):
+        raise UserError(f"{folder / SIDECAR}: intrinsics must be finite numbers, not {spec!r}.")
     if values["fx"] <= 0 or values["fy"] <= 0:
         raise UserError(f"{folder / SIDECAR}: intrinsics fx and fy must be positive.")
     return Intrinsics(**values)
@@ -220,7 +226,9 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
                             f"(give crop_offset in {SIDECAR} if they are a crop).")
     table.check_ids(labels, str(label_path))
 
-    area = int(min_area if min_area is not None else side.get("min_area", DEFAULT_MIN_AREA))
+    area = min_area if min_area is not None else side.get("min_area", DEFAULT_MIN_AREA)
+    if isinstance(area, bool) or not isinstance(area, int) or area < 0:
+        raise UserError(f"{folder}: min_area must be a non-negative whole number of pixels, not {area!r}.")
     instance_map, class_ids, bboxes, areas = components_per_class(labels, area)
     objects = [SceneObject(id=i + 1, label=table.name(int(c)), bbox=b, pixels=a)
                for i, (c, b, a) in enumerate(zip(class_ids, bboxes, areas))]
@@ -233,7 +241,7 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
               "class_ids": [int(c) for c in class_ids], "min_area": area,
               **({"scene_type": side["scene_type"]} if "scene_type" in side else {})},
     )
-    return attach_geometry(scene)
+    return warn_without_depth(attach_geometry(scene), str(folder))
 
 
 def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA

@@ -6,13 +6,14 @@ grids, so with 0-based numpy ``u = column``, ``v = row``:
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
 
 from . import kernels
-from .scene import Intrinsics, Scene
+from .scene import Intrinsics, NoDepthWarning, Scene
 
 # Official NYU toolbox camera_params.m, RGB camera (LAYOUT.md).
 NYU_RGB = Intrinsics(fx=5.1885790117450188e02, fy=5.1946961112127485e02,
@@ -144,4 +145,12 @@ def attach_geometry(scene: Scene) -> Scene:
         else:
             o.centroid_m = None
             o.depth_valid = False
+    return scene
+
+
+def warn_without_depth(scene: Scene, where: str) -> Scene:
+    """Warn (:class:`NoDepthWarning`) when a scene has objects but none of them has a valid depth."""
+    if scene.objects and not any(o.depth_valid for o in scene.objects):
+        warnings.warn(f"{where}: no object has a valid depth (no depth image, or none under the objects), "
+                      "so no centroid and no edge: risks do not propagate.", NoDepthWarning, stacklevel=2)
     return scene

@@ -6,6 +6,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class NoDepthWarning(UserWarning):
+    """A scene in which no object has a valid depth: no centroid, no edge, nothing propagates."""
+
+
 @dataclass(frozen=True)
 class Intrinsics:
     """Pinhole intrinsics of the RGB camera, in pixels (0-based pixel centres; see LAYOUT.md)."""

@@ -10,6 +10,8 @@ valid depth in their pixels, or ``depth_valid=False``.
 from __future__ import annotations
 
 import json
+import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -18,8 +20,12 @@ import numpy as np
 from warehouse.errors import UserError
 
 from .frames import read_png
-from .geometry import NYU_RGB, attach_geometry
+from .geometry import NYU_RGB, attach_geometry, warn_without_depth
 from .scene import Intrinsics, Scene, SceneObject
+
+MAX_OBJECTS = 1000          # objects per scene: propagation is n² per type (docs/scenes.md, "Limits")
+MAX_SIDE = 16384            # pixels per image side
+MAX_PIXELS = 4096 * 4096    # width × height: every map of a run is H×W float32
 
 
 def read_scene_json(path: str | Path) -> list[dict]:
@@ -52,19 +58,36 @@ def iter_scene_json(path: str | Path, frames: list[int] | None = None) -> Iterat
 
 
 def _number(value: Any, what: str, where: str) -> float:
+    """A finite JSON number (``NaN``/``Infinity``, which ``json`` accepts, are refused)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise UserError(f"{where}: {what} must be a number, not {value!r}.")
-    return float(value)
+    value = float(value)
+    if not math.isfinite(value):
+        raise UserError(f"{where}: {what} must be a finite number, not {value!r}.")
+    return value
+
+
+def _side(value: Any, what: str, where: str) -> int:
+    number = _number(value, what, where)
+    if number != int(number) or not 1 <= number <= MAX_SIDE:
+        raise UserError(f"{where}: {what} must be a whole number of pixels from 1 to {MAX_SIDE}, not {value!r}.")
+    return int(number)
 
 
 def _image_size(spec: dict, base: Path, where: str) -> tuple[int, int]:
     if "width" in spec and "height" in spec:
-        return int(_number(spec["width"], "width", where)), int(_number(spec["height"], "height", where))
-    for key in ("rgb_png", "depth_png"):
-        if key in spec:
-            img = read_png(base / spec[key])
-            return img.shape[1], img.shape[0]
-    raise UserError(f"{where} gives neither width/height nor an image to take them from.")
+        w, h = _side(spec["width"], "width", where), _side(spec["height"], "height", where)
+    else:
+        for key in ("rgb_png", "depth_png"):
+            if key in spec:
+                img = read_png(base / spec[key])
+                w, h = img.shape[1], img.shape[0]
+                break
+        else:
+            raise UserError(f"{where} gives neither width/height nor an image to take them from.")
+    if w * h > MAX_PIXELS:
+        raise UserError(f"{where}: {w}x{h} is more than the {MAX_PIXELS:,} pixels a scene may have.")
+    return w, h
 
 
 def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene") -> Scene:
@@ -72,8 +95,6 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
     scene_id = str(spec.get("scene_id", where))
     where = f"{where} ({scene_id})" if "scene_id" in spec else where
     w, h = _image_size(spec, base, where)
-    if w <= 0 or h <= 0:
-        raise UserError(f"{where}: width and height must be positive.")
     intr_spec = spec.get("intrinsics")
     if intr_spec is not None:
         try:
@@ -105,6 +126,9 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
     raw_objects = spec.get("objects", [])
     if not isinstance(raw_objects, list):
         raise UserError(f"{where}: objects must be a list.")
+    if len(raw_objects) > MAX_OBJECTS:
+        raise UserError(f"{where} has {len(raw_objects):,} objects, more than the {MAX_OBJECTS:,} a scene may have; "
+                        "split it or keep the detections above a score threshold.")
     objects, masks = [], []
     for k, o in enumerate(raw_objects, start=1):
         obj, mask = _object(o, k, base, w, h, where)
@@ -118,7 +142,7 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
     scene = Scene(scene_id=scene_id, width=w, height=h, objects=objects, instance_map=instance_map,
                   rgb=rgb, depth_m=depth_m, intrinsics=intr,
                   meta={"source": "scene_json", "intrinsics_given": intr_spec is not None})
-    return attach_geometry(scene)
+    return warn_without_depth(attach_geometry(scene), where)
 
 
 def _same_size(img: np.ndarray, w: int, h: int, name: str, where: str) -> None:
@@ -129,7 +153,10 @@ def _same_size(img: np.ndarray, w: int, h: int, name: str, where: str) -> None:
 def _object(o: Any, k: int, base: Path, w: int, h: int, where: str) -> tuple[SceneObject, np.ndarray | None]:
     if not isinstance(o, dict) or not isinstance(o.get("label"), str) or not o["label"].strip():
         raise UserError(f"{where}: object {k} needs a non-empty \"label\".")
-    at = f"{where} object {o.get('id', k)}"
+    object_id = o.get("id", k)
+    if isinstance(object_id, bool) or not isinstance(object_id, (int, str)) or object_id == "":
+        raise UserError(f"{where}: object {k} has id {object_id!r}; an id must be an integer or a non-empty string.")
+    at = f"{where} object {object_id}"
     bbox = None
     if o.get("bbox") is not None:
         b = o["bbox"]
@@ -151,22 +178,49 @@ def _object(o: Any, k: int, base: Path, w: int, h: int, where: str) -> tuple[Sce
     if o.get("mask_png"):
         img = read_png(base / o["mask_png"])
         _same_size(img, w, h, o["mask_png"], at)
-        mask = (img.max(axis=2) if img.ndim == 3 else img) > 0
+        mask = _cropped_mask((img.max(axis=2) if img.ndim == 3 else img) > 0)
     elif bbox is not None:
-        mask = np.zeros((h, w), dtype=bool)
-        mask[bbox[1]:bbox[3], bbox[0]:bbox[2]] = True
+        mask = Mask(bbox[0], bbox[1], None, (bbox[2] - bbox[0]) * (bbox[3] - bbox[1]), bbox[2], bbox[3])
     if mask is None and centroid is None:
         raise UserError(f"{at} has no mask_png, bbox or centroid_m, so it cannot be placed.")
     score = _number(o.get("score", 1.0), "score", at)
-    obj = SceneObject(id=o.get("id", k), label=o["label"].strip(), score=score, bbox=bbox, centroid_m=centroid)
+    obj = SceneObject(id=object_id, label=o["label"].strip(), score=score, bbox=bbox, centroid_m=centroid)
     return obj, mask
 
 
-def paint(masks: list[np.ndarray | None], w: int, h: int) -> np.ndarray:
-    """Instance map from per-object masks: larger objects first, so smaller ones stay on top."""
+@dataclass(frozen=True)
+class Mask:
+    """An object's pixels, kept small: a box (``pixels`` None: all of it) or the mask inside its box,
+    never a full-size image per object."""
+
+    x0: int
+    y0: int
+    pixels: np.ndarray | None
+    area: int
+    x1: int
+    y1: int
+
+
+def _cropped_mask(full: np.ndarray) -> Mask | None:
+    rows, cols = np.flatnonzero(full.any(axis=1)), np.flatnonzero(full.any(axis=0))
+    if not len(rows):
+        return Mask(0, 0, np.zeros((0, 0), dtype=bool), 0, 0, 0)
+    y0, y1, x0, x1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    pixels = full[y0:y1, x0:x1].copy()
+    return Mask(x0, y0, pixels, int(pixels.sum()), x1, y1)
+
+
+def paint(masks: list[Mask | None], w: int, h: int) -> np.ndarray:
+    """Instance map from per-object masks/boxes: larger objects first, so smaller ones stay on top."""
     instance_map = np.zeros((h, w), dtype=np.int32)
-    areas = [int(m.sum()) if m is not None else 0 for m in masks]
+    areas = [m.area if m is not None else 0 for m in masks]
     for i in sorted(range(len(masks)), key=lambda i: -areas[i]):
-        if masks[i] is not None:
-            instance_map[masks[i]] = i + 1
+        m = masks[i]
+        if m is None or m.area == 0:
+            continue
+        window = instance_map[m.y0:m.y1, m.x0:m.x1]
+        if m.pixels is None:
+            window[:] = i + 1
+        else:
+            window[m.pixels] = i + 1
     return instance_map

@@ -14,6 +14,7 @@ from warehouse.errors import UserError
 from .scene import Scene
 
 _PART = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?$")
+MAX_FRAME = 1_000_000        # the largest frame number (and the most frames) one selection may name
 
 
 def parse_frames(spec: str | int | Iterable[int] | None) -> list[int] | None:
@@ -26,6 +27,8 @@ def parse_frames(spec: str | int | Iterable[int] | None) -> list[int] | None:
         numbers = sorted({int(n) for n in spec})
         if numbers and numbers[0] < 1:
             raise UserError(f"Frame numbers are 1-based; {numbers[0]} is not a frame.")
+        if numbers and numbers[-1] > MAX_FRAME:
+            raise UserError(f"Frame number {numbers[-1]} is above {MAX_FRAME:,}, the largest a selection may name.")
         return numbers
     numbers: set[int] = set()
     for part in spec.split(","):
@@ -36,6 +39,8 @@ def parse_frames(spec: str | int | Iterable[int] | None) -> list[int] | None:
         hi = int(match.group(2) or lo)
         if lo < 1 or hi < lo:
             raise UserError(f"--frames {spec!r}: {part.strip()!r} is not a range of 1-based frame numbers.")
+        if hi > MAX_FRAME:
+            raise UserError(f"--frames {spec!r}: {hi} is above {MAX_FRAME:,}, the largest frame number a selection may name.")
         numbers.update(range(lo, hi + 1))
     return sorted(numbers)
 
@@ -46,6 +51,8 @@ def source_kind(source) -> str:
         return "scenes"
     if isinstance(source, (str, Path)):
         path = Path(source)
+        if path.is_symlink() and not path.exists():
+            raise UserError(f"Scene source {path} is a symbolic link that leads nowhere (broken, or a loop).")
         if path.is_dir():
             return "frames"
         if not path.exists():

@@ -42,7 +42,8 @@ def _human(out: dict) -> str:
 @command_options()
 def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_size, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
-    from pathlib import Path
+    import os
+    import warnings
 
     from estimator.runs import read_run
     from estimator.sources import parse_frames
@@ -57,14 +58,21 @@ def score(source, prior, frames, mode, threshold, depth, runner, workers, chunk_
     params = {"frames": frames, "depth": depth}
     from flows import commands
 
-    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
+    from estimator.scene import NoDepthWarning
+
+    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance, \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", NoDepthWarning)
         run_dir = commands.score(home, source, version, frames, options={"modes": list(modes), "threshold": threshold},
                                  source_options={"depth": depth} if depth else None, batch={}, params=params,
                                  runner=runner, workers=workers, chunk_size=chunk_size,
-                                 run_source=str(Path(source).resolve()), progress=advance)  # a Prefect flow run
+                                 run_source=os.path.realpath(source), progress=advance)  # a Prefect flow run
+    depth_warnings = list(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, NoDepthWarning)))
+    for message in depth_warnings:
+        click.echo(f"warning: {message}", err=True)
     run = read_run(run_dir)
     risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
            "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,
-           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}}
+           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}, "warnings": depth_warnings}
     emit(out, as_json, _human)
