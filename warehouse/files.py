@@ -44,16 +44,21 @@ def transcode(path: Path, encoding: str, out: Path) -> None:
     with open(path, "rb") as src, open(out, "w", encoding="utf-8", newline="") as dst:
         for chunk in iter(lambda: src.read(CHUNK), b""):
             try:
-                text = decoder.decode(chunk)
+                dst.write(decoder.decode(chunk))
             except UnicodeDecodeError as err:
                 raise _decode_error(path, encoding, err, offset, lines + chunk.count(b"\n", 0, err.start)) from None
-            dst.write(text)
+            except UnicodeError as err:        # e.g. utf-16 without a BOM, or lone surrogates
+                raise UserError(f"File {path} cannot be read as {encoding} near byte {offset} ({err}); "
+                                "check the profile's encoding.") from None
             offset += len(chunk)
             lines += chunk.count(b"\n")
         try:
             dst.write(decoder.decode(b"", final=True))
         except UnicodeDecodeError as err:
             raise _decode_error(path, encoding, err, offset, lines) from None
+        except UnicodeError as err:
+            raise UserError(f"File {path} cannot be read as {encoding} at its end ({err}); "
+                            "check the profile's encoding.") from None
 
 
 def _cell(value) -> str:
@@ -111,9 +116,15 @@ def read_header(path: Path, delimiter: str, quote: str) -> list[str]:
         line = fh.readline(1 << 20).decode("utf-8-sig")
     if not line.strip():
         return []
+    if "\r" in line.rstrip("\r\n"):
+        raise UserError(f"File {path} ends its lines with a bare carriage return (CR, old Mac style); "
+                        "convert it to LF or CRLF line endings first.")
     options = {"delimiter": delimiter}
     options.update({"quotechar": quote} if quote else {"quoting": csv.QUOTE_NONE})
-    return [h.strip() for h in next(csv.reader(io.StringIO(line), **options))]
+    try:
+        return [h.strip() for h in next(csv.reader(io.StringIO(line), **options))]
+    except csv.Error as err:
+        raise UserError(f"File {path}: its header line cannot be read as delimited text ({err}).") from None
 
 
 def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray], None],

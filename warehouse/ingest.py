@@ -150,6 +150,30 @@ def _resolve_columns(path: Path, prof: Profile, header: list[str]) -> dict[str, 
     return resolved
 
 
+def _refuse_repeated_columns(path: Path, prof: Profile, header: list[str]) -> None:
+    """A header in which a spelling that the profile reads appears twice is ambiguous: refuse it."""
+    counts: dict[str, int] = {}
+    for name in header:
+        counts[name.strip().casefold()] = counts.get(name.strip().casefold(), 0) + 1
+    for logical in prof.used_columns():
+        for spelling in prof.spellings(logical):
+            n = counts.get(spelling.casefold(), 0)
+            if n > 1:
+                raise UserError(f"File {path} has the column {spelling!r} {n} times in its header, so it is ambiguous "
+                                f"which one profile '{_profile_label(prof)}' should read as {logical}; nothing was loaded.")
+
+
+def _refuse_changed(path: Path, summary: dict) -> None:
+    """The file must still be what was hashed before it was read (a file being written is refused)."""
+    try:
+        same = path.stat().st_size == summary["bytes"] and sha256_file(path) == summary["sha256"]
+    except OSError:
+        same = False
+    if not same:
+        raise UserError(f"File {path} changed while it was being ingested (it is still being written?); "
+                        "nothing was loaded: ingest it again once it is complete.")
+
+
 def _unique_header(header: list[str]) -> list[str]:
     seen: dict[str, int] = {}
     out = []
@@ -214,6 +238,7 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile) -> di
         prepared = _prepare(path, prof, Path(tmp))
         if not prepared.header:
             raise UserError(f"File {path} is empty (no header line).")
+        _refuse_repeated_columns(path, prof, prepared.header)
         header = _unique_header(prepared.header)
         cols = _resolve_columns(path, prof, header)
         try:
@@ -254,6 +279,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         con.execute(read_sql(f"ingest/{name}.sql"))
     date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
     fields = _fields(prof)
+    _check_date_formats(con, prof)
     con.execute(read_sql("ingest/classify.sql"), {
         "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
         "date_required": date_required, "absent": list(prof.product_absent),
@@ -264,6 +290,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
     _refuse_misfit(con, path, prof, rows_read, rejected)
     _checked_raw(con, prepared)
+    _refuse_changed(path, summary)         # the last read is done: what was loaded is what was hashed
     with transaction(con):
         batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
             "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
@@ -279,6 +306,16 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "products_without_code": without_code, "skipped": False,
             "line_numbers_exact": scanned == rows_read}
+
+
+def _check_date_formats(con: duckdb.DuckDBPyConnection, prof: Profile) -> None:
+    """Each of the profile's date formats must be one that DuckDB's strptime understands."""
+    for fmt in prof.date_formats:
+        try:
+            con.execute("select try_strptime('2000-01-01', $fmt)", {"fmt": fmt}).fetchall()
+        except duckdb.Error as err:
+            raise UserError(f"Profile '{_profile_label(prof)}': date format {fmt!r} is not a strptime format "
+                            f"({str(err).splitlines()[0]}); nothing was loaded.") from None
 
 
 def _refuse_misfit(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, rows_read: int, rejected: int) -> None:
