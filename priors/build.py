@@ -15,7 +15,7 @@ import pyarrow as pa
 from priors import smoothing
 from priors.inputs import connect_warehouse, register_table, select_inputs
 from priors.queries import sql
-from priors.store import manifest_path, publish
+from priors.store import PriorStore, manifest_path, mark_latest, publish, read_manifest
 from priors.vocabulary import Vocabulary, load_vocabulary
 from warehouse.errors import UserError
 
@@ -46,6 +46,8 @@ def normalise_params(k: float, min_share: float, types: str | Sequence[str], smo
     types = parse_types(types)
     if not (k > 0 and np.isfinite(k)):
         raise UserError(f"--k must be a positive number, not {k}.")
+    if not np.isfinite(k * len(types) * 1e6):
+        raise UserError(f"--k {k} is too large: the smoothed risks would not be finite numbers.")
     if not (0 <= min_share < 1):
         raise UserError(f"--min-share must be in [0, 1), not {min_share}.")
     if smoothing_mode not in smoothing.OBJECT_MODES:
@@ -146,8 +148,10 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         carried = dict(con.sql(sql("input_types")).fetchall())
         warnings = coverage_warnings(int(reports), int(mapped)) + type_warnings(params["types"], carried)
         n_objects = len(vocab.objects)
-        if manifest_path(Path(priors_dir), version).exists():
+        if manifest_path(Path(priors_dir), version).exists() and PriorStore(priors_dir).verify(version)["ok"]:
+            mark_latest(priors_dir, version)       # `latest` = what this warehouse state gives
             return _result(priors_dir, version, False, mapped, warnings)
+        # a damaged version of these inputs is recomputed and republished whole by publish()
         object_risk, pair_risk, record = compute_tables(con, params)
     finally:
         con.close()
@@ -186,8 +190,13 @@ def type_warnings(types: Sequence[str], carried: dict[str, int]) -> list[str]:
 
 
 def _result(priors_dir, version: str, published: bool, mapped: int, warnings: list[str]) -> dict:
-    m = json.loads(manifest_path(Path(priors_dir), version).read_text(encoding="utf-8"))
+    m = read_manifest(Path(priors_dir), version)
     t = len(m["params"]["types"])
-    return {"version": version, "published": published, "objects": m["tables"]["object_risk"]["rows"] // t,
+    out = {"version": version, "published": published, "objects": m["tables"]["object_risk"]["rows"] // t,
             "pairs": m["tables"]["pair_risk"]["rows"] // t, "reports": m["reports"], "mapped_reports": mapped,
             "created_at": m["created_at"], "warnings": warnings}
+    if published and m.get("repaired"):
+        out["repaired"] = m["repaired"]
+        out["warnings"] = warnings + [f"Prior version {version} was damaged and has been republished whole "
+                                      f"(its old files are under .damaged/): {'; '.join(m['repaired'])}"]
+    return out

@@ -1,22 +1,29 @@
 """The versioned prior store (DESIGN §3–§4) and its reader.
 
-Layout under the priors folder::
+Layout under the priors folder (the public paths of DESIGN §3 are symbolic links)::
 
-    object_risk/version=<V>/data.parquet
-    pair_risk/version=<V>/data.parquet
-    manifests/<V>.json          <- written last: a version exists once its manifest does
-    vocabularies/<sha256>.csv   <- the exact vocabulary each version was built with
-    .staging/  .publish.lock    <- private to publishers
+    object_risk -> .live/object_risk     object_risk/version=<V>/data.parquet
+    pair_risk   -> .live/pair_risk       pair_risk/version=<V>/data.parquet
+    manifests   -> .live/manifests       manifests/<V>.json
+    .live -> .generations/<G>            <- the one rename that publishes
+    .generations/<G>/                    <- one complete, immutable state of the store
+    vocabularies/<sha256>.csv            <- the exact vocabulary each version was built with
+    latest.json                          <- what ``latest`` means: the last build (see PriorStore.resolve)
+    .staging/  .publish.lock  .damaged/  <- private to publishers
 
-Publishing writes everything into ``.staging/`` (fsynced), renames the two table folders into
-place and renames the manifest last, all under a file lock. A folder without a manifest was
-never published: the next publisher (holding the lock) removes it. A published folder is never written again.
+Publishing (under a file lock) writes the new version into a new generation folder that also
+holds hard links to every published file, fsyncs it, and then renames one symbolic link,
+``.live``, onto it. Readers (the store, or a plain ``read_parquet('…/object_risk/*/*.parquet')``)
+see either the old generation or the new one, never a version without its manifest or a manifest
+without its tables. Published files are never written again; a damaged version is republished
+whole by the next build of the same inputs (its old files are kept under ``.damaged/``).
 """
 from __future__ import annotations
 
 import hashlib
 import io
 import json
+import math
 import os
 import shutil
 import uuid
@@ -26,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from filelock import FileLock
 
@@ -46,6 +54,9 @@ PAIR_SCHEMA = pa.schema([
 ])
 SCHEMAS = {"object_risk": OBJECT_SCHEMA, "pair_risk": PAIR_SCHEMA}
 UNKNOWN_REASON = "not in prior vocabulary"
+PUBLIC = TABLES + ("manifests",)       # the public folders, each a link into the live generation
+LIVE, GENERATIONS, LATEST = ".live", ".generations", "latest.json"
+FINITE_COLUMNS = {"object_risk": ("share", "risk", "risk_raw"), "pair_risk": ("phi",)}
 
 
 def _fsync_file(path: Path) -> None:
@@ -83,8 +94,63 @@ def key_metadata(manifest: dict, table: str) -> dict[bytes, bytes]:
         "inputs": json.dumps([i["sha256"] for i in manifest["inputs"]]),
         "reports": str(manifest["reports"]),
         "code_version": manifest["code_version"],
+        "manifest_sha256": manifest_digest(manifest),
     }
     return {(METADATA_PREFIX + k).encode(): v.encode() for k, v in facts.items()}
+
+
+def manifest_digest(manifest: dict) -> str:
+    """sha256 of the manifest without its ``tables`` entry (which the files' own hashes check);
+    each Parquet file carries it, so ``verify`` notices any edit of the manifest."""
+    body = {k: v for k, v in manifest.items() if k != "tables"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False).encode()).hexdigest()
+
+
+def manifest_problem(data, version: str) -> str | None:
+    """Why a parsed manifest cannot be used (wrong shape), or None."""
+    name = f"manifests/{version}.json"
+    if not isinstance(data, dict):
+        return f"{name} holds a JSON {type(data).__name__}, not a manifest object"
+    missing = [k for k in ("version", "created_at", "params", "inputs", "vocabulary", "tables", "reports")
+               if k not in data]
+    if missing:
+        return f"{name} lacks {', '.join(missing)}"
+    if data["version"] != version:
+        return f"{name} names version {data['version']!r}"
+    params, tables, vocab = data["params"], data["tables"], data["vocabulary"]
+    if not isinstance(params, dict) or not isinstance(params.get("types"), list) or not params["types"]:
+        return f"{name} has no list of accident types under params"
+    if not isinstance(vocab, dict) or not isinstance(vocab.get("sha256"), str):
+        return f"{name} has no vocabulary sha256"
+    if not isinstance(data["inputs"], list) or not isinstance(data["created_at"], str):
+        return f"{name} has malformed inputs or created_at"
+    for table in TABLES:
+        entry = tables.get(table) if isinstance(tables, dict) else None
+        if not (isinstance(entry, dict) and isinstance(entry.get("path"), str) and isinstance(entry.get("sha256"), str)
+                and isinstance(entry.get("rows"), int)):
+            return f"{name} does not describe its {table} table (path, sha256, rows)"
+        if entry["path"] != f"{table}/version={version}/{DATA_FILE}":
+            return f"{name} places its {table} table at {entry['path']!r}"
+    return None
+
+
+def read_manifest(priors_dir: Path, version: str) -> dict:
+    """One version's manifest, checked; a damaged one is a UserError that says how to repair it."""
+    path = manifest_path(priors_dir, version)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        problem = manifest_problem(data, version)
+    except FileNotFoundError:
+        raise UserError(f"No prior version '{version}' in {priors_dir}; 'homerisk priors list' shows the versions.") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        problem = f"manifests/{version}.json is not valid JSON ({err})"
+    if problem:
+        raise UserError(f"Prior version {version} is damaged: {problem}; {REPAIR_HINT}")
+    return data
+
+
+REPAIR_HINT = ("run 'homerisk priors build' with its parameters again to republish it "
+               "(or remove the manifest to drop the version).")
 
 
 def read_key_metadata(path: Path) -> dict[str, str]:
@@ -95,50 +161,189 @@ def read_key_metadata(path: Path) -> dict[str, str]:
 
 
 def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table], vocabulary_bytes: bytes) -> bool:
-    """Atomically publish one version; False (nothing written) when it is already published.
+    """Atomically publish one version; False (nothing written) when it is already published intact.
 
-    ``manifest`` lacks ``created_at`` and ``tables``; both are filled in here.
+    ``manifest`` lacks ``created_at`` and ``tables``; both are filled in here. A version that is
+    there but damaged (``verify`` fails) is republished whole. Either way it becomes ``latest``.
+    Non-finite values in the tables or the smoothing record are a UserError (nothing written).
     """
     priors_dir = Path(priors_dir)
     version = manifest["version"]
     priors_dir.mkdir(parents=True, exist_ok=True)
+    _refuse_non_finite(version, manifest, tables)
     with FileLock(str(priors_dir / ".publish.lock")):
-        final_manifest = manifest_path(priors_dir, version)
-        if final_manifest.exists():
-            return False
-        staging_root = priors_dir / ".staging"
-        if staging_root.exists():           # left by killed publishers: nobody else holds the lock
-            shutil.rmtree(staging_root)
-        for table in TABLES:                 # folders of publishes that never reached their manifest
-            for folder in (priors_dir / table).glob("version=*"):
-                if not manifest_path(priors_dir, folder.name.split("=", 1)[1]).exists():
-                    shutil.rmtree(folder)
-        staging = staging_root / f"{version}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        _tidy(priors_dir)
+        damaged = None
+        if manifest_path(priors_dir, version).exists():
+            check = PriorStore(priors_dir).verify(version)
+            if check["ok"]:
+                mark_latest(priors_dir, version)
+                return False
+            damaged = check["problems"]
+        staging = priors_dir / ".staging" / f"{version}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         manifest = dict(manifest, created_at=datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z"),
                         tables={})
+        if damaged:
+            manifest["repaired"] = damaged
         for table in TABLES:
             data = tables[table].cast(SCHEMAS[table])
-            target = staging / table / DATA_FILE
+            target = staging / table / f"version={version}" / DATA_FILE
             target.parent.mkdir(parents=True)
             data = data.replace_schema_metadata(key_metadata(manifest, table))
             pq.write_table(data, target, compression="zstd")
             _fsync_file(target)
             manifest["tables"][table] = {"path": f"{table}/version={version}/{DATA_FILE}",
                                          "sha256": sha256_file(target), "rows": data.num_rows}
-        staged_manifest = staging / "manifest.json"
+        staged_manifest = staging / "manifests" / f"{version}.json"
+        staged_manifest.parent.mkdir(parents=True)
         staged_manifest.write_text(json.dumps(manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
         _fsync_file(staged_manifest)
         _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
-        for table in TABLES:
-            parent = priors_dir / table
-            parent.mkdir(exist_ok=True)
-            os.rename(staging / table, parent / f"version={version}")
-            _fsync_dir(parent)
-        final_manifest.parent.mkdir(exist_ok=True)
-        os.replace(staged_manifest, final_manifest)
-        _fsync_dir(final_manifest.parent)
-        shutil.rmtree(staging_root, ignore_errors=True)
+        if damaged:
+            _set_aside(priors_dir, version)
+        _swap_generation(priors_dir, staging, version)
+        mark_latest(priors_dir, version)
+        shutil.rmtree(priors_dir / ".staging", ignore_errors=True)
     return True
+
+
+def _refuse_non_finite(version: str, manifest: dict, tables: dict[str, pa.Table]) -> None:
+    for table, columns in FINITE_COLUMNS.items():
+        data = tables[table]
+        for column in columns:
+            if column not in data.column_names or data.num_rows == 0:
+                continue
+            values = data.column(column).cast(pa.float64())
+            bad = pc.invert(pc.is_finite(values))
+            if column != "risk_raw":            # risk_raw is null where total is 0; the others never are
+                bad = pc.or_kleene(bad, pc.is_null(values))
+            bad = pc.fill_null(bad, False)
+            if pc.any(bad).as_py():
+                row = data.filter(bad).slice(0, 1).to_pylist()[0]
+                raise UserError(f"Prior version {version} would hold a non-finite {column} ({row[column]}) in {table} "
+                                f"with params {json.dumps(manifest.get('params'), sort_keys=True)}; nothing was published: "
+                                "choose a smaller --k.")
+
+    def numbers(value):
+        if isinstance(value, dict):
+            for v in value.values():
+                yield from numbers(v)
+        elif isinstance(value, list):
+            for v in value:
+                yield from numbers(v)
+        elif isinstance(value, float):
+            yield value
+
+    if not all(math.isfinite(v) for v in numbers(manifest.get("smoothing", {}))):
+        raise UserError(f"Prior version {version} would record a non-finite smoothing strength or prior with params "
+                        f"{json.dumps(manifest.get('params'), sort_keys=True)}; nothing was published: choose a smaller --k.")
+
+
+def _tidy(priors_dir: Path) -> None:
+    """Under the lock: drop what killed publishers left (staging, generations that never went live)
+    and turn public folders of the old layout (real folders) into links."""
+    shutil.rmtree(priors_dir / ".staging", ignore_errors=True)
+    live = _live_generation(priors_dir)
+    folder = priors_dir / GENERATIONS
+    if folder.is_dir():
+        for generation in folder.iterdir():
+            if generation.name != live:
+                shutil.rmtree(generation, ignore_errors=True)
+    for name in PUBLIC:
+        leftover = priors_dir / f".retired-{name}"
+        if leftover.exists():
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _live_generation(priors_dir: Path) -> str | None:
+    link = priors_dir / LIVE
+    if link.is_symlink():
+        return Path(os.readlink(link)).name
+    return None
+
+
+def _swap_generation(priors_dir: Path, staging: Path, version: str) -> None:
+    """A new generation = hard links to the current public state (all of it but ``version``) plus
+    the staged version; then one rename of ``.live`` publishes it."""
+    live = _live_generation(priors_dir)
+    number = int(live.split("-")[0][1:]) + 1 if live else 1
+    name = f"g{number:06d}-{uuid.uuid4().hex[:6]}"
+    generation = priors_dir / GENERATIONS / name
+    for public in PUBLIC:
+        target = generation / public
+        target.mkdir(parents=True)
+        current = priors_dir / public
+        entries = sorted(current.iterdir()) if current.is_dir() else []
+        for entry in entries:
+            if public == "manifests":
+                if entry.suffix == ".json" and entry.stem != version and not entry.name.startswith("."):
+                    _link(entry, target / entry.name)
+                continue
+            if not entry.name.startswith("version=") or entry.name == f"version={version}":
+                continue
+            if not manifest_path(priors_dir, entry.name.split("=", 1)[1]).exists():
+                continue                  # a folder of the old layout whose publish never finished
+            (target / entry.name).mkdir()
+            for file in entry.iterdir():
+                _link(file, target / entry.name / file.name)
+            _fsync_dir(target / entry.name)
+        staged = staging / public
+        for entry in staged.iterdir():
+            os.rename(entry, target / entry.name)
+        _fsync_dir(target)
+    _fsync_dir(generation)
+    _fsync_dir(generation.parent)
+    tmp = priors_dir / f".live.{os.getpid()}.tmp"
+    os.symlink(f"{GENERATIONS}/{name}", tmp)
+    if (priors_dir / LIVE).exists() and not (priors_dir / LIVE).is_symlink():
+        shutil.rmtree(priors_dir / LIVE)              # a copied store: its .live became a real folder
+    os.replace(tmp, priors_dir / LIVE)                # <- the publish
+    _fsync_dir(priors_dir)
+    for public in PUBLIC:                             # once per store: the public folders become links
+        path = priors_dir / public
+        if path.is_symlink() and os.readlink(path) == f"{LIVE}/{public}":
+            continue
+        if path.is_symlink() or path.is_file():
+            path.unlink()
+        elif path.exists():
+            os.rename(path, priors_dir / f".retired-{public}")
+        os.symlink(f"{LIVE}/{public}", path)
+        shutil.rmtree(priors_dir / f".retired-{public}", ignore_errors=True)
+    _fsync_dir(priors_dir)
+    if live:
+        shutil.rmtree(priors_dir / GENERATIONS / live, ignore_errors=True)
+
+
+def _link(source: Path, target: Path) -> None:
+    try:
+        os.link(source, target)
+    except OSError:                    # no hard links on this file system: a copy
+        shutil.copy2(source, target)
+
+
+def _set_aside(priors_dir: Path, version: str) -> None:
+    """Keep the files of a damaged version under ``.damaged/<V>-<time>/`` before it is republished."""
+    aside = priors_dir / ".damaged" / f"{version}-{datetime.now(timezone.utc):%Y%m%dT%H%M%S}-{uuid.uuid4().hex[:4]}"
+    for path in [manifest_path(priors_dir, version)] + [priors_dir / t / f"version={version}" / DATA_FILE for t in TABLES]:
+        if path.is_file():
+            target = aside / path.relative_to(priors_dir)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            _link(path, target)
+
+
+def mark_latest(priors_dir: str | Path, version: str) -> None:
+    """Record ``version`` as what ``latest`` means: the last version a build gave (published or not)."""
+    path = Path(priors_dir) / LATEST
+    try:
+        if json.loads(path.read_text(encoding="utf-8")).get("version") == version:
+            return
+    except (OSError, ValueError, AttributeError):
+        pass
+    tmp = path.with_name(f".{LATEST}.{os.getpid()}.{uuid.uuid4().hex[:6]}")
+    tmp.write_text(json.dumps({"version": version, "since": datetime.now(timezone.utc).isoformat(timespec="seconds")
+                               .replace("+00:00", "Z")}) + "\n", encoding="utf-8")
+    _fsync_file(tmp)
+    os.replace(tmp, path)
 
 
 def _store_vocabulary(priors_dir: Path, sha: str, content: bytes) -> None:
@@ -160,35 +365,54 @@ class PriorStore:
         self.dir = Path(priors_dir)
 
     def list(self) -> list[dict]:
-        """Published versions, newest first: ``version, created_at, params, reports``."""
-        out = []
+        """Versions, newest first: ``version, created_at, params, reports``. A damaged manifest is
+        listed too (last), with ``problem`` saying what is wrong, never silently left out."""
+        out, damaged = [], []
         for path in sorted((self.dir / "manifests").glob("*.json")):
             try:
-                m = json.loads(path.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError):
+                m = read_manifest(self.dir, path.stem)
+            except UserError as err:
+                damaged.append({"version": path.stem, "created_at": None, "params": None, "reports": None,
+                                "problem": str(err)})
                 continue
-            out.append({"version": m.get("version", path.stem), "created_at": m.get("created_at"),
-                        "params": m.get("params"), "reports": m.get("reports")})
-        out.sort(key=lambda v: (v["created_at"] or "", v["version"]), reverse=True)
-        return out
+            out.append({"version": m["version"], "created_at": m["created_at"],
+                        "params": m["params"], "reports": m["reports"]})
+        out.sort(key=lambda v: (v["created_at"], v["version"]), reverse=True)
+        return out + damaged
+
+    def latest(self) -> str | None:
+        """The version recorded by the last build (``latest.json``), if it is still there."""
+        try:
+            version = json.loads((self.dir / LATEST).read_text(encoding="utf-8")).get("version")
+        except (OSError, ValueError, AttributeError):
+            return None
+        if isinstance(version, str) and _plain_id(version) and manifest_path(self.dir, version).exists():
+            return version
+        return None
 
     def resolve(self, version: str) -> str:
-        """A version id, or ``latest`` for the newest; an unknown one is a UserError."""
+        """A version id, or ``latest``: the version that the last build gave, published or not (so
+        after ``ingest --drop-batch`` and a rebuild it is the version of the remaining batches);
+        a store without that record: the newest by ``created_at``. ``latest`` never moves past a
+        damaged version to an older one: that is a UserError, as is an unknown id."""
         if version == "latest":
+            recorded = self.latest()
+            if recorded is not None:
+                read_manifest(self.dir, recorded)          # damaged: the UserError says how to repair it
+                return recorded
             versions = self.list()
+            damaged = [v for v in versions if v.get("problem")]
+            if damaged:
+                raise UserError(f"Cannot tell which prior version is 'latest': {damaged[0]['problem']}")
             if not versions:
                 raise UserError(f"No prior version in {self.dir} yet; build one with 'homerisk priors build'.")
             return versions[0]["version"]
-        if not manifest_path(self.dir, version).exists() or "/" in version or version.startswith("."):
+        if not _plain_id(version) or not manifest_path(self.dir, version).exists():
             raise UserError(f"No prior version '{version}' in {self.dir}; 'homerisk priors list' shows the versions.")
         return version
 
     def manifest(self, version: str) -> dict:
-        version = self.resolve(version)
-        try:
-            return json.loads(manifest_path(self.dir, version).read_text(encoding="utf-8"))
-        except json.JSONDecodeError:
-            raise UserError(f"The manifest of prior version {version} is not valid JSON; run 'homerisk priors verify {version}'.") from None
+        return read_manifest(self.dir, self.resolve(version))
 
     def vocabulary_path(self, version: str) -> Path:
         """The stored copy of the vocabulary a version was built with."""
@@ -206,7 +430,7 @@ class PriorStore:
             try:
                 content = path.read_bytes()
             except FileNotFoundError:
-                raise UserError(f"Prior version {version} lacks its file {path}.") from None
+                raise UserError(f"Prior version {version} lacks its file {path}; {REPAIR_HINT}") from None
             if hashlib.sha256(content).hexdigest() != entry["sha256"]:
                 raise UserError(f"Prior version {version}: {path} does not match its manifest's sha256; "
                                 f"run 'homerisk priors verify {version}'.")
@@ -214,20 +438,16 @@ class PriorStore:
         return PriorVersion(version, manifest, frames["object_risk"], frames["pair_risk"])
 
     def verify(self, version: str) -> dict:
-        """Re-hash every file against the manifest; ``ok`` and one sentence per problem."""
+        """Re-hash every file against the manifest and cross-check the manifest against what each
+        file's metadata records; ``ok`` and one sentence per problem."""
         version = self.resolve(version)
         problems: list[str] = []
         try:
-            manifest = json.loads(manifest_path(self.dir, version).read_text(encoding="utf-8"))
-        except json.JSONDecodeError:
-            return {"version": version, "ok": False, "problems": [f"manifests/{version}.json is not valid JSON"]}
-        if manifest.get("version") != version:
-            problems.append(f"manifests/{version}.json names version {manifest.get('version')!r}")
+            manifest = read_manifest(self.dir, version)
+        except UserError as err:
+            return {"version": version, "ok": False, "problems": [str(err)]}
         for table in TABLES:
-            entry = (manifest.get("tables") or {}).get(table)
-            if not entry:
-                problems.append(f"the manifest lists no {table} table")
-                continue
+            entry = manifest["tables"][table]
             path = self.dir / entry["path"]
             if not path.exists():
                 problems.append(f"{entry['path']} is missing")
@@ -237,15 +457,24 @@ class PriorStore:
                 problems.append(f"{entry['path']} has sha256 {digest}, the manifest says {entry['sha256']}")
                 continue
             meta = read_key_metadata(path)
-            if meta.get("version") != version:
-                problems.append(f"{entry['path']} metadata names version {meta.get('version')!r}")
             rows = pq.read_metadata(path).num_rows
             if rows != entry.get("rows"):
                 problems.append(f"{entry['path']} has {rows} rows, the manifest says {entry.get('rows')}")
+            try:
+                expected = {k.decode()[len(METADATA_PREFIX):]: v.decode() for k, v in key_metadata(manifest, table).items()}
+            except (KeyError, TypeError) as err:
+                problems.append(f"manifests/{version}.json lacks {err} that {entry['path']} records")
+                continue
+            if "manifest_sha256" not in meta:      # written before the digest existed: the key facts only
+                expected.pop("manifest_sha256")
+            differ = sorted(k for k, v in expected.items() if meta.get(k) != v)
+            if differ:
+                problems.append(f"manifests/{version}.json does not match what {entry['path']} records "
+                                f"({', '.join(differ)}): the manifest or the file was edited")
             extra = sorted(p.name for p in path.parent.iterdir() if p.name != DATA_FILE)
             if extra:
                 problems.append(f"{table}/version={version}/ holds unexpected file(s) {', '.join(extra)}")
-        vocab = self.dir / "vocabularies" / f"{manifest.get('vocabulary', {}).get('sha256')}.csv"
+        vocab = self.dir / "vocabularies" / f"{manifest['vocabulary']['sha256']}.csv"
         if vocab.exists() and sha256_file(vocab) != manifest["vocabulary"]["sha256"]:
             problems.append(f"vocabularies/{vocab.name} does not match its sha256")
         return {"version": version, "ok": not problems, "problems": problems}
@@ -276,6 +505,10 @@ class PriorStore:
                                 "a": {c: _plain(row[f"{c}_a"]) for c in values},
                                 "b": {c: _plain(row[f"{c}_b"]) for c in values}})
         return {"a": va.version, "b": vb.version, "params": params, "changed": changed, "added": added, "removed": removed}
+
+
+def _plain_id(version: str) -> bool:
+    return bool(version) and "/" not in version and "\\" not in version and not version.startswith(".")
 
 
 def _nullable(frame: pd.DataFrame) -> pd.DataFrame:

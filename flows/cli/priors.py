@@ -78,10 +78,14 @@ def list_(home, as_json):
     from priors.store import PriorStore
 
     versions = PriorStore(home.priors).list()
+    for damaged in (v for v in versions if v.get("problem")):
+        click.echo(f"warning: {damaged['problem']}", err=True)
     emit({"versions": versions}, as_json, lambda o: _table(
-        [{"version": v["version"], "created_at": v["created_at"], "reports": v["reports"],
-          "k": v["params"]["k"], "min_share": v["params"]["min_share"], "types": ",".join(v["params"]["types"]),
-          "smoothing": f"{v['params'].get('smoothing')}/{v['params'].get('pair_smoothing')}"} for v in o["versions"]],
+        [{"version": v["version"], "created_at": v["created_at"] or "DAMAGED", "reports": v["reports"],
+          "k": (v["params"] or {}).get("k"), "min_share": (v["params"] or {}).get("min_share"),
+          "types": ",".join((v["params"] or {}).get("types") or []),
+          "smoothing": f"{(v['params'] or {}).get('smoothing')}/{(v['params'] or {}).get('pair_smoothing')}"}
+         for v in o["versions"]],
         ["version", "created_at", "reports", "k", "min_share", "types", "smoothing"]) if o["versions"] else "no prior version yet")
 
 
