@@ -194,12 +194,17 @@ class Run:
         path = folder / heatmap_name(scene_id)
         if not path.exists():
             raise UserError(f"Run {self.meta['run']} has no {'initial ' if initial else ''}heatmaps for scene {scene_id!r} ({path}).")
-        with np.load(path) as data:
-            return {name: data[name] for name in data.files}
+        return read_maps(path)
 
 
-def read_run(run_dir, mode: str | None = None) -> Run:
-    """Read a run folder written by :func:`write_run`."""
+def damaged(run_dir, problem: str) -> UserError:
+    """The one sentence for a run folder that is incomplete or corrupt."""
+    return UserError(f"Run {Path(run_dir)} is damaged: {problem}; score its scenes again ('homerisk score') "
+                     "or remove the folder.")
+
+
+def read_run_meta(run_dir) -> dict:
+    """``run.json`` of a run folder, checked to be an object with a list of modes."""
     run_dir = Path(run_dir)
     meta_path = run_dir / "run.json"
     if not meta_path.is_file():
@@ -207,12 +212,46 @@ def read_run(run_dir, mode: str | None = None) -> Run:
     try:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as err:
-        raise UserError(f"{meta_path} is not readable JSON ({err}).") from err
+        raise damaged(run_dir, f"run.json is not readable JSON ({err})") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("modes", []), list) \
+            or not all(isinstance(m, str) for m in meta.get("modes", [])):
+        raise damaged(run_dir, "run.json is not a run's record (an object with a list of modes)")
+    return meta
+
+
+def read_run_table(path: Path) -> pd.DataFrame:
+    """One Parquet table of a run; missing or unreadable is a damaged run."""
+    run_dir = next((p for p in Path(path).parents if (p / "run.json").exists()), Path(path).parent)
+    if not Path(path).is_file():
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} is missing")
+    try:
+        return pq.read_table(path).to_pandas()
+    except (OSError, pa.ArrowException) as err:
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} cannot be read ({err})") from None
+
+
+def read_maps(path: Path) -> dict[str, np.ndarray]:
+    """The maps of one ``.npz`` (float32 per accident type); missing or corrupt is a damaged run."""
+    import zipfile
+
+    run_dir = next((p for p in Path(path).parents if (p / "run.json").exists()), Path(path).parent)
+    if not Path(path).is_file():
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} is missing")
+    try:
+        with np.load(path) as data:
+            return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} cannot be read ({err})") from None
+
+
+def read_run(run_dir, mode: str | None = None) -> Run:
+    """Read a run folder written by :func:`write_run`."""
+    run_dir = Path(run_dir)
+    meta = read_run_meta(run_dir)
     modes = meta.get("modes") or []
     mode = mode or (modes[0] if modes else None)
     if mode not in modes:
         raise UserError(f"Run {meta.get('run')} has no mode {mode!r}; it has {', '.join(modes) or 'none'}.")
     where = mode_dir(run_dir, mode, modes[0])
-    tables = {name: pq.read_table(where / f"{name}.parquet").to_pandas() for name in ("objects", "scenes", "edges")}
+    tables = {name: read_run_table(where / f"{name}.parquet") for name in ("objects", "scenes", "edges")}
     return Run(run_dir, meta, mode, tables["objects"], tables["scenes"], tables["edges"])
-

@@ -14,6 +14,7 @@ import jinja2
 
 from reports import prior_section, quality_section
 from reports.prior_section import Picture
+from warehouse.atomic import replace_folder
 
 TEMPLATES = Path(__file__).with_name("templates")
 
@@ -136,14 +137,7 @@ def _publish(target: Path, context: dict, pictures: list[Picture], quality: dict
         (staging / "index.md").write_text(markdown, encoding="utf-8")
         quality_section.save(quality, staging)
         os.chmod(staging, 0o755)
-        old = None
-        if target.exists():
-            old = target.with_name(f".{target.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(target, old)
-        os.replace(staging, target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_folder(staging, target)          # one atomic swap: never only .<V>.old
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

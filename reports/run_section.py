@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
-from estimator.runs import heatmap_name
+from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
 from reports import charts
 from reports.prior_section import Picture
 
@@ -24,11 +24,11 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[:80] or "scene"
 
 
-def _maps(path: Path) -> dict[str, np.ndarray] | None:
-    if not path.is_file():
+def _maps(path: Path, required: bool = True) -> dict[str, np.ndarray] | None:
+    """A scene's maps; a missing file is a damaged run unless it is optional (maps before propagation)."""
+    if not required and not path.is_file():
         return None
-    with np.load(path) as data:
-        return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+    return read_maps(path)
 
 
 def _mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
@@ -116,16 +116,19 @@ def _edge_table(objects: pd.DataFrame, edges: pd.DataFrame) -> list[dict]:
 
 
 def _read(path: Path, columns=None) -> pd.DataFrame:
-    if path.is_file():
-        frame = pd.read_parquet(path)
+    """A run table; ``columns`` given: optional (an empty table when absent), else required."""
+    if path.is_file() or columns is None:
+        frame = read_run_table(path)
+        if "scene_id" not in frame.columns:
+            raise damaged(path.parent, f"{path.name} has no scene_id column")
         frame["scene_id"] = frame["scene_id"].astype(str)
         return frame
-    return pd.DataFrame(columns=columns or ["scene_id"])
+    return pd.DataFrame(columns=columns)
 
 
 def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     """The run part of a report (primary mode's maps, every mode's metrics) and its pictures."""
-    run = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    run = read_run_meta(run_dir)
     modes = list(run.get("modes") or ["primary"])
     primary = modes[0]
     objects = _read(run_dir / "objects.parquet")
@@ -147,9 +150,7 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     scenes = []
     for sid in shown:
         afters = {mode: _maps(_mode_dir(run_dir, mode, primary) / "heatmaps" / heatmap_name(sid)) for mode in modes}
-        if not afters[primary]:
-            continue
-        before = _maps(run_dir / "heatmaps_initial" / heatmap_name(sid))
+        before = _maps(run_dir / "heatmaps_initial" / heatmap_name(sid), required=False)
         o = objects[objects["scene_id"] == sid]
         dropped = set(o.loc[o["excluded"].astype(bool), "label"])
         rgb, boxes = images.get(sid, (None, []))
@@ -189,7 +190,15 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
 
 def _read_evaluation(run_dir: Path) -> dict | None:
     path = run_dir / "evaluation.json"
-    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise damaged(run_dir, f"evaluation.json is not readable JSON ({err})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("per_mode", {}), dict):
+        raise damaged(run_dir, "evaluation.json is not an evaluation (an object with per_mode)")
+    return data
 
 
 def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path) -> dict:
