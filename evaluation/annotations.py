@@ -106,6 +106,9 @@ def _check_row(row: object, where: str, allowed: set[str]) -> Annotation:
     return Annotation(str(scene_id), str(annotator), risk, kind, regions)
 
 
+MAX_COORDINATE = 1_000_000     # pixels: a polygon point further out is a mistake (and overflows int32 rasterising)
+
+
 def _check_regions(regions: object, where: str) -> tuple:
     if regions is None:
         return ()
@@ -118,8 +121,11 @@ def _check_regions(regions: object, where: str) -> tuple:
         points = []
         for point in polygon:
             if (not isinstance(point, list) or len(point) != 2
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in point)):
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                               and (isinstance(v, int) or np.isfinite(v)) for v in point)):
                 raise UserError(f"{where}: region {k} has a point that is not a pair of finite numbers: {point!r}.")
+            if not all(abs(v) <= MAX_COORDINATE for v in point):
+                raise UserError(f"{where}: region {k} has a point {point!r} beyond {MAX_COORDINATE:,} pixels from the image.")
             points.append((float(point[0]), float(point[1])))
         out.append(tuple(points))
     return tuple(out)

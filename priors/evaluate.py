@@ -211,6 +211,10 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                 raise UserError(f"The warehouse {db_path} no longer holds every input batch of prior version {version}.")
             batches = [r[0] for r in rows]
         inputs = select_inputs(con, vocab, batches=batches, sources=sources)
+        n_reports = con.execute("select count(*) from selected_reports").fetchall()[0][0]
+        if folds > n_reports:
+            raise UserError(f"--folds {folds} is more than the {n_reports:,} reports of the selected inputs; "
+                            "each fold needs at least one report.")
         inc_report, inc_object, objects, fold, y = load_cases(con, types, folds, seed)
     finally:
         con.close()

@@ -135,3 +135,11 @@ def test_readers_see_a_publish_at_once(setup):
     assert os.path.islink(priors / "object_risk")
     assert {v["version"] for v in PriorStore(priors).list()} == {a, b, c}
     assert all(PriorStore(priors).verify(v)["ok"] for v in (a, b, c))
+
+
+def test_more_folds_than_reports_is_refused(setup):
+    from priors.evaluate import evaluate_priors
+
+    db, _, vocab = setup
+    with pytest.raises(UserError, match="--folds 100000 is more than the 60 reports"):
+        evaluate_priors(db, folds=100000, vocabulary=vocab)
