@@ -11,6 +11,7 @@ import pyarrow as pa
 
 from priors.queries import sql
 from priors.vocabulary import Vocabulary
+from warehouse.db import open_error
 from warehouse.errors import UserError
 
 REQUIRED_TABLES = ("batches", "reports", "report_products", "report_types")
@@ -23,9 +24,8 @@ def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
         raise UserError(f"No warehouse at {db_path}; load data first with 'homerisk ingest'.")
     try:
         con = duckdb.connect(str(db_path), read_only=True, config={"autoinstall_known_extensions": False})
-    except duckdb.IOException as err:
-        raise UserError(f"The warehouse {db_path} cannot be opened ({str(err).splitlines()[0]}); "
-                        "is an ingest still writing it?") from None
+    except duckdb.Error as err:
+        raise open_error(db_path, err) from None
     present = {r[0] for r in con.sql("select table_name from information_schema.tables").fetchall()}
     missing = [t for t in REQUIRED_TABLES if t not in present]
     if missing:

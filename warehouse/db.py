@@ -30,15 +30,23 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
     try:
         config = dict(CONFIG, **({"memory_limit": memory_limit} if memory_limit else {}))
         con = duckdb.connect(str(path), read_only=read_only, config=config)
-    except duckdb.IOException as err:
-        if "lock" in str(err).lower():
-            raise UserError(f"The warehouse {path} is in use by another process; try again when it has finished.") from None
-        raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
     except (duckdb.Error, ValueError) as err:
-        raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
+        raise open_error(path, err) from None
     if not read_only:
         con.execute(read_sql("schema.sql"))
     return con
+
+
+def open_error(path: Path, err: Exception) -> UserError:
+    """The one sentence for a warehouse file that cannot be opened: busy, or damaged and how to recover."""
+    first = str(err).splitlines()[0] if str(err) else type(err).__name__
+    if "could not set lock" in first.lower() or "conflicting lock" in first.lower():
+        return UserError(f"The warehouse {path} is in use by another process; try again when it has finished.")
+    if any(word in first.lower() for word in ("corrupt", "not a valid duckdb", "checksum", "invalid", "serializ")):
+        return UserError(f"The warehouse {path} is damaged ({first}); it cannot be repaired in place: move it aside "
+                         f"(mv {path} {path}.broken) and load the exports again with 'homerisk ingest' "
+                         "(published priors are separate files and stay as they are).")
+    return UserError(f"The warehouse {path} cannot be opened ({first}).")
 
 
 def lock_path(db_path: str | os.PathLike) -> Path:
