@@ -14,6 +14,8 @@ def list_runs(scores_dir: str | Path) -> list[Path]:
         return []
     runs = []
     for run_json in scores_dir.glob("*/run.json"):
+        if run_json.parent.name.startswith("."):      # .staging-<RUN>: a run that was never completed
+            continue
         try:
             created = str(json.loads(run_json.read_text(encoding="utf-8")).get("created_at", ""))
         except (json.JSONDecodeError, UnicodeDecodeError, OSError):

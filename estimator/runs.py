@@ -31,6 +31,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from estimator.scoring import SceneResult
+from warehouse import faults
 from warehouse.errors import UserError
 
 OBJECT_COLUMNS = [("scene_id", pa.string()), ("object_id", None), ("label", pa.string()),
@@ -97,6 +98,7 @@ def staged_run(scores_dir, run_id: str | None = None):
     staging.mkdir(parents=True)
     try:
         yield run_id, staging
+        faults.reached("run:staged")
         staging.rename(final)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
@@ -144,6 +146,7 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
             for mode in modes:
                 m, where = result.modes[mode], mode_dir(staging, mode, modes[0])
                 _save_maps(where / "heatmaps" / name, m.heatmaps)
+                faults.reached("run:maps")
                 if m.heatmaps_initial:
                     _save_maps(where / "heatmaps_initial" / name, m.heatmaps_initial)
                 t = tables[mode]

@@ -15,7 +15,7 @@ import pyarrow as pa
 from priors import smoothing
 from priors.inputs import connect_warehouse, register_table, select_inputs
 from priors.queries import sql
-from priors.store import PriorStore, manifest_path, mark_latest, publish, read_manifest
+from priors.store import PriorStore, manifest_path, mark_latest, publish, read_manifest, tidy
 from priors.vocabulary import Vocabulary, load_vocabulary
 from warehouse.errors import UserError
 
@@ -150,6 +150,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         n_objects = len(vocab.objects)
         if manifest_path(Path(priors_dir), version).exists() and PriorStore(priors_dir).verify(version)["ok"]:
             mark_latest(priors_dir, version)       # `latest` = what this warehouse state gives
+            tidy(priors_dir)
             return _result(priors_dir, version, False, mapped, warnings)
         # a damaged version of these inputs is recomputed and republished whole by publish()
         object_risk, pair_risk, record = compute_tables(con, params)

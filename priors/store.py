@@ -37,6 +37,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from filelock import FileLock
 
+from warehouse import faults
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
 
@@ -181,28 +182,35 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
                 return False
             damaged = check["problems"]
         staging = priors_dir / ".staging" / f"{version}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-        manifest = dict(manifest, created_at=datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z"),
-                        tables={})
-        if damaged:
-            manifest["repaired"] = damaged
-        for table in TABLES:
-            data = tables[table].cast(SCHEMAS[table])
-            target = staging / table / f"version={version}" / DATA_FILE
-            target.parent.mkdir(parents=True)
-            data = data.replace_schema_metadata(key_metadata(manifest, table))
-            pq.write_table(data, target, compression="zstd")
-            _fsync_file(target)
-            manifest["tables"][table] = {"path": f"{table}/version={version}/{DATA_FILE}",
-                                         "sha256": sha256_file(target), "rows": data.num_rows}
-        staged_manifest = staging / "manifests" / f"{version}.json"
-        staged_manifest.parent.mkdir(parents=True)
-        staged_manifest.write_text(json.dumps(manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-        _fsync_file(staged_manifest)
-        _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
-        if damaged:
-            _set_aside(priors_dir, version)
-        _swap_generation(priors_dir, staging, version)
-        mark_latest(priors_dir, version)
+        try:
+            manifest = dict(manifest, created_at=datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z"),
+                            tables={})
+            if damaged:
+                manifest["repaired"] = damaged
+            for table in TABLES:
+                data = tables[table].cast(SCHEMAS[table])
+                target = staging / table / f"version={version}" / DATA_FILE
+                target.parent.mkdir(parents=True)
+                data = data.replace_schema_metadata(key_metadata(manifest, table))
+                pq.write_table(data, target, compression="zstd")
+                _fsync_file(target)
+                manifest["tables"][table] = {"path": f"{table}/version={version}/{DATA_FILE}",
+                                             "sha256": sha256_file(target), "rows": data.num_rows}
+            staged_manifest = staging / "manifests" / f"{version}.json"
+            staged_manifest.parent.mkdir(parents=True)
+            staged_manifest.write_text(json.dumps(manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+            _fsync_file(staged_manifest)
+            _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
+            if damaged:
+                _set_aside(priors_dir, version)
+            faults.reached("publish:staged")
+            _swap_generation(priors_dir, staging, version)
+            faults.reached("publish:swapped")
+            mark_latest(priors_dir, version)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)   # a failed write (full disk, ...) leaves nothing
+            shutil.rmtree(priors_dir / ".staging", ignore_errors=True)
+            raise
         shutil.rmtree(priors_dir / ".staging", ignore_errors=True)
     return True
 
@@ -239,6 +247,18 @@ def _refuse_non_finite(version: str, manifest: dict, tables: dict[str, pa.Table]
                         f"{json.dumps(manifest.get('params'), sort_keys=True)}; nothing was published: choose a smaller --k.")
 
 
+def tidy(priors_dir: str | Path) -> None:
+    """Remove what killed publishers left behind (under the publish lock); nothing if there is nothing."""
+    priors_dir = Path(priors_dir)
+    leftovers = [priors_dir / ".staging"] + [priors_dir / f".retired-{n}" for n in PUBLIC]
+    generations = priors_dir / GENERATIONS
+    if not any(p.exists() for p in leftovers) and not (
+            generations.is_dir() and any(g.name != _live_generation(priors_dir) for g in generations.iterdir())):
+        return
+    with FileLock(str(priors_dir / ".publish.lock")):
+        _tidy(priors_dir)
+
+
 def _tidy(priors_dir: Path) -> None:
     """Under the lock: drop what killed publishers left (staging, generations that never went live)
     and turn public folders of the old layout (real folders) into links."""
@@ -269,6 +289,35 @@ def _swap_generation(priors_dir: Path, staging: Path, version: str) -> None:
     number = int(live.split("-")[0][1:]) + 1 if live else 1
     name = f"g{number:06d}-{uuid.uuid4().hex[:6]}"
     generation = priors_dir / GENERATIONS / name
+    try:
+        _fill_generation(priors_dir, generation, staging, version)
+    except BaseException:
+        shutil.rmtree(generation, ignore_errors=True)
+        raise
+    faults.reached("publish:generation")
+    tmp = priors_dir / f".live.{os.getpid()}.tmp"
+    os.symlink(f"{GENERATIONS}/{name}", tmp)
+    if (priors_dir / LIVE).exists() and not (priors_dir / LIVE).is_symlink():
+        shutil.rmtree(priors_dir / LIVE)              # a copied store: its .live became a real folder
+    os.replace(tmp, priors_dir / LIVE)                # <- the publish
+    _fsync_dir(priors_dir)
+    for public in PUBLIC:                             # once per store: the public folders become links
+        path = priors_dir / public
+        if path.is_symlink() and os.readlink(path) == f"{LIVE}/{public}":
+            continue
+        if path.is_symlink() or path.is_file():
+            path.unlink()
+        elif path.exists():
+            os.rename(path, priors_dir / f".retired-{public}")
+        os.symlink(f"{LIVE}/{public}", path)
+        shutil.rmtree(priors_dir / f".retired-{public}", ignore_errors=True)
+    _fsync_dir(priors_dir)
+    if live:
+        shutil.rmtree(priors_dir / GENERATIONS / live, ignore_errors=True)
+
+
+def _fill_generation(priors_dir: Path, generation: Path, staging: Path, version: str) -> None:
+    """Hard links to every published file but ``version``'s, plus the staged version, fsynced."""
     for public in PUBLIC:
         target = generation / public
         target.mkdir(parents=True)
@@ -293,25 +342,6 @@ def _swap_generation(priors_dir: Path, staging: Path, version: str) -> None:
         _fsync_dir(target)
     _fsync_dir(generation)
     _fsync_dir(generation.parent)
-    tmp = priors_dir / f".live.{os.getpid()}.tmp"
-    os.symlink(f"{GENERATIONS}/{name}", tmp)
-    if (priors_dir / LIVE).exists() and not (priors_dir / LIVE).is_symlink():
-        shutil.rmtree(priors_dir / LIVE)              # a copied store: its .live became a real folder
-    os.replace(tmp, priors_dir / LIVE)                # <- the publish
-    _fsync_dir(priors_dir)
-    for public in PUBLIC:                             # once per store: the public folders become links
-        path = priors_dir / public
-        if path.is_symlink() and os.readlink(path) == f"{LIVE}/{public}":
-            continue
-        if path.is_symlink() or path.is_file():
-            path.unlink()
-        elif path.exists():
-            os.rename(path, priors_dir / f".retired-{public}")
-        os.symlink(f"{LIVE}/{public}", path)
-        shutil.rmtree(priors_dir / f".retired-{public}", ignore_errors=True)
-    _fsync_dir(priors_dir)
-    if live:
-        shutil.rmtree(priors_dir / GENERATIONS / live, ignore_errors=True)
 
 
 def _link(source: Path, target: Path) -> None:
@@ -353,9 +383,12 @@ def _store_vocabulary(priors_dir: Path, sha: str, content: bytes) -> None:
     if target.exists():
         return
     tmp = folder / f".{sha}.{os.getpid()}.tmp"
-    tmp.write_bytes(content)
-    _fsync_file(tmp)
-    os.replace(tmp, target)
+    try:
+        tmp.write_bytes(content)
+        _fsync_file(tmp)
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 class PriorStore:

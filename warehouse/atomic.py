@@ -6,6 +6,8 @@ import ctypes
 import os
 from pathlib import Path
 
+from warehouse import faults
+
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
 
@@ -44,6 +46,7 @@ def replace_folder(staging: Path, target: Path) -> None:
     import shutil
 
     restore_folder(target)
+    faults.reached("report:swap")
     if target.exists() and exchange(staging, target):
         shutil.rmtree(staging, ignore_errors=True)          # staging now holds the old folder
         return
@@ -52,6 +55,7 @@ def replace_folder(staging: Path, target: Path) -> None:
         old = target.with_name(f".{target.name}.old")
         shutil.rmtree(old, ignore_errors=True)
         os.replace(target, old)
+        faults.reached("report:renamed")
     os.replace(staging, target)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)

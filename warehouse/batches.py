@@ -4,6 +4,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from warehouse import faults
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.sqlfiles import read_sql
@@ -33,6 +34,7 @@ def drop_batch(db_path, batch_id: int, *, lock_timeout: float | None = None) -> 
                 for statement in _STATEMENT_END.split(read_sql("batches/drop_batch.sql")):
                     if _has_sql(statement):
                         con.execute(statement, {"batch_id": batch_id})
+                faults.reached("drop:commit")
         finally:
             con.close()
     keys = ("batch_id", "source", "profile", "file", "rows_loaded", "rows_rejected")

@@ -18,6 +18,7 @@ import duckdb
 import numpy as np
 import pyarrow as pa
 
+from warehouse import faults
 from warehouse.db import connect, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
@@ -303,6 +304,8 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
         without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
         con.execute(read_sql("ingest/set_products_without_code.sql"), {"n": without_code, "batch_id": batch_id})
+        faults.reached("ingest:commit")
+    faults.reached("ingest:committed")
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "products_without_code": without_code, "skipped": False,
             "line_numbers_exact": scanned == rows_read}
