@@ -90,6 +90,8 @@ def read_sidecar(folder: Path) -> dict:
 
 def _find(folder: Path, sidecar: dict, key: str, test) -> Path | None:
     if key in sidecar:
+        if not isinstance(sidecar[key], str) or not sidecar[key].strip():
+            raise UserError(f"{folder / SIDECAR}: {key} must name a file, not {sidecar[key]!r}.")
         path = folder / sidecar[key]
         if not path.is_file():
             raise UserError(f"{folder / SIDECAR} names {key} file {sidecar[key]!r}, which does not exist.")
@@ -155,6 +157,8 @@ def _label_file(folder: Path, sidecar: dict, classes) -> tuple[Path, ClassTable]
         return path, class_table(classes)
     if spec in ("nyu40", "nyu13"):
         return path, builtin(spec)
+    if not isinstance(spec, str) or not spec.strip():
+        raise UserError(f"{folder / SIDECAR}: label_set must be nyu894, nyu40, nyu13 or a names file, not {spec!r}.")
     return path, class_table(folder / spec)
 
 

@@ -67,6 +67,14 @@ def _number(value: Any, what: str, where: str) -> float:
     return value
 
 
+def _file(spec: dict, key: str, base: Path, where: str) -> Path:
+    """A file named by ``key``, relative to the JSON file: a non-empty string."""
+    name = spec[key]
+    if not isinstance(name, str) or not name.strip():
+        raise UserError(f"{where}: {key} must name a file, not {name!r}.")
+    return base / name
+
+
 def _side(value: Any, what: str, where: str) -> int:
     number = _number(value, what, where)
     if number != int(number) or not 1 <= number <= MAX_SIDE:
@@ -80,7 +88,7 @@ def _image_size(spec: dict, base: Path, where: str) -> tuple[int, int]:
     else:
         for key in ("rgb_png", "depth_png"):
             if key in spec:
-                img = read_png(base / spec[key])
+                img = read_png(_file(spec, key, base, where))
                 w, h = img.shape[1], img.shape[0]
                 break
         else:
@@ -108,7 +116,7 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
 
     rgb = None
     if "rgb_png" in spec:
-        rgb = read_png(base / spec["rgb_png"], color=True)
+        rgb = read_png(_file(spec, "rgb_png", base, where), color=True)
         _same_size(rgb, w, h, spec["rgb_png"], where)
     depth_m = None
     if "depth_png" in spec:
@@ -117,7 +125,7 @@ def scene_from_dict(spec: dict, *, base: Path = Path("."), where: str = "scene")
         scale = _number(spec["depth_scale_m"], "depth_scale_m", where)
         if scale <= 0:
             raise UserError(f"{where}: depth_scale_m must be positive (metres per depth unit).")
-        raw = read_png(base / spec["depth_png"])
+        raw = read_png(_file(spec, "depth_png", base, where))
         if raw.ndim != 2:
             raise UserError(f"{where}: {spec['depth_png']} must be a single-channel depth PNG.")
         _same_size(raw, w, h, spec["depth_png"], where)
@@ -176,7 +184,7 @@ def _object(o: Any, k: int, base: Path, w: int, h: int, where: str) -> tuple[Sce
         centroid = tuple(_number(v, "centroid_m", at) for v in c)
     mask = None
     if o.get("mask_png"):
-        img = read_png(base / o["mask_png"])
+        img = read_png(_file(o, "mask_png", base, at))
         _same_size(img, w, h, o["mask_png"], at)
         mask = _cropped_mask((img.max(axis=2) if img.ndim == 3 else img) > 0)
     elif bbox is not None:
