@@ -94,7 +94,7 @@ def _quality(store, version: str, manifest: dict, target: Path, given, warehouse
 
 def _previous_version(store, version: str) -> str | None:
     """The version published just before ``version`` (``store.list()`` is newest first)."""
-    ids = [v["version"] for v in store.list()]
+    ids = [v["version"] for v in store.list() if not v.get("problem")]   # a damaged version is no baseline
     if version in ids and ids.index(version) + 1 < len(ids):
         return ids[ids.index(version) + 1]
     return None

@@ -59,3 +59,16 @@ def test_a_report_is_swapped_in_whole_and_a_leftover_old_folder_is_put_back(tmp_
     assert (reports / version / "index.html").is_file() and not (reports / f".{version}.old").exists()
     assert write_report(priors, version, reports).is_file()
     assert sorted(p.name for p in reports.iterdir()) == [version]
+
+
+def test_a_damaged_older_version_does_not_stop_the_report_of_the_latest(tmp_path):
+    priors = tmp_path / "priors"
+    old = publish_fake_prior(priors, FAKE_REPORTS, file="a.csv", tag="a")
+    new = publish_fake_prior(priors, FAKE_REPORTS + [(["knife"], {"cut"})], file="b.csv", tag="b")
+    path = priors / "manifests" / f"{old}.json"
+    path.unlink()
+    path.write_text("{ broken")
+    html = write_report(priors, new, tmp_path / "reports").read_text()
+    assert "first published version" in html                 # the damaged one is no baseline
+    with pytest.raises(UserError, match=f"Prior version {old} is damaged"):
+        write_report(priors, old, tmp_path / "reports")

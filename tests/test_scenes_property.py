@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 import warnings
@@ -22,7 +23,8 @@ from evaluation_fakes import FAKE_REPORTS, publish_fake_prior
 from priors.store import PriorStore
 from warehouse.errors import UserError
 
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+EXAMPLES = int(os.environ.get("HOMERISK_PROPERTY_EXAMPLES", "60"))   # more: HOMERISK_PROPERTY_EXAMPLES=400
+SETTINGS = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                         HealthCheck.function_scoped_fixture])
 numbers = st.one_of(st.integers(-10**12, 10**12), st.floats(allow_nan=True, allow_infinity=True),
                     st.sampled_from([0, 1, 2, 40, 30, 1e9, -1, 0.5]))
