@@ -13,7 +13,7 @@ Layout under the priors folder (the public paths of DESIGN §3 are symbolic link
 
 Publishing (under a file lock) writes the new version into a new generation folder that also
 holds hard links to every published file, fsyncs it, and then renames one symbolic link,
-``.live``, onto it. Readers (the store, or a plain ``read_parquet('…/object_risk/*/*.parquet')``)
+``.live``, onto it (the previous generation is removed by the next publish). Readers (the store, or a plain ``read_parquet('…/object_risk/*/*.parquet')``)
 see either the old generation or the new one, never a version without its manifest or a manifest
 without its tables. Published files are never written again; a damaged version is republished
 whole by the next build of the same inputs (its old files are kept under ``.damaged/``).
@@ -312,8 +312,8 @@ def _swap_generation(priors_dir: Path, staging: Path, version: str) -> None:
         os.symlink(f"{LIVE}/{public}", path)
         shutil.rmtree(priors_dir / f".retired-{public}", ignore_errors=True)
     _fsync_dir(priors_dir)
-    if live:
-        shutil.rmtree(priors_dir / GENERATIONS / live, ignore_errors=True)
+    # the previous generation stays until the next publish tidies: a reader listing it right now
+    # (a folder being removed can list short) still sees every version
 
 
 def _fill_generation(priors_dir: Path, generation: Path, staging: Path, version: str) -> None:

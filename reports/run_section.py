@@ -58,16 +58,21 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str]) -> tuple[
     if not missing or not source or not Path(source).exists():
         return out, None if not missing else "the run's source is not available, so the maps are shown without the RGB"
     try:  # the estimator's loaders (NYU .mat, frame folders, scene JSON)
+        import warnings
+
+        from estimator.scene import NoDepthWarning
         from estimator.sources import load_scenes
 
         left = set(missing)
-        for scene in load_scenes(source, frames=frames):
-            if scene.scene_id in left:
-                boxes = [(o.label, o.bbox) for o in scene.objects if o.bbox is not None]
-                out[scene.scene_id] = (scene.rgb, boxes)
-                left.discard(scene.scene_id)
-                if not left:
-                    break
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NoDepthWarning)     # it was said when the run was scored
+            for scene in load_scenes(source, frames=frames):
+                if scene.scene_id in left:
+                    boxes = [(o.label, o.bbox) for o in scene.objects if o.bbox is not None]
+                    out[scene.scene_id] = (scene.rgb, boxes)
+                    left.discard(scene.scene_id)
+                    if not left:
+                        break
     except Exception as err:  # the report still renders; it says why the pictures lack the RGB
         return out, f"the run's source could not be reloaded ({type(err).__name__}: {err})"
     return out, None

@@ -118,7 +118,9 @@ def test_readers_see_a_publish_at_once(setup):
     a = build_priors(db, priors, vocabulary=vocab)["version"]
     live = os.readlink(priors / ".live")
     b = build_priors(db, priors, vocabulary=vocab, k=2.0)["version"]
-    assert os.readlink(priors / ".live") != live and not (priors / live).exists()   # the old generation is gone
+    assert os.readlink(priors / ".live") != live
+    build_priors(db, priors, vocabulary=vocab, k=2.0)                # nothing new: tidies the previous generation
+    assert not (priors / live).exists() and len(list((priors / ".generations").iterdir())) == 1
     for name in ("object_risk", "pair_risk", "manifests"):
         assert os.readlink(priors / name) == f".live/{name}"
     glob = str(priors / "object_risk" / "*" / "*.parquet")
@@ -143,3 +145,35 @@ def test_more_folds_than_reports_is_refused(setup):
     db, _, vocab = setup
     with pytest.raises(UserError, match="--folds 100000 is more than the 60 reports"):
         evaluate_priors(db, folds=100000, vocabulary=vocab)
+
+
+def test_readers_during_publishes_see_only_whole_versions(setup):
+    """While builds publish, every version a glob reader sees has its manifest, and none vanishes."""
+    import threading
+
+    db, priors, vocab = setup
+    build_priors(db, priors, vocabulary=vocab)
+    errors: list[BaseException] = []
+
+    def publisher():
+        try:
+            for k in (2.0, 3.0, 4.0, 5.0, 6.0):
+                build_priors(db, priors, vocabulary=vocab, k=k)
+        except BaseException as err:      # reported below
+            errors.append(err)
+
+    thread = threading.Thread(target=publisher)
+    thread.start()
+    glob = str(priors / "object_risk" / "*" / "*.parquet")
+    seen_before: set[str] = set()
+    reads = 0
+    while thread.is_alive() or reads < 5:
+        seen = {v for (v,) in duckdb.sql(f"select distinct version from read_parquet('{glob}', "
+                                         "hive_partitioning = true)").fetchall()}
+        assert all((priors / "manifests" / f"{v}.json").exists() for v in seen)
+        listed = {v["version"] for v in PriorStore(priors).list()}
+        assert seen_before <= listed and seen <= listed
+        seen_before = listed
+        reads += 1
+    thread.join()
+    assert not errors and len(PriorStore(priors).list()) == 6 and reads >= 5

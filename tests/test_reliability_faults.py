@@ -143,7 +143,7 @@ def test_kill_during_publish(built, point):
     out = clean(run("build", args))
     assert out["published"] is (point != "publish:swapped")
     assert store_is_whole(priors) == [out["version"], first] and PriorStore(priors).resolve("latest") == out["version"]
-    assert not (priors / ".staging").exists() and len(list((priors / ".generations").iterdir())) == 1
+    assert not (priors / ".staging").exists() and len(list((priors / ".generations").iterdir())) <= 2
 
 
 def _scene_json(path: Path) -> Path:
