@@ -20,7 +20,7 @@ from warehouse.errors import UserError
 
 from .classes import ClassTable, builtin, class_table
 from .geometry import GUPTA_CROP, NYU_RGB, attach_geometry, cropped, warn_without_depth
-from .scene import Intrinsics, Scene, SceneObject
+from .scene import MAX_OBJECTS, Intrinsics, Scene, SceneObject
 
 SIDECAR = "frame.json"
 DEFAULT_MIN_AREA = 64
@@ -234,6 +234,9 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
     if isinstance(area, bool) or not isinstance(area, int) or area < 0:
         raise UserError(f"{folder}: min_area must be a non-negative whole number of pixels, not {area!r}.")
     instance_map, class_ids, bboxes, areas = components_per_class(labels, area)
+    if len(class_ids) > MAX_OBJECTS:
+        raise UserError(f"{label_path} gives {len(class_ids):,} objects (connected components of at least {area} px), "
+                        f"more than the {MAX_OBJECTS:,} a scene may have; raise min_area in {SIDECAR}.")
     objects = [SceneObject(id=i + 1, label=table.name(int(c)), bbox=b, pixels=a)
                for i, (c, b, a) in enumerate(zip(class_ids, bboxes, areas))]
     number = frame_number(folder, side)

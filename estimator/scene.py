@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+MAX_OBJECTS = 1000   # objects per scene, from any source: propagation and φ are n² per type (docs/scenes.md)
+
+
 class NoDepthWarning(UserWarning):
     """A scene in which no object has a valid depth: no centroid, no edge, nothing propagates."""
 

@@ -21,9 +21,8 @@ from warehouse.errors import UserError
 
 from .frames import read_png
 from .geometry import NYU_RGB, attach_geometry, warn_without_depth
-from .scene import Intrinsics, Scene, SceneObject
+from .scene import MAX_OBJECTS, Intrinsics, Scene, SceneObject
 
-MAX_OBJECTS = 1000          # objects per scene: propagation is n² per type (docs/scenes.md, "Limits")
 MAX_SIDE = 16384            # pixels per image side
 MAX_PIXELS = 4096 * 4096    # width × height: every map of a run is H×W float32
 

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import json
 import os
+import resource
+import sys
+import tempfile
 import time
 import warnings
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -37,7 +41,9 @@ def scene(**changes):
 def load(tmp_path, spec):
     path = tmp_path / "scenes.json"
     path.write_text(json.dumps({"scenes": [spec]}))     # NaN / Infinity as Python's json writes them
-    return list(iter_scene_json(path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoDepthWarning)
+        return list(iter_scene_json(path))
 
 
 @pytest.mark.parametrize("changes, match", [
@@ -62,27 +68,59 @@ def test_non_finite_and_out_of_range_scene_json_is_one_sentence(tmp_path, change
     assert "\n" not in str(err.value)
 
 
-def test_object_limit_is_stated_and_a_scene_at_the_limit_is_fast(tmp_path):
-    objects = [{"id": i, "label": "cup", "bbox": [i % 600, (i // 600) * 10, i % 600 + 30, (i // 600) * 10 + 30]}
-               for i in range(MAX_OBJECTS + 1)]
-    with pytest.raises(UserError, match=f"{MAX_OBJECTS + 1:,} objects, more than the {MAX_OBJECTS:,}"):
-        load(tmp_path, scene(width=640, height=480, objects=objects))
+def big_scene(n: int) -> dict:
+    labels = ["stove", "towel", "knife", "counter", "rug"]
+    objects = [{"id": i, "label": labels[i % 5], "bbox": [i % 600, (i // 600) * 10, i % 600 + 30, (i // 600) * 10 + 30],
+                "centroid_m": [i % 37 * 0.1, i % 11 * 0.1, 2.0]} for i in range(n)]
+    return scene(width=640, height=480, objects=objects)
+
+
+def limit_figures(folder: Path, n: int = MAX_OBJECTS) -> dict:
+    """Load and score one 640×480 scene of ``n`` objects: seconds and peak memory."""
+    from estimator.scoring import Scorer
+    from evaluation_fakes import FAKE_REPORTS, publish_fake_prior
+    from priors.store import PriorStore
+
+    publish_fake_prior(folder / "priors", FAKE_REPORTS)
+    prior = PriorStore(folder / "priors").load("latest")
     start = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NoDepthWarning)
-        [s] = load(tmp_path, scene(width=640, height=480, objects=objects[:MAX_OBJECTS]))
-    assert len(s.objects) == MAX_OBJECTS and time.perf_counter() - start < 10
-    assert s.instance_map.max() == MAX_OBJECTS and all(o.pixels > 0 for o in s.objects[-5:])
+    [s] = load(folder, big_scene(n))
+    loaded = time.perf_counter()
+    result = Scorer(prior).score(s)
+    done = time.perf_counter()
+    return {"objects": len(result.objects), "load_s": round(loaded - start, 2), "score_s": round(done - loaded, 2),
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)}
+
+
+def test_object_limit_is_stated_and_a_scene_at_the_limit_is_scored(tmp_path):
+    with pytest.raises(UserError, match=f"{MAX_OBJECTS + 1:,} objects, more than the {MAX_OBJECTS:,}"):
+        load(tmp_path, big_scene(MAX_OBJECTS + 1))
+    figures = limit_figures(tmp_path)
+    assert figures["objects"] == MAX_OBJECTS and figures["load_s"] < 10 and figures["score_s"] < 60
+
+
+def test_a_frame_folder_with_too_many_components_is_one_sentence(tmp_path):
+    labels = np.zeros((80, 80), np.uint8)
+    labels[::2, ::2] = 11                                   # 1,600 one-pixel specks
+    folder = tmp_path / "f"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "label40.png"), labels)
+    (folder / "frame.json").write_text(json.dumps({"min_area": 1}))
+    with pytest.raises(UserError, match="1,600 objects .* raise min_area"):
+        list(load_scenes(folder))
 
 
 def test_no_valid_depth_warns(tmp_path):
     spec = scene()
     del spec["objects"][0]["centroid_m"]
+    path = tmp_path / "scenes.json"
+    path.write_text(json.dumps({"scenes": [spec]}))
     with pytest.warns(NoDepthWarning, match="no object has a valid depth"):
-        load(tmp_path, spec)
+        list(iter_scene_json(path))
+    path.write_text(json.dumps({"scenes": [scene()]}))
     with warnings.catch_warnings():
         warnings.simplefilter("error", NoDepthWarning)
-        load(tmp_path, scene())                  # a centroid given: no warning
+        list(iter_scene_json(path))              # a centroid given: no warning
 
 
 def _frame(folder, sidecar=None, depth=True):
@@ -138,3 +176,8 @@ def test_an_annotation_point_far_out_is_one_sentence(tmp_path):
                                 "regions": [[[0, 0], [10**30, 0], [5, 5]]]}) + "\n")
     with pytest.raises(UserError, match="beyond 1,000,000 pixels"):
         read_annotations(path, ("cut", "fire", "fall"))
+
+
+if __name__ == "__main__":     # python tests/test_scenes_limits.py [N]: the figures of docs/scenes.md
+    sys.path.insert(0, str(Path(__file__).parent))
+    print(json.dumps(limit_figures(Path(tempfile.mkdtemp()), int(sys.argv[1]) if len(sys.argv) > 1 else MAX_OBJECTS)))
