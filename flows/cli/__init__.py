@@ -53,6 +53,7 @@ def main():
     """Run the CLI; a usage mistake is one sentence on stderr (exit 2), never a usage dump."""
     from flows.cli.common import fail
 
+    _warnings_as_sentences()
     try:
         code = cli.main(prog_name="homerisk", standalone_mode=False)
     except click.UsageError as err:
@@ -63,3 +64,18 @@ def main():
     except click.ClickException as err:
         fail(err.format_message(), code=err.exit_code)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def _warnings_as_sentences() -> None:
+    """The loaders' ``NoDepthWarning`` (estimator.scene) is printed as ``warning: <sentence>``."""
+    import warnings
+
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if category.__name__ == "NoDepthWarning":
+            click.echo(f"warning: {message}", err=True)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
