@@ -13,9 +13,9 @@ Layout under the priors folder (the public paths of DESIGN §3 are symbolic link
 
 Publishing (under a file lock) writes the new version into a new generation folder that also
 holds hard links to every published file, fsyncs it, and then renames one symbolic link,
-``.live``, onto it (the previous generation is removed by the next publish). Readers (the store, or a plain ``read_parquet('…/object_risk/*/*.parquet')``)
-see either the old generation or the new one, never a version without its manifest or a manifest
-without its tables. Published files are never written again; a damaged version is republished
+``.live``, onto it (the previous generation is removed by the next build). Readers (the store,
+or a plain ``read_parquet('…/object_risk/*/*.parquet')``) see either the old generation or the
+new one, never a version without its manifest or a manifest without its tables. Published files are never written again; a damaged version is republished
 whole by the next build of the same inputs (its old files are kept under ``.damaged/``).
 """
 from __future__ import annotations
