@@ -335,13 +335,29 @@ def _fill_generation(priors_dir: Path, generation: Path, staging: Path, version:
             (target / entry.name).mkdir()
             for file in entry.iterdir():
                 _link(file, target / entry.name / file.name)
-            _fsync_dir(target / entry.name)
         staged = staging / public
         for entry in staged.iterdir():
             os.rename(entry, target / entry.name)
-        _fsync_dir(target)
-    _fsync_dir(generation)
-    _fsync_dir(generation.parent)
+    _sync_tree(generation)
+
+
+def _sync_tree(folder: Path) -> None:
+    """Make every entry under ``folder`` durable before the swap: one ``syncfs`` of its file system
+    (Linux), else an fsync of each folder (one per version: slower on a large store)."""
+    import ctypes
+
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        try:
+            if ctypes.CDLL(None, use_errno=True).syncfs(fd) == 0:
+                return
+        except (AttributeError, OSError):
+            pass
+    finally:
+        os.close(fd)
+    for root, _, _ in os.walk(folder):
+        _fsync_dir(Path(root))
+    _fsync_dir(folder.parent)
 
 
 def _link(source: Path, target: Path) -> None:
