@@ -57,6 +57,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--reports", type=int, default=1_000_000)
     parser.add_argument("--folds", type=int, default=5)
+    parser.add_argument("--versions", type=int, default=0,
+                        help="then publish this many more versions: does a publish slow down as the store grows?")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         db, priors = Path(tmp) / "warehouse.duckdb", Path(tmp) / "priors"
@@ -69,12 +71,18 @@ def main(argv=None) -> None:
         n = 200
         _, t_phi = timed(lambda: [prior.phi_tensor(labels) for _ in range(n)])
         _, t_risk = timed(lambda: [prior.risk_matrix(labels) for _ in range(n)])
+        growth = {}
+        for i in range(args.versions):       # each publish links every published file into a new generation
+            _, t = timed(build_priors, db, priors, k=2.0 + i)
+            if i in (0, args.versions - 1):
+                growth[f"build_with_{i + 2}_versions_published"] = t
     print(json.dumps({
         "reports": args.reports, "objects": built["objects"], "pairs": built["pairs"],
         "cases": ev["cases"], "pair_cases": ev["pair_cases"],
         "generate": t_gen, "build_laplace": t_build, "build_empirical_bayes_shrunk": t_eb,
         f"evaluate_{args.folds}_folds": t_eval, "load_version": t_load,
         "phi_tensor_50_ms": round(1000 * t_phi["wall_s"] / n, 3), "risk_matrix_50_ms": round(1000 * t_risk["wall_s"] / n, 3),
+        **growth,
     }, indent=2))
 
 
