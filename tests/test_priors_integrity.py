@@ -177,3 +177,26 @@ def test_readers_during_publishes_see_only_whole_versions(setup):
         reads += 1
     thread.join()
     assert not errors and len(PriorStore(priors).list()) == 6 and reads >= 5
+
+
+def test_the_cli_lists_a_damaged_version_with_a_warning_and_refuses_it_in_one_sentence(setup, tmp_path):
+    from click.testing import CliRunner
+
+    from flows.cli import cli
+
+    db, _, vocab = setup
+    home = tmp_path / "home"
+    priors = home / "priors"
+    old = build_priors(db, priors, vocabulary=vocab)["version"]
+    new = build_priors(db, priors, vocabulary=vocab, k=2.0)["version"]
+    (priors / "manifests" / f"{new}.json").unlink()
+    (priors / "manifests" / f"{new}.json").write_text("{ broken")
+    listed = CliRunner().invoke(cli, ["priors", "list", "--home", str(home), "--json"], catch_exceptions=False)
+    assert listed.exit_code == 0 and f"warning: Prior version {new} is damaged" in listed.stderr
+    versions = json.loads(listed.stdout)["versions"]
+    assert [v["version"] for v in versions] == [old, new] and versions[1]["problem"]
+    assert "DAMAGED" in CliRunner().invoke(cli, ["priors", "list", "--home", str(home)]).stdout
+    for args in (["show", "latest"], ["show", new], ["verify", "latest"]):
+        out = CliRunner().invoke(cli, ["priors", *args, "--home", str(home)], catch_exceptions=False)
+        assert out.exit_code == 1 and "Traceback" not in out.output
+        assert out.stderr.count("\n") == 1 and f"Prior version {new} is damaged" in out.stderr
