@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation import metrics
+from warehouse import faults
 from evaluation.annotations import NONE, agreement, aggregate, read_annotations
 from estimator.decisions import highest_activation, map_mean
 from estimator.runs import heatmap_name
@@ -244,6 +245,7 @@ def _write_outputs(run_dir: Path, result: dict, scenes: pd.DataFrame) -> None:
     tmp_parquet = run_dir / ".evaluation_scenes.parquet.tmp"
     scenes.to_parquet(tmp_parquet, index=False)
     os.replace(tmp_parquet, run_dir / "evaluation_scenes.parquet")
+    faults.reached("evaluate:renamed")      # the scene table is new, evaluation.json (what readers open) not yet
     os.replace(tmp_json, run_dir / "evaluation.json")
 
 

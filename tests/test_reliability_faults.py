@@ -57,7 +57,10 @@ elif op == "score":
                         params={{}}, source=a["source"]))
 elif op == "report":
     from reports.build import write_report
-    out = str(write_report(a["priors"], "latest", a["reports"]))
+    out = str(write_report(a["priors"], "latest", a["reports"], run_dir=a.get("run")))
+elif op == "evaluate":
+    from evaluation.evaluate import evaluate_run
+    out = evaluate_run(a["run"], a["annotations"])["binary_accuracy"]
 print(json.dumps(out, default=str))
 """
 
@@ -181,6 +184,22 @@ def test_kill_during_report(built, tmp_path, point, no_exchange):
     assert again == first and again.is_file()
     assert sorted(p.name for p in again.parent.parent.iterdir() if not p.name.startswith(f".{version}.")) == [version]
     assert not (again.parent.parent / f".{version}.old").exists()
+
+
+def test_kill_during_evaluate(tmp_path):
+    from evaluation_fakes import FAKE_REPORTS, publish_fake_prior, standard_case
+
+    priors = tmp_path / "priors"
+    publish_fake_prior(priors, FAKE_REPORTS)
+    run_dir, annotations = standard_case(tmp_path)
+    args = {"run": run_dir, "annotations": annotations}
+    killed(run("evaluate", args, "evaluate:renamed"))
+    assert not (run_dir / "evaluation.json").exists()             # readers open the json: not there yet
+    report = {"priors": priors, "reports": tmp_path / "reports", "run": run_dir}
+    assert "Evaluation against human annotation" not in Path(clean(run("report", report))).read_text()
+    accuracy = clean(run("evaluate", args))
+    assert json.loads((run_dir / "evaluation.json").read_text())["binary_accuracy"] == accuracy
+    assert "Evaluation against human annotation" in Path(clean(run("report", report))).read_text()
 
 
 def _cap(limit: int):

@@ -7,7 +7,8 @@ costs one dictionary lookup. The points (tests/test_reliability_faults.py kills 
 (the new generation complete, ``.live`` not yet renamed), ``publish:swapped`` (published, ``latest``
 not yet recorded), ``run:maps`` (a run's first heatmaps written), ``run:staged`` (the run complete
 in its staging folder), ``report:swap`` (the report staged), ``report:renamed`` (the old report
-moved aside, the new one not yet in place: only without an atomic swap).
+moved aside, the new one not yet in place: only without an atomic swap), ``evaluate:renamed``
+(``evaluation_scenes.parquet`` replaced, ``evaluation.json`` not yet).
 """
 from __future__ import annotations
 
