@@ -172,8 +172,10 @@ def test_kill_during_score(built, tmp_path, point):
 @pytest.mark.parametrize("point, no_exchange", [("report:swap", False), ("report:renamed", True)])
 def test_kill_during_report(built, tmp_path, point, no_exchange):
     _, priors, _, version = built
+    from reports.build import write_report
+
     args = {"priors": priors, "reports": tmp_path / "reports", "no_exchange": no_exchange}
-    first = Path(clean(run("report", args)))
+    first = write_report(priors, "latest", tmp_path / "reports")      # the report that was there
     before = first.read_text()
     killed(run("report", args, point))
     if point == "report:swap":                                     # the old report stays whole
@@ -195,11 +197,14 @@ def test_kill_during_evaluate(tmp_path):
     args = {"run": run_dir, "annotations": annotations}
     killed(run("evaluate", args, "evaluate:renamed"))
     assert not (run_dir / "evaluation.json").exists()             # readers open the json: not there yet
-    report = {"priors": priors, "reports": tmp_path / "reports", "run": run_dir}
-    assert "Evaluation against human annotation" not in Path(clean(run("report", report))).read_text()
+    from reports.build import write_report
+
+    html = write_report(priors, "latest", tmp_path / "reports", run_dir=run_dir).read_text()
+    assert "Evaluation against human annotation" not in html                # a report still renders, without it
     accuracy = clean(run("evaluate", args))
     assert json.loads((run_dir / "evaluation.json").read_text())["binary_accuracy"] == accuracy
-    assert "Evaluation against human annotation" in Path(clean(run("report", report))).read_text()
+    html = write_report(priors, "latest", tmp_path / "reports", run_dir=run_dir).read_text()
+    assert "Evaluation against human annotation" in html
 
 
 def _cap(limit: int):
