@@ -187,7 +187,7 @@ def _object(o: Any, k: int, base: Path, w: int, h: int, where: str) -> tuple[Sce
         _same_size(img, w, h, o["mask_png"], at)
         mask = _cropped_mask((img.max(axis=2) if img.ndim == 3 else img) > 0)
     elif bbox is not None:
-        mask = Mask(bbox[0], bbox[1], None, (bbox[2] - bbox[0]) * (bbox[3] - bbox[1]), bbox[2], bbox[3])
+        mask = Mask(*bbox, area=(bbox[2] - bbox[0]) * (bbox[3] - bbox[1]))
     if mask is None and centroid is None:
         raise UserError(f"{at} has no mask_png, bbox or centroid_m, so it cannot be placed.")
     score = _number(o.get("score", 1.0), "score", at)
@@ -202,19 +202,19 @@ class Mask:
 
     x0: int
     y0: int
-    pixels: np.ndarray | None
-    area: int
     x1: int
     y1: int
+    area: int
+    pixels: np.ndarray | None = None
 
 
-def _cropped_mask(full: np.ndarray) -> Mask | None:
+def _cropped_mask(full: np.ndarray) -> Mask:
     rows, cols = np.flatnonzero(full.any(axis=1)), np.flatnonzero(full.any(axis=0))
     if not len(rows):
-        return Mask(0, 0, np.zeros((0, 0), dtype=bool), 0, 0, 0)
+        return Mask(0, 0, 0, 0, 0)
     y0, y1, x0, x1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
     pixels = full[y0:y1, x0:x1].copy()
-    return Mask(x0, y0, pixels, int(pixels.sum()), x1, y1)
+    return Mask(x0, y0, x1, y1, int(pixels.sum()), pixels)
 
 
 def paint(masks: list[Mask | None], w: int, h: int) -> np.ndarray:
