@@ -11,10 +11,12 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
-from estimator.run_folders import run_source as _source_spec
+from estimator.decisions import run_thresholds
+from estimator.run_folders import run_source
 from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
 from reports import charts
 from reports.prior_section import Picture
+from warehouse.errors import UserError
 
 MAX_SCENES = 12
 TOP_PER_TYPE = 5
@@ -48,7 +50,7 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
             if bgr is not None:
                 out[sid] = (cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), [])
     missing = [s for s in wanted if s not in out]
-    source, frames = _source_spec(run)
+    source, frames = run_source(run)
     if not missing or not source or not Path(source).exists():
         return out, None if not missing else "the run's source is not available, so the maps are shown without the RGB"
     try:  # the estimator's loaders (NYU .mat, frame folders, scene JSON)
@@ -74,7 +76,7 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
     return out, None
 
 
-def topdown_maps(scene, maps: dict, types, threshold: float) -> dict | None:
+def topdown_maps(scene, maps: dict, types, threshold) -> dict | None:
     """Per type the top-down picture of the primary mode's map (navigation), None without depth or floor."""
     from navigation.grid import scene_costmap
     from navigation.preview import topdown
@@ -90,11 +92,13 @@ def topdown_maps(scene, maps: dict, types, threshold: float) -> dict | None:
 
 
 def _names(objects: pd.DataFrame) -> dict:
-    """object id → label, with ``#id`` added where a label occurs more than once in the scene."""
+    """object id → label, with ``#id`` added where a label occurs more than once in the scene and
+    ``(surface)`` for surfaces (priors.roles), so tables and explanation edges show the roles."""
     first = objects.drop_duplicates("object_id")
     repeated = first["label"].value_counts()
-    return {oid: (f"{label} #{oid}" if repeated[label] > 1 else label)
-            for oid, label in zip(first["object_id"], first["label"])}
+    roles = first["role"] if "role" in first else [None] * len(first)
+    return {oid: (f"{label} #{oid}" if repeated[label] > 1 else label) + (" (surface)" if role == "surface" else "")
+            for oid, label, role in zip(first["object_id"], first["label"], roles)}
 
 
 def _object_tables(objects: pd.DataFrame, edges: pd.DataFrame, types, others: dict[str, dict]) -> dict[str, list[dict]]:
@@ -142,8 +146,9 @@ def _read(path: Path, columns=None) -> pd.DataFrame:
     return pd.DataFrame(columns=columns)
 
 
-def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
-    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures."""
+def run_content(run_dir: Path, annotations=None) -> tuple[dict, list[Picture]]:
+    """The run part of a report (primary mode's maps, every mode's metrics) and its pictures;
+    the human maps from ``annotations`` (a file), else from the file the evaluation used."""
     run = read_run_meta(run_dir)
     modes = list(run.get("modes") or ["primary"])
     primary = modes[0]
@@ -155,12 +160,12 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
     all_ids = list(dict.fromkeys(scenes_table["scene_id"]))
 
     evaluation = _read_evaluation(run_dir)
-    refs = _human_maps(evaluation, types, all_ids, run_dir)
+    refs = _human_maps(evaluation, types, all_ids, run_dir, annotations)
     # annotated scenes first, so that the human map appears among the scenes shown
     shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
     loaded: dict = {}
     images, image_note = scene_pictures_source(run, run_dir, shown, scenes=loaded)
-    threshold = float((run.get("params") or {}).get("threshold", 0.5))
+    threshold = run_thresholds(run.get("params") or {}, types)
 
     other_objects = {m: _read(_mode_dir(run_dir, m, primary) / "objects.parquet") for m in modes[1:]}
     other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}
@@ -190,7 +195,8 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
         scenes.append({
             "id": sid, "picture": name, "objects": _object_tables(o, e, types, others), "edges": _edge_table(o, e),
             "excluded": sorted(dropped),
-            "decisions": [{"mode": m, "cells": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky)}
+            "decisions": [{"mode": m, "cells": [{"type": r.accident_type, "max_risk": r.max_risk, "risky": bool(r.risky),
+                                                 "threshold": getattr(r, "threshold", None)}
                                                 for r in d.itertuples(index=False)]} for m, d in decisions.items()],
             "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
                       if ref else None),
@@ -200,11 +206,22 @@ def run_content(run_dir: Path) -> tuple[dict, list[Picture]]:
         "primary": primary, "source": run.get("source"), "params": run.get("params") or {},
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
+        "decision": _decision_content(run.get("params") or {}),
     }
     if evaluation:
         content["evaluation"], more = _evaluation_content(evaluation)
         pictures.extend(more)
     return content, pictures
+
+
+def _decision_content(params: dict) -> dict:
+    """How the run decided: surfaces' treatment and the per-type thresholds with their rule."""
+    thresholds = params.get("thresholds") or ({} if params.get("threshold") is None else
+                                              {t: params["threshold"] for t in params.get("types") or []})
+    return {"surfaces": params.get("surfaces", "paint (run from before roles)"),
+            "surface_classes": ", ".join(params.get("surface_classes") or []),
+            "thresholds": ", ".join(f"{t} {float(v):.3f}" for t, v in thresholds.items()),
+            "rule": params.get("threshold_rule") or "uniform"}
 
 
 def _read_evaluation(run_dir: Path) -> dict | None:
@@ -220,11 +237,13 @@ def _read_evaluation(run_dir: Path) -> dict | None:
     return data
 
 
-def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path) -> dict:
-    """Re-aggregate the human maps from the annotation file the evaluation used (if still there)."""
-    if not evaluation:
+def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path, annotations=None) -> dict:
+    """Aggregate the human maps from ``annotations``, else the file the evaluation used (if still there)."""
+    if annotations is None and not evaluation:
         return {}
-    path = Path((evaluation.get("annotations") or {}).get("path", ""))
+    path = Path(annotations) if annotations is not None else Path((evaluation.get("annotations") or {}).get("path", ""))
+    if annotations is not None and not path.is_file():
+        raise UserError(f"Annotation file {path} does not exist.")
     if not path.is_file():
         return {}
     annotations = [a for a in read_annotations(path, types) if a.scene_id in set(scene_ids)]
@@ -236,8 +255,33 @@ def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: P
     return {k: v for k, v in aggregate(annotations, types, shapes).items() if v.heatmap is not None}
 
 
+# the figures that depend on the decision threshold: hidden when the run's thresholds were fitted on
+# the very annotations it is evaluated against (in-sample); the cross-validated accuracy is shown instead
+THRESHOLD_DEPENDENT = ("accuracy", "precision", "recall", "f1", "accuracy_any", "accuracy_before")
+
+
+def _fit_content(ev: dict) -> dict | None:
+    fit = ev.get("thresholds_fit")
+    if not fit or not fit.get("cross_validated"):
+        return None
+    cv = fit["cross_validated"]
+    return {"thresholds": ", ".join(f"{t} {float(v):.3f}" for t, v in (fit.get("thresholds") or {}).items()),
+            "accuracy": cv.get("accuracy"), "method": cv.get("method"), "folds": cv.get("folds"),
+            "in_sample": bool(fit.get("in_sample"))}
+
+
+def _threshold_text(ev: dict) -> str:
+    """``0.5`` for one raw threshold; the per-type ones otherwise (scores calibrated to put each at 0.5)."""
+    if ev.get("threshold_scale", "raw") == "raw" or not ev.get("thresholds"):
+        return f"{ev['threshold']}"
+    levels = ", ".join(f"{t} {float(v):.3f}" for t, v in ev["thresholds"].items())
+    return f"per type ({levels}; each type's score calibrated so that its threshold is 0.5)"
+
+
 def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     rows, pictures, curves, panels_by_mode = [], [], {}, {}
+    fit = _fit_content(ev)
+    in_sample = bool(fit and fit["in_sample"])
     primary = ev.get("primary_mode") or (ev.get("modes") or [None])[0]
     order = [primary, *(k for k in ev["per_mode"] if k != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
     for mode in order:
@@ -256,7 +300,9 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
             "distance_sq_after": m["centroid_distance"]["after"]["squared_px"]["mean"],
             "iou_before": m["iou"]["before"]["mean"], "iou_after": m["iou"]["after"]["mean"],
         })
-        panels = [("risky? (annotated type)", b["confusion"]["labels"], b["confusion"]["matrix"])]
+        if in_sample:
+            rows[-1].update({key: None for key in THRESHOLD_DEPENDENT})
+        panels = [] if in_sample else [("risky? (annotated type)", b["confusion"]["labels"], b["confusion"]["matrix"])]
         for rule in ("centroid", "activation"):
             for stage in ("before", "after"):
                 c = t[rule][stage]
@@ -269,6 +315,7 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     if curves:
         pictures.append(Picture("roc", charts.roc_chart(curves), "ROC curves of the scene decision"))
     content = {"rows": rows, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
+               "threshold_text": _threshold_text(ev), "fit": fit,
                "scenes": ev["scenes"], "agreement": ev["agreement"], "missing": len(ev.get("missing_scenes") or []),
                "reference": ev.get("reference"),
                "confusion_pictures": ["confusion"],
