@@ -14,6 +14,7 @@ import jinja2
 
 from reports import population_section, prior_section, quality_section
 from reports.prior_section import Picture
+from warehouse.atomic import replace_folder
 
 TEMPLATES = Path(__file__).with_name("templates")
 
@@ -98,7 +99,7 @@ def _quality(store, version: str, manifest: dict, target: Path, given, warehouse
 
 def _previous_version(store, version: str) -> str | None:
     """The version published just before ``version`` (``store.list()`` is newest first)."""
-    ids = [v["version"] for v in store.list()]
+    ids = [v["version"] for v in store.list() if not v.get("problem")]   # a damaged version is no baseline
     if version in ids and ids.index(version) + 1 < len(ids):
         return ids[ids.index(version) + 1]
     return None
@@ -141,14 +142,7 @@ def _publish(target: Path, context: dict, pictures: list[Picture], quality: dict
         (staging / "index.md").write_text(markdown, encoding="utf-8")
         quality_section.save(quality, staging)
         os.chmod(staging, 0o755)
-        old = None
-        if target.exists():
-            old = target.with_name(f".{target.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(target, old)
-        os.replace(staging, target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_folder(staging, target)          # one atomic swap: never only .<V>.old
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

@@ -13,7 +13,7 @@ import pandas as pd
 from evaluation.annotations import aggregate, read_annotations
 from estimator.decisions import run_thresholds
 from estimator.run_folders import run_source
-from estimator.runs import heatmap_name
+from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
 from reports import charts, household_section
 from reports.prior_section import Picture
 from warehouse.errors import UserError
@@ -27,11 +27,11 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[:80] or "scene"
 
 
-def _maps(path: Path) -> dict[str, np.ndarray] | None:
-    if not path.is_file():
+def _maps(path: Path, required: bool = True) -> dict[str, np.ndarray] | None:
+    """A scene's maps; a missing file is a damaged run unless it is optional (maps before propagation)."""
+    if not required and not path.is_file():
         return None
-    with np.load(path) as data:
-        return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+    return read_maps(path)
 
 
 def _mode_dir(run_dir: Path, mode: str, primary: str) -> Path:
@@ -54,18 +54,23 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
     if not missing or not source or not Path(source).exists():
         return out, None if not missing else "the run's source is not available, so the maps are shown without the RGB"
     try:  # the estimator's loaders (NYU .mat, frame folders, scene JSON)
+        import warnings
+
+        from estimator.scene import NoDepthWarning
         from estimator.sources import load_scenes
 
         left = set(missing)
-        for scene in load_scenes(source, frames=frames):
-            if scene.scene_id in left:
-                boxes = [(o.label, o.bbox) for o in scene.objects if o.bbox is not None]
-                out[scene.scene_id] = (scene.rgb, boxes)
-                if scenes is not None:
-                    scenes[scene.scene_id] = scene
-                left.discard(scene.scene_id)
-                if not left:
-                    break
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NoDepthWarning)     # it was said when the run was scored
+            for scene in load_scenes(source, frames=frames):
+                if scene.scene_id in left:
+                    boxes = [(o.label, o.bbox) for o in scene.objects if o.bbox is not None]
+                    out[scene.scene_id] = (scene.rgb, boxes)
+                    if scenes is not None:
+                        scenes[scene.scene_id] = scene
+                    left.discard(scene.scene_id)
+                    if not left:
+                        break
     except Exception as err:  # the report still renders; it says why the pictures lack the RGB
         return out, f"the run's source could not be reloaded ({type(err).__name__}: {err})"
     return out, None
@@ -131,11 +136,14 @@ def _edge_table(objects: pd.DataFrame, edges: pd.DataFrame) -> list[dict]:
 
 
 def _read(path: Path, columns=None) -> pd.DataFrame:
-    if path.is_file():
-        frame = pd.read_parquet(path)
+    """A run table; ``columns`` given: optional (an empty table when absent), else required."""
+    if path.is_file() or columns is None:
+        frame = read_run_table(path)
+        if "scene_id" not in frame.columns:
+            raise damaged(path.parent, f"{path.name} has no scene_id column")
         frame["scene_id"] = frame["scene_id"].astype(str)
         return frame
-    return pd.DataFrame(columns=columns or ["scene_id"])
+    return pd.DataFrame(columns=columns)
 
 
 def run_content(run_dir: Path, annotations=None, household_run: Path | None = None) -> tuple[dict, list[Picture]]:
@@ -143,7 +151,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
     the human maps from ``annotations`` (a file), else from the file the evaluation used. For a
     household run (or with ``household_run``, one of the same scenes) each scene also gets the
     household's maps beside population all's."""
-    run = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    run = read_run_meta(run_dir)
     modes = list(run.get("modes") or ["primary"])
     primary = modes[0]
     objects = _read(run_dir / "objects.parquet")
@@ -168,9 +176,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
     household = household_section.HouseholdRun.open(run_dir) or household_section.HouseholdRun.open(household_run)
     for sid in shown:
         afters = {mode: _maps(_mode_dir(run_dir, mode, primary) / "heatmaps" / heatmap_name(sid)) for mode in modes}
-        if not afters[primary]:
-            continue
-        before = _maps(run_dir / "heatmaps_initial" / heatmap_name(sid))
+        before = _maps(run_dir / "heatmaps_initial" / heatmap_name(sid), required=False)
         o = objects[objects["scene_id"] == sid]
         dropped = set(o.loc[o["excluded"].astype(bool), "label"])
         rgb, boxes = images.get(sid, (None, []))
@@ -229,7 +235,15 @@ def _decision_content(params: dict) -> dict:
 
 def _read_evaluation(run_dir: Path) -> dict | None:
     path = run_dir / "evaluation.json"
-    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise damaged(run_dir, f"evaluation.json is not readable JSON ({err})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("per_mode", {}), dict):
+        raise damaged(run_dir, "evaluation.json is not an evaluation (an object with per_mode)")
+    return data
 
 
 def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: Path, annotations=None) -> dict:

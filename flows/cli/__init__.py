@@ -55,6 +55,7 @@ def main():
     from flows import interrupts
     from flows.cli.common import fail
 
+    _warnings_as_sentences()
     interrupts.install()  # SIGINT / SIGTERM: one sentence, exit 130 / 143, within 2 s
     try:
         code = cli.main(prog_name="homerisk", standalone_mode=False)
@@ -66,3 +67,18 @@ def main():
     except click.ClickException as err:
         fail(err.format_message(), code=err.exit_code)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def _warnings_as_sentences() -> None:
+    """The loaders' ``NoDepthWarning`` (estimator.scene) is printed as ``warning: <sentence>``."""
+    import warnings
+
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if category.__name__ == "NoDepthWarning":
+            click.echo(f"warning: {message}", err=True)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show

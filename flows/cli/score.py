@@ -61,6 +61,8 @@ def _human(out: dict) -> str:
 def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, classes, depth, household, runner,
           workers, chunk_size, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
+    import os
+    import warnings
 
     from estimator.runs import read_run
     from estimator.sources import parse_frames
@@ -78,28 +80,36 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
     params = {"frames": frames, "depth": depth, "classes": str(Path(classes).resolve()) if classes else None}
     source_options = {k: v for k, v in (("depth", depth), ("classes", params["classes"])) if v}
     options = {"modes": list(modes), "threshold": level, "surfaces": surfaces}
-    warnings = []
+    notes = []
     if household:   # checked here, before anything runs: one sentence per problem
         from estimator.household import assign, definitions, fallback_sentence, read_household
 
         residents = read_household(household)
         note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
-        warnings += [note] if note else []
+        notes += [note] if note else []
         options["household"] = residents.to_dict()
     from flows import commands
 
-    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
+    from estimator.scene import NoDepthWarning
+
+    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance, \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", NoDepthWarning)
         run_dir = commands.score(home, source, version, frames, options=options,
                                  source_options=source_options or None, batch={}, params=params,
                                  runner=runner, workers=workers, chunk_size=chunk_size,
-                                 run_source=str(Path(source).resolve()), progress=advance)  # a Prefect flow run
+                                 run_source=os.path.realpath(source), progress=advance)  # a Prefect flow run
+    depth_warnings = list(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, NoDepthWarning)))
+    for message in depth_warnings:
+        click.echo(f"warning: {message}", err=True)
     run = read_run(run_dir)
     risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
            "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,
            "thresholds": run.meta["params"].get("thresholds", {}), "threshold_rule": run.meta["params"].get("threshold_rule"),
            "surfaces": run.meta["params"].get("surfaces", surfaces),
-           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}}
+           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])},
+           "warnings": notes + depth_warnings}
     if household:
-        out.update(household=run.meta.get("household"), warnings=warnings)
+        out.update(household=run.meta.get("household"))
     emit(out, as_json, _human)
