@@ -84,7 +84,7 @@ def write_thresholds(path, thresholds: dict[str, float], **facts) -> None:
     from pathlib import Path
 
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")   # per process: concurrent writers never share it
     tmp.write_text(json.dumps({"kind": THRESHOLDS_KIND, "thresholds": thresholds, **facts}, indent=2) + "\n",
                    encoding="utf-8")
     os.replace(tmp, path)
