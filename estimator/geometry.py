@@ -74,41 +74,59 @@ def object_stats(instance_map: np.ndarray, n_objects: int) -> tuple[np.ndarray, 
 
 
 def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr: Intrinsics | None,
-                     n_objects: int) -> tuple[np.ndarray, np.ndarray]:
+                     n_objects: int, *, pixels: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Robust 3D centroid of objects 1..n: per-axis median of the back-projected valid pixels.
 
     Returns ``centroids`` (n, 3) float64 (NaN rows where an object has no valid depth) and
     ``valid_pixels`` (n,) int64. The values equal a per-object ``np.median`` of
     ``X = (u + 1 - cx) * z / fx``, ``Y = (v + 1 - cy) * z / fy``, ``Z = z`` in float64. O(pixels), no
     sort: one compiled pass groups the values by object (:func:`estimator.kernels.bucket_by_object`),
-    then each group's median by selection (:func:`_median_inplace`).
+    then each group's median by selection (:func:`_median_pair`), divided by ``fx``/``fy`` after
+    the selection. ``pixels`` (n,): each object's mask size where known (the loaders measure it),
+    which saves the counting pass; a wrong one costs that pass again, never a wrong centroid.
     """
     centroids = np.full((n_objects, 3), np.nan)
     if depth_m is None or intr is None or n_objects == 0:
         return centroids, np.zeros(n_objects, dtype=np.int64)
     if depth_m.shape != instance_map.shape:
         raise ValueError(f"depth {depth_m.shape} and instance map {instance_map.shape} differ in size")
-    values, starts, counts, bad = kernels.bucket_by_object(
-        instance_map, depth_m, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy), int(n_objects))
-    if bad:
-        raise ValueError(f"instance map holds {int(bad)} but the scene has {n_objects} objects")
+    fx, fy, cx, cy = float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy)
+    divide = not (np.isfinite(fx) and np.isfinite(fy) and fx != 0.0 and fy != 0.0)
+    capacity = np.zeros(0, np.int64) if pixels is None else np.asarray(pixels, dtype=np.int64).reshape(n_objects)
+    if (capacity < 0).any():
+        capacity = np.zeros(0, np.int64)
+    xs, ys, zs, starts, counts, status = kernels.bucket_by_object(instance_map, depth_m, fx, fy, cx, cy,
+                                                                  int(n_objects), capacity, divide)
+    if status == -1:   # a mask size below its valid pixels: count them after all
+        xs, ys, zs, starts, counts, status = kernels.bucket_by_object(
+            instance_map, depth_m, fx, fy, cx, cy, int(n_objects), np.zeros(0, np.int64), divide)
+    if status:
+        raise ValueError(f"instance map holds {int(status)} but the scene has {n_objects} objects")
+    scale_x, scale_y = (1.0, 1.0) if divide else (fx, fy)
     for k in np.flatnonzero(counts):
-        group = values[:, starts[k]:starts[k] + counts[k]]
-        for axis in range(3):
-            centroids[k, axis] = _median_inplace(group[axis])
+        part = slice(starts[k], starts[k] + counts[k])
+        low, high = _median_pair(xs[part])
+        centroids[k, 0] = _mean_of_two(low / scale_x, high / scale_x)
+        low, high = _median_pair(ys[part])
+        centroids[k, 1] = _mean_of_two(low / scale_y, high / scale_y)
+        low, high = _median_pair(zs[part])
+        centroids[k, 2] = _mean_of_two(np.float64(low), np.float64(high))
     return centroids, counts
 
 
-def _median_inplace(a: np.ndarray) -> float:
-    """``np.median`` of a non-empty NaN-free 1-D array, reordering it: one in-place selection
-    (numpy's SIMD partition; measured faster than a numba quickselect) for the upper middle value,
-    and for an even size the largest value below it, averaged as numpy's mean of the two."""
+def _median_pair(a: np.ndarray):
+    """The two middle values of a non-empty NaN-free 1-D array (the same one twice for an odd
+    size), reordering it: one in-place selection (numpy's SIMD partition; measured faster than a
+    numba quickselect) for the upper middle value, and for an even size the largest value below it."""
     n = a.size
     a.partition(n // 2)
     upper = a[n // 2]
-    if n % 2:
-        return float(upper)
-    return float((a[:n // 2].max() + upper) / 2.0)
+    return (upper, upper) if n % 2 else (a[:n // 2].max(), upper)
+
+
+def _mean_of_two(low, high) -> float:
+    """``np.median``'s value from the two middle values: the middle one, or their mean."""
+    return float(high) if low == high else float((low + high) / 2.0)
 
 
 def warm_up() -> None:
@@ -130,7 +148,8 @@ def attach_geometry(scene: Scene) -> Scene:
         pixels, bbox = None, None   # the loader measured them already (connected components)
     else:
         pixels, bbox = object_stats(scene.instance_map, n)
-    cents, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n)
+    sizes = np.array([o.pixels for o in scene.objects], dtype=np.int64) if pixels is None else pixels
+    cents, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n, pixels=sizes)
     for i, o in enumerate(scene.objects):
         if pixels is not None:
             o.pixels = int(pixels[i])

@@ -14,6 +14,8 @@ from typing import Sequence
 import cv2
 import numpy as np
 
+from estimator import kernels
+
 SIGMA = 3.0
 NORMALISATIONS = ("max", "none")
 
@@ -73,6 +75,11 @@ class Canvas:
 
     def heatmap_peak(self, values, how: str = "none", sigma: float = SIGMA) -> tuple[np.ndarray, float]:
         """:meth:`heatmap` and its maximum (one pass over the map finds both)."""
+        if self._small is not None and not self.boxes:   # the usual frame: paint and blur in one pass
+            own = self._lut[1:self.objects + 1]
+            own[:] = values
+            own[np.isnan(own)] = 0.0
+            return normalise_peak(painted_blur(self._small, self._lut, sigma), how)
         if self._buffer is None:
             self._buffer = np.empty(self.shape, dtype=np.float32)
         return normalise_peak(smooth(self.paint(values, out=self._buffer), sigma), how)
@@ -90,6 +97,23 @@ def _gaussian_kernel(sigma: float, depth: int) -> np.ndarray:
     (size ``round(8σ + 1) | 1``, coefficients in float32 or float64)."""
     size = int(round(sigma * 4 * 2 + 1)) | 1
     return cv2.getGaussianKernel(size, sigma, max(depth, cv2.CV_32F))
+
+
+def painted_blur(instance_map: np.ndarray, lut: np.ndarray, sigma: float = SIGMA) -> np.ndarray:
+    """``smooth(lut[instance_map], sigma)`` without storing the painted image: one compiled pass
+    (:func:`estimator.kernels.painted_blur_kernel`) with OpenCV's arithmetic, equal to it bit for
+    bit on NYU-size frames (docs/estimator.md, Speed). ``lut``: float32, one value per id."""
+    kernel = _gaussian_kernel(float(sigma), cv2.CV_32F)
+    if kernel.size != kernels.BLUR_TAPS or not instance_map.size:   # another σ: paint, then OpenCV
+        return smooth(cv2.LUT(instance_map, lut) if instance_map.dtype == np.uint8 else lut[instance_map], sigma)
+    from estimator.painted_blur import painted_blur_25
+
+    return painted_blur_25(instance_map, lut, kernel.ravel(), np.empty(instance_map.shape, dtype=np.float32))
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the painted blur for 8-bit instance maps now."""
+    painted_blur(np.ones((1, 1), np.uint8), np.ones(256, np.float32))
 
 
 def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = None) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Compiled (numba) kernels for the per-frame path: propagation (following estimator.propagation
-line by line) and per-object centroids (``estimator.geometry.object_centroids``).
+line by line), per-object centroids (``estimator.geometry.object_centroids``) and the heatmaps'
+painting + Gaussian blur in one pass (``estimator.heatmaps.Canvas``).
 
 ``estimator.propagation`` is the readable reference; these loops do the same arithmetic for all
 accident types of one frame at once, fast enough for camera rate (docs/estimator.md, Speed).
@@ -7,7 +8,8 @@ accident types of one frame at once, fast enough for camera rate (docs/estimator
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 
 @njit(cache=True)
@@ -58,40 +60,171 @@ def paper_kernel(risk, weights, epsilon, tolerance, max_iterations):
 
 
 @njit(cache=True)
-def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects):
+def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity, divide):
     """The back-projected valid pixels of objects 1..n, grouped by object, in O(pixels).
 
-    Valid: ``0 < depth < inf`` (NaN fails both). ``X = (u + 1 - cx) * z / fx``, ``Y = (v + 1 - cy) * z / fy``,
-    ``Z = z`` in float64, as the straightforward per-object reference computes them. One counting
-    pass, then one pass that writes every object's values contiguously (raster order).
-    Returns ``(values (3, total), starts (n,), counts (n,), bad_id)``: object k's values are
-    ``values[:, starts[k-1]:starts[k-1] + counts[k-1]]``; ``bad_id`` is the first id above n met
-    (the caller raises), else 0; ids <= 0 are background.
+    Valid: ``0 < depth < inf`` (NaN fails both). Per valid pixel ``(u + 1 - cx)·z``, ``(v + 1 - cy)·z``
+    (float64) and ``z`` (the depth's own dtype), divided by ``fx`` / ``fy`` only when ``divide``:
+    the caller divides the selected medians instead, which gives the same numbers (a correctly
+    rounded division by a constant is monotone, so it commutes with order statistics) for two
+    divisions per object instead of two per pixel.
+
+    ``capacity`` (n,): an upper bound on each object's valid pixels (its mask's pixel count, which
+    loaders measure), so one pass fills the groups; empty: a counting pass comes first. Returns
+    ``(x, y, z, starts (n,), counts (n,), status)``: object k's values are ``x[starts[k-1]:
+    starts[k-1] + counts[k-1]]`` (likewise y, z) in raster order; ``status`` is the first id above
+    n met (the caller raises), -1 when an object has more valid pixels than its capacity (the
+    caller retries without), else 0; ids <= 0 are background.
     """
     h, w = instance_map.shape
     counts = np.zeros(n_objects + 1, np.int64)
-    for v in range(h):
-        for u in range(w):
-            k = instance_map[v, u]
-            if k > n_objects:
-                return np.empty((3, 0)), counts[1:], counts[1:], k
-            z = depth_m[v, u]
-            if k > 0 and z > 0 and z < np.inf:
-                counts[k] += 1
+    if capacity.size == 0:
+        for v in range(h):
+            for u in range(w):
+                k = instance_map[v, u]
+                if k > n_objects:
+                    return np.empty(0), np.empty(0), np.empty(0, depth_m.dtype), counts[1:], counts[1:], k
+                z = depth_m[v, u]
+                if k > 0 and z > 0 and z < np.inf:
+                    counts[k] += 1
+        room = counts
+    else:
+        room = np.zeros(n_objects + 1, np.int64)
+        room[1:] = capacity
     fill = np.zeros(n_objects + 1, np.int64)
     for k in range(2, n_objects + 1):
-        fill[k] = fill[k - 1] + counts[k - 1]
+        fill[k] = fill[k - 1] + room[k - 1]
     starts = fill[1:].copy()
-    values = np.empty((3, counts.sum()))
+    end = fill + room
+    total = fill[n_objects] + room[n_objects] if n_objects else 0
+    xs, ys, zs = np.empty(total), np.empty(total), np.empty(total, depth_m.dtype)
+    cu = np.empty(w)
+    for u in range(w):
+        cu[u] = u + 1 - cx
     for v in range(h):
+        cv = v + 1 - cy
         for u in range(w):
             k = instance_map[v, u]
             z = depth_m[v, u]
             if k > 0 and z > 0 and z < np.inf:
-                z64 = np.float64(z)
+                if k > n_objects:
+                    return xs[:0], ys[:0], zs[:0], starts, starts, k
                 i = fill[k]
-                values[0, i] = (u + 1 - cx) * z64 / fx
-                values[1, i] = (v + 1 - cy) * z64 / fy
-                values[2, i] = z64
+                if i >= end[k]:
+                    return xs[:0], ys[:0], zs[:0], starts, starts, -1
+                z64 = np.float64(z)
+                if divide:
+                    xs[i] = cu[u] * z64 / fx
+                    ys[i] = cv * z64 / fy
+                else:
+                    xs[i] = cu[u] * z64
+                    ys[i] = cv * z64
+                zs[i] = z
                 fill[k] = i + 1
-    return values, starts, counts[1:], 0
+            elif k > n_objects:
+                return xs[:0], ys[:0], zs[:0], starts, starts, k
+    return xs, ys, zs, starts, fill[1:] - starts, 0
+
+
+# -- the Gaussian of the heatmaps, painted and blurred in one pass ---------------------------------
+
+@intrinsic
+def _fma32(typingctx, a, b, c):
+    """``a * b + c`` rounded once (float32), as OpenCV's SIMD filters compute every tap."""
+    sig = types.float32(types.float32, types.float32, types.float32)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def reflect101(p, n):
+    """OpenCV's ``BORDER_REFLECT_101`` index of position ``p`` in ``0..n-1`` (any distance)."""
+    if n == 1:
+        return 0
+    while p < 0 or p >= n:
+        p = -p if p < 0 else 2 * (n - 1) - p
+    return p
+
+
+BLUR_TAPS = 25            # the kernel cv2.GaussianBlur builds for σ = 3 (estimator.heatmaps.SIGMA)
+BLUR_MODULE = "estimator/painted_blur.py"
+
+_BLUR_SOURCE = '''"""Generated by ``estimator.kernels.painted_blur_source({taps})``; do not edit (tests check it is current).
+
+The heatmaps' painting and Gaussian blur in one compiled pass; see ``estimator.kernels``.
+"""
+import numpy as np
+from numba import njit
+
+from estimator.kernels import _fma32, reflect101
+
+
+@njit(cache=True)
+def painted_blur_{taps}(instance_map, lut, kernel, out):
+    h, w = instance_map.shape
+    r = {r}
+    taps = {taps}
+{coefficients}
+    cols = np.empty(w + 2 * r, np.int64)
+    for x in range(w + 2 * r):
+        cols[x] = reflect101(x - r, w)
+    ring = np.empty((taps, w), np.float32)
+    pad = np.empty(w + 2 * r, np.float32)
+    rows = np.empty(taps, np.int64)
+    done = 0
+    for y in range(h):
+        while done <= min(y + r, h - 1):
+            src = instance_map[done]
+            for x in range(w + 2 * r):
+                pad[x] = lut[src[cols[x]]]
+            slot = done % taps
+            for x in range(w):
+{row_taps}
+                ring[slot, x] = s
+            done += 1
+        for i in range(taps):
+            rows[i] = reflect101(y - r + i, h) % taps
+{ring_rows}
+        for x in range(w):
+{column_taps}
+            out[y, x] = s
+    return out
+'''
+
+
+def painted_blur_source(taps: int = BLUR_TAPS) -> str:
+    """The source of ``estimator/painted_blur.py``: ``painted_blur_<taps>(instance_map, lut, kernel, out)``.
+
+    It paints ``lut[instance_map]`` and applies the separable filter ``kernel`` (float32, ``taps``
+    coefficients, symmetric) along rows, then columns, with reflect-101 borders, into ``out`` (H×W
+    float32), with the arithmetic of OpenCV's SIMD ``sepFilter2D`` (rows: ``k0·x0``, then one fused
+    multiply-add per tap, left to right; columns: ``k_c·t0``, then ``fma(t₋ᵢ + t₊ᵢ, kᵢ, ·)``
+    outwards). So it equals ``cv2.sepFilter2D(cv2.LUT(…))`` bit for bit wherever OpenCV takes its
+    vector path for the whole row (widths that are a multiple of its vector width, as 640 and 560
+    are; elsewhere OpenCV's scalar tail rounds differently, by at most one float32 ulp). The taps
+    are unrolled in the source so that the compiler vectorises over pixels (a loop over taps was
+    not vectorised); the intermediate rows live in a ring of ``taps`` rows, and the painted image
+    is never stored. Generated rather than written out by hand; numba caches a module, not
+    ``exec``'d code, hence the file.
+    """
+    if taps < 1 or taps % 2 == 0:
+        raise ValueError(f"a symmetric kernel has an odd number of taps, not {taps}")
+    r = taps // 2
+    row = ["s = pad[x] * k0"] + [f"s = _fma32(pad[x + {j}], k{j}, s)" for j in range(1, taps)]
+    column = [f"s = ring[r{r}, x] * k{r}"] + [f"s = _fma32(ring[r{r - i}, x] + ring[r{r + i}, x], k{r + i}, s)"
+                                              for i in range(1, r + 1)]
+    return _BLUR_SOURCE.format(
+        r=r, taps=taps,
+        coefficients="\n".join(f"    k{j} = kernel[{j}]" for j in range(taps)),
+        row_taps="\n".join(" " * 16 + line for line in row),
+        ring_rows="\n".join(f"        r{i} = rows[{i}]" for i in range(taps)),
+        column_taps="\n".join(" " * 12 + line for line in column))
+
+
+if __name__ == "__main__":   # python -m estimator.kernels: rewrite the generated module
+    from pathlib import Path
+
+    Path(__file__).with_name("painted_blur.py").write_text(painted_blur_source())

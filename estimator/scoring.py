@@ -251,9 +251,11 @@ class Scorer:
         self._params = self.params
         if "paper" in modes:   # compile (or load from numba's cache) now, not on the first frame
             kernels.paper_kernel(np.zeros((1, 2)), np.zeros((1, 2, 2)), 1e-8, 1e-4, 1)
-        from estimator.geometry import warm_up   # the centroid kernel of attach_geometry, likewise
+        from estimator import geometry, heatmaps   # the centroid and blur kernels, likewise
 
-        warm_up()
+        geometry.warm_up()
+        if maps != "none":
+            heatmaps.warm_up()
 
     @property
     def params(self) -> dict:

@@ -95,6 +95,36 @@ def test_smooth_is_opencv_gaussian_blur_bit_for_bit(dtype):
     np.testing.assert_array_equal(got, expected)
 
 
+@pytest.mark.parametrize("shape", [(480, 640), (425, 560), (48, 64), (37, 51), (3, 2), (1, 1)])
+def test_painted_blur_is_opencv_on_the_painted_image(shape):
+    """Bit for bit where OpenCV's vector path covers whole rows (NYU frames and crops); one float32
+    ulp elsewhere (OpenCV's scalar tail); the canvas takes this path for masks without boxes."""
+    import cv2
+
+    from estimator.heatmaps import Canvas, painted_blur
+
+    rng = np.random.default_rng(7)
+    inst = rng.integers(0, 9, shape).astype(np.uint8)
+    lut = np.zeros(256, np.float32)
+    lut[1:9] = rng.random(8)
+    want = cv2.GaussianBlur(cv2.LUT(inst, lut), (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101)
+    got = painted_blur(inst, lut)
+    if shape[1] % 16 == 0:
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(got, want, rtol=0, atol=2.5e-7)
+    heat, peak = Canvas(inst.astype(np.int32), 8).heatmap_peak(lut[1:9], "none")
+    np.testing.assert_allclose(heat, np.clip(want, 0, 1), rtol=0, atol=2.5e-7)
+
+
+def test_the_generated_blur_module_is_current():
+    from pathlib import Path
+
+    from estimator import kernels
+
+    generated = Path(kernels.__file__).with_name("painted_blur.py")
+    assert generated.read_text() == kernels.painted_blur_source(), "run python -m estimator.kernels"
+
+
 def test_normalise_peak_returns_the_maximum_and_clips_only_outside_the_unit_interval():
     from estimator.heatmaps import normalise_peak
 

@@ -55,6 +55,11 @@ def test_kernel_equals_per_object_np_median(frame):
     want, want_counts = per_object_medians(inst, depth, intr, n)
     assert counts.tolist() == want_counts.tolist()
     np.testing.assert_array_equal(cents, want)   # bit for bit, NaN rows included
+    sizes = np.bincount(inst.ravel().clip(0), minlength=n + 1)[1:n + 1]
+    for pixels in (sizes, np.maximum(sizes - 1, 0)):   # the mask sizes (one pass); one too few: recount
+        again, again_counts = object_centroids(inst, depth, intr, n, pixels=pixels)
+        assert again_counts.tolist() == want_counts.tolist()
+        np.testing.assert_array_equal(again, want)
 
 
 def test_nyu_size_frame_equals_per_object_np_median():
@@ -68,6 +73,8 @@ def test_nyu_size_frame_equals_per_object_np_median():
     want, want_counts = per_object_medians(inst, depth, NYU_RGB, 27)
     assert counts.tolist() == want_counts.tolist()
     np.testing.assert_array_equal(cents, want)
+    pixels = np.bincount(inst.ravel(), minlength=28)[1:]
+    np.testing.assert_array_equal(object_centroids(inst, depth, NYU_RGB, 27, pixels=pixels)[0], want)
 
 
 def test_an_id_past_the_objects_is_refused():
