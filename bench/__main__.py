@@ -24,7 +24,8 @@ def _human(results: dict) -> str:
         value = results[key]
         shown = "n/a" if value is None else f"{value:,.1f}"
         verdict = "" if value is None else ("  (target met)" if target["met"] else "  (TARGET MISSED)")
-        lines.append(f"  {key:<30} {shown:>10}   target ≥ {target['target']:g}{verdict}")
+        sign = "≤" if target.get("at_most") else "≥"
+        lines.append(f"  {key:<30} {shown:>10}   target {sign} {target['target']:g}{verdict}")
     for suite, medians in results["medians_s"].items():
         lines.append(f"  {suite:<10} median s: reference {medians['reference']:.4f}, project {medians['project']:.4f}")
     for suite, error in results["errors"].items():

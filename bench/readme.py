@@ -64,6 +64,18 @@ def section(results: dict, source: str) -> str:
     fps = results.get("frames_per_second_one_core")
     fps_target = results["targets"]["frames_per_second_one_core"]["target"]
     lines.append(f"| Frames per second, one core (homerisk scoring path) | | **{_fmt(fps)}** | | ≥ {fps_target:g} |")
+    rebuild = (results["suites"].get("priors") or {}).get("rebuild")
+    if results.get("rebuild_seconds_1m") is not None and rebuild:
+        limit = results["targets"]["rebuild_seconds_1m"]
+        lines.append(f"| Nightly rebuild: ingest + build of {rebuild['reports']:,} reports "
+                     f"(populations: {', '.join(rebuild['populations'])}) | "
+                     f"{_fmt(results.get('rebuild_seconds_1m_pandas'), 2)} s (pandas) | "
+                     f"**{_fmt(results['rebuild_seconds_1m'], 2)} s** | | ≤ {limit['target']:g} s"
+                     f"{' ✓' if limit['met'] else ' ✗ missed'} |")
+    if results.get("rebuild_peak_rss_mb") is not None:
+        limit = results["targets"]["rebuild_peak_rss_mb"]
+        lines.append(f"| Nightly rebuild, peak resident memory | | **{_fmt(results['rebuild_peak_rss_mb'], 0)} MB** | "
+                     f"| ≤ {limit['target']:g} MB{' ✓' if limit['met'] else ' ✗ missed'} |")
     lines += ["", "What the figures mean:", ""]
     score = results["suites"].get("score")
     if score:

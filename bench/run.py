@@ -21,6 +21,24 @@ HEADLINES = {
     "batched_propagation_speedup": ("batched", lambda r: r["timing"]["ratio"], 20.0),
     "priors_speedup_vs_pandas": ("priors", lambda r: r["timing"]["ratio"], 3.0),
 }
+# lower is better; None where the run does not measure them (the 1,000,000-report rebuild: full mode)
+LIMITS = {
+    "rebuild_seconds_1m": ("priors", lambda r: (r.get("rebuild") or {}).get("median_s"), 10.0),
+    "rebuild_peak_rss_mb": ("priors", lambda r: _rebuild_peak(r), 1024.0),
+}
+BESIDE = {  # figures shown next to a limit (no target of their own)
+    "rebuild_seconds_1m_pandas": ("priors", lambda r: (r.get("rebuild") or {}).get("pandas_median_s")),
+}
+
+
+def _rebuild_peak(figures: dict) -> float | None:
+    """The rebuild's peak resident memory: its own side where measured, else the project side's
+    (the same path when the build takes no populations yet); only for the 1M rebuild."""
+    if not figures.get("rebuild"):
+        return None
+    memory = figures.get("memory") or {}
+    side = memory.get("rebuild") or memory.get(PROJECT) or {}
+    return side.get("peak_rss_mb")
 
 
 def _say(message: str) -> None:
@@ -36,10 +54,12 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
     for name in only:
         _say(f"{name}: running ({size.name})")
         try:
-            figures = importlib.import_module(f"bench.suites.{name}").run(size)
+            suite = importlib.import_module(f"bench.suites.{name}")
+            figures = suite.run(size)
             if measure_memory:
                 _say(f"{name}: peak memory of each side")
-                figures["memory"] = memory_of(name, size.name)
+                sides = suite.memory_sides(size) if hasattr(suite, "memory_sides") else (REFERENCE, PROJECT)
+                figures["memory"] = memory_of(name, size.name, sides)
             figures["measured_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
             figures["code_version"] = results["machine"]["code_version"]
             results["suites"][name] = figures
@@ -61,11 +81,19 @@ def headlines(results: dict) -> dict:
         value = read(figures) if figures else None
         out[key] = value
         out["targets"][key] = {"target": target, "met": None if value is None else value >= target}
+    for key, (suite, read, limit) in LIMITS.items():
+        figures = results["suites"].get(suite)
+        value = read(figures) if figures else None
+        out[key] = value
+        out["targets"][key] = {"target": limit, "at_most": True, "met": None if value is None else value <= limit}
+    for key, (suite, read) in BESIDE.items():
+        figures = results["suites"].get(suite)
+        out[key] = read(figures) if figures else None
     for suite, figures in results["suites"].items():
         out["medians_s"][suite] = figures["timing"]["median_s"]
         memory = figures.get("memory")
         if memory:
-            out["peak_rss_mb"][suite] = {side: memory[side].get("peak_rss_mb") for side in (REFERENCE, PROJECT)}
+            out["peak_rss_mb"][suite] = {side: figures.get("peak_rss_mb") for side, figures in memory.items()}
     priors = results["suites"].get("priors")
     out["data_source"] = priors["facts"]["seed"] if priors else None
     return out

@@ -36,8 +36,9 @@ class Comparison:
         }
 
 
-def time_once(func: Callable[[], object]) -> float:
-    """One call's wall time; garbage is collected before, and the collector kept off during it."""
+def time_once(func: Callable[[], object], after: Callable[[], object] | None = None) -> float:
+    """One call's wall time; garbage is collected before, and the collector kept off during it.
+    ``after`` (untimed) runs once the clock has stopped: clearing what the call left behind."""
     gc.collect()
     enabled = gc.isenabled()
     gc.disable()
@@ -48,15 +49,18 @@ def time_once(func: Callable[[], object]) -> float:
     finally:
         if enabled:
             gc.enable()
+        if after is not None:
+            after()
 
 
 def interleave(reference: tuple[str, Callable[[], object]], candidate: tuple[str, Callable[[], object]],
-               repetitions: int, warmup: int = 1) -> Comparison:
+               repetitions: int, warmup: int = 1, after: dict[str, Callable[[], object]] | None = None) -> Comparison:
     """Time ``reference`` and ``candidate`` alternately, ``repetitions`` times each.
 
     The order alternates (A B, B A, A B …) so that a drift of the machine's speed (another
     job starting, a CPU frequency change) falls on both sides alike. ``warmup`` untimed calls of
-    each side come first (lazy imports, caches, JIT-compiled kernels).
+    each side come first (lazy imports, caches, JIT-compiled kernels). ``after[name]``, untimed,
+    follows each call of that side (e.g. removing the data folder a build wrote).
     """
     if repetitions < 1:
         raise ValueError("repetitions must be at least 1")
@@ -70,5 +74,5 @@ def interleave(reference: tuple[str, Callable[[], object]], candidate: tuple[str
         if rep % 2:
             order.reverse()
         for name, func in order:
-            comparison.samples[name].append(time_once(func))
+            comparison.samples[name].append(time_once(func, (after or {}).get(name)))
     return comparison

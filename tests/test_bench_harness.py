@@ -100,3 +100,51 @@ def test_merge_replaces_only_the_suites_run_again():
     assert merged["targets"]["score_speedup_vs_reference"]["met"] is True
     assert merged["priors_speedup_vs_pandas"] is None and merged["errors"] == {"priors": "boom"}
     assert merged["updated_at"] == "2026-01-02T00:00:00+00:00" and old["suites"]["score"]["timing"]["ratio"] == 5.0
+
+
+def test_rebuild_keys_are_limits_read_only_from_the_million_report_run():
+    from bench.run import headlines
+
+    def priors(rebuild):
+        return {"timing": {"ratio": 4.0, "median_s": {"reference": 40.0, "project": 10.0}},
+                "facts": {"seed": "real", "reports": 1_000_000}, "rebuild": rebuild,
+                "minutes_per_million_reports": {"reference": 0.6, "project": 0.15},
+                "memory": {"reference": {"peak_rss_mb": 900.0}, "project": {"peak_rss_mb": 700.0},
+                           "rebuild": {"peak_rss_mb": 1100.0}}}
+
+    rebuild = {"reports": 1_000_000, "populations": ["all", "home"], "median_s": 9.5, "pandas_median_s": 40.0}
+    out = headlines({"suites": {"priors": priors(rebuild)}})
+    assert out["rebuild_seconds_1m"] == 9.5 and out["rebuild_seconds_1m_pandas"] == 40.0
+    assert out["targets"]["rebuild_seconds_1m"] == {"target": 10.0, "at_most": True, "met": True}
+    assert out["rebuild_peak_rss_mb"] == 1100.0 and out["targets"]["rebuild_peak_rss_mb"]["met"] is False
+    quick = headlines({"suites": {"priors": priors(None)}})      # quick mode: no rebuild figures
+    assert quick["rebuild_seconds_1m"] is None and quick["targets"]["rebuild_seconds_1m"]["met"] is None
+    results = {"mode": "full", "started_at": "2026-12-15T00:00:00", "machine": {"cpu_model": "x", "cores": 2},
+               "suites": {"priors": priors(rebuild)}, "errors": {}}
+    results.update(headlines(results))
+    section = readme.section(results, "r.json")
+    assert "| Nightly rebuild: ingest + build of 1,000,000 reports (populations: all, home) | 40.00 s (pandas) | " \
+           "**9.50 s** | | ≤ 10 s ✓ |" in section
+    assert "**1,100 MB** | | ≤ 1024 MB ✗ missed |" in section
+
+
+def test_rebuild_timing_times_the_populations_side_where_the_build_takes_them(monkeypatch):
+    from types import SimpleNamespace
+
+    from bench.suites import Workload
+    from bench.suites import priors as suite
+
+    calls = []
+    workload = Workload(sides={suite.REBUILD: lambda: calls.append("build")},
+                        after={suite.REBUILD: lambda: calls.append("clear")})
+    timing = {"samples_s": {"project": [3.0, 1.0, 2.0]}, "median_s": {"reference": 8.0, "project": 2.0}}
+    size = SimpleNamespace(reports=1_000_000, priors_repetitions=2)
+    monkeypatch.setattr(suite, "build_keywords", lambda populations: {})
+    same = suite.rebuild_timing(workload, timing, size)
+    assert same["median_s"] == 2.0 and same["populations"] == ["all"] and not calls
+    assert suite.memory_sides(size) == ("reference", "project")
+    monkeypatch.setattr(suite, "build_keywords", lambda populations: {"populations": ",".join(populations)})
+    own = suite.rebuild_timing(workload, timing, size)
+    assert own["populations"] == list(suite.REBUILD_POPULATIONS) and own["pandas_median_s"] == 8.0
+    assert calls == ["build", "clear"] * 2 and len(own["samples_s"]) == 2
+    assert suite.memory_sides(size) == ("reference", "project", "rebuild")

@@ -21,6 +21,7 @@ class Workload:
     sides: dict[str, Callable[[], object]]
     facts: dict = field(default_factory=dict)       # sizes, data source… (goes into the results)
     scratch: Path | None = None
+    after: dict[str, Callable[[], object]] = field(default_factory=dict)   # untimed, after each call of a side
 
     def close(self) -> None:
         if self.scratch is not None:
@@ -38,10 +39,10 @@ def timed(workload: Workload, repetitions: int, warmup: int = 0) -> dict:
     which compiles, caches and imports whatever a first call would.
     """
     comparison = interleave((REFERENCE, workload.sides[REFERENCE]), (PROJECT, workload.sides[PROJECT]),
-                            repetitions=repetitions, warmup=warmup)
+                            repetitions=repetitions, warmup=warmup, after=workload.after)
     return comparison.summary()
 
 
-def memory_of(suite: str, size_name: str) -> dict:
+def memory_of(suite: str, size_name: str, sides: tuple[str, ...] = (REFERENCE, PROJECT)) -> dict:
     """Peak resident memory of each side, each in its own fresh process."""
-    return {side: memory.measure(suite, side, size_name) for side in (REFERENCE, PROJECT)}
+    return {side: memory.measure(suite, side, size_name) for side in sides}

@@ -4,17 +4,35 @@ same reading, rules, vocabulary matching, counts, share filter and smoothing
 (``bench.references``), checked to give identical tables."""
 from __future__ import annotations
 
+import inspect
 import itertools
 import shutil
+import statistics
 
 from bench.references import priors_pandas, profile_pandas
 from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
+from bench.timing import time_once
 from bench.workloads import neiss
 
 K, MIN_SHARE = 1.0, 0.005
+# The nightly rebuild (``rebuild_seconds_1m``, full mode): the project's side again, with the
+# populations a nightly build publishes, where ``build_priors`` takes them (issue 9); the pandas
+# side computes the one population the ratio compares, so the ratio stays like with like.
+REBUILD = "rebuild"
+REBUILD_REPORTS = 1_000_000
+REBUILD_POPULATIONS = ("all", "home", "under-5", "65-plus")
 
 
-def project_build(csv, source, workdir):
+def build_keywords(populations) -> dict:
+    """``build_priors`` keywords for ``populations`` (empty when it has no such parameter yet)."""
+    from priors.build import build_priors
+
+    if not populations or "populations" not in inspect.signature(build_priors).parameters:
+        return {}
+    return {"populations": ",".join(populations)}
+
+
+def project_build(csv, source, workdir, populations=None):
     """Ingest the export into a fresh warehouse and publish a prior version; returns
     ``(priors_dir, version)``."""
     from priors.build import build_priors
@@ -23,7 +41,7 @@ def project_build(csv, source, workdir):
     workdir.mkdir(parents=True)
     db, priors_dir = workdir / "warehouse.duckdb", workdir / "priors"
     ingest_files(db, [csv], source.profile, codes=source.codes)
-    built = build_priors(db, priors_dir, k=K, min_share=MIN_SHARE)
+    built = build_priors(db, priors_dir, k=K, min_share=MIN_SHARE, **build_keywords(populations))
     return priors_dir, built["version"]
 
 
@@ -47,18 +65,21 @@ def prepare(size) -> Workload:
     profile, vocabulary = load_profile(source.profile), load_vocabulary()
     codes = profile_pandas.code_table(source.codes) if source.codes else None
     runs = itertools.count()
+    written: list = []
 
-    def project():
-        workdir = scratch / f"build-{next(runs)}"
-        try:
-            return project_build(csv, source, workdir)
-        finally:
-            shutil.rmtree(workdir, ignore_errors=True)
+    def project(populations=None):
+        written.append(scratch / f"build-{next(runs)}")
+        return project_build(csv, source, written[-1], populations)
 
-    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes), PROJECT: project}
+    def clear():   # untimed, after each build: the reference keeps nothing either
+        while written:
+            shutil.rmtree(written.pop(), ignore_errors=True)
+
+    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes), PROJECT: project,
+             REBUILD: lambda: project(REBUILD_POPULATIONS)}
     facts = {"reports": size.reports, "seed": source.origin, "profile": source.profile,
              "csv_mb": round(csv.stat().st_size / 2**20, 1), "k": K, "min_share": MIN_SHARE}
-    workload = Workload(sides=sides, facts=facts, scratch=scratch)
+    workload = Workload(sides=sides, facts=facts, scratch=scratch, after={PROJECT: clear, REBUILD: clear})
     workload.csv, workload.source, workload.profile = csv, source, profile
     workload.vocabulary, workload.codes = vocabulary, codes
     return workload
@@ -85,10 +106,32 @@ def run(size) -> dict:
         if not agree["identical"]:
             raise AssertionError("pandas and DuckDB priors differ: " + "; ".join(agree["problems"][:3]))
         timing = timed(workload, size.priors_repetitions)
+        rebuild = rebuild_timing(workload, timing, size) if size.reports == REBUILD_REPORTS else None
     finally:
         workload.close()
     reports = size.reports
-    return {"facts": workload.facts, "agreement": agree, "timing": timing,
+    return {"facts": workload.facts, "agreement": agree, "timing": timing, "rebuild": rebuild,
             "reports_per_second": {s: reports / timing["median_s"][s] for s in (REFERENCE, PROJECT)},
             "minutes_per_million_reports": {s: timing["median_s"][s] / reports * 1e6 / 60
                                             for s in (REFERENCE, PROJECT)}}
+
+
+def rebuild_timing(workload, timing: dict, size) -> dict:
+    """The nightly rebuild: ingest + build with :data:`REBUILD_POPULATIONS`, timed alone after the
+    interleaved pair (the project's own samples where the build takes no populations yet), with
+    the pandas median of the same run beside it."""
+    populations = build_keywords(REBUILD_POPULATIONS).get("populations")
+    if populations:
+        samples = [time_once(workload.sides[REBUILD], workload.after[REBUILD])
+                   for _ in range(size.priors_repetitions)]
+    else:
+        samples = list(timing["samples_s"][PROJECT])
+    return {"reports": size.reports, "populations": populations.split(",") if populations else ["all"],
+            "samples_s": samples, "median_s": statistics.median(samples),
+            "pandas_median_s": timing["median_s"][REFERENCE]}
+
+
+def memory_sides(size) -> tuple[str, ...]:
+    """Whose peak memory the harness measures (each in its own process)."""
+    with_populations = size.reports == REBUILD_REPORTS and build_keywords(REBUILD_POPULATIONS)
+    return (REFERENCE, PROJECT, REBUILD) if with_populations else (REFERENCE, PROJECT)
