@@ -4,6 +4,7 @@ from __future__ import annotations
 import hashlib
 import json
 import subprocess
+from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Sequence
@@ -63,8 +64,10 @@ def version_id(inputs: list[dict], vocabulary_sha: str, params: dict) -> str:
     return "v" + hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
+@lru_cache(maxsize=1)
 def code_version() -> str:
-    """The package version, plus the git commit when run from a checkout."""
+    """The package version, plus the git commit when run from a checkout (asked once per process:
+    the code a process runs is the code it imported, and ``git`` costs a fork per build)."""
     try:
         version = metadata.version("homerisk")
     except metadata.PackageNotFoundError:

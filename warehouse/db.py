@@ -36,8 +36,12 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
         raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
     except (duckdb.Error, ValueError) as err:
         raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
-    if not read_only:
-        con.execute(read_sql("schema.sql"))
+    if not read_only:   # one transaction: one WAL sync for the whole schema, not one per statement
+        try:
+            con.execute("BEGIN TRANSACTION;\n" + read_sql("schema.sql") + "\n;\nCOMMIT;")
+        except BaseException:
+            con.close()
+            raise
     return con
 
 
