@@ -48,8 +48,11 @@ def painted_blur_25(instance_map, lut, kernel, out):
     for y in range(h):
         while done <= min(y + r, h - 1):
             src = instance_map[done]
-            for x in range(w + 2 * r):
+            for x in range(w):
+                pad[x + r] = lut[src[x]]
+            for x in range(r):
                 pad[x] = lut[src[cols[x]]]
+                pad[w + r + x] = lut[src[cols[w + r + x]]]
             slot = done % taps
             for x in range(w):
                 s = pad[x] * k0
