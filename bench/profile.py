@@ -69,31 +69,45 @@ class _TimedConnection:
 
 
 def profile_ingest(reports: int, lines: int) -> str:
+    """Ingest + build as the priors suite runs them, every DuckDB statement of both timed (wall),
+    with the process's CPU time beside the wall time (a shared machine stretches the wall)."""
     from bench.suites import scratch_dir
+    from bench.suites.priors import K, MIN_SHARE
     from bench.workloads import neiss
-    from priors.build import build_priors
+    from priors import build
     from warehouse import ingest
 
     scratch = scratch_dir("profile")
     source = neiss.seed(scratch)
     csv = neiss.resample(source, reports, scratch / "reports.csv")
     timings: dict[str, float] = {}
-    connect = ingest.connect
-    ingest.connect = lambda *a, **k: _TimedConnection(connect(*a, **k), timings)
+    originals = ingest.connect, build.connect_warehouse
+
+    def timed_connect(connect, what):
+        def opened(*args, **kwargs):
+            start = time.perf_counter()
+            con = connect(*args, **kwargs)
+            timings[f"({what}: connect)"] = timings.get(f"({what}: connect)", 0.0) + time.perf_counter() - start
+            return _TimedConnection(con, timings)
+        return opened
+
+    ingest.connect = timed_connect(originals[0], "ingest")
+    build.connect_warehouse = timed_connect(originals[1], "build")
     try:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         ingest.ingest_files(scratch / "w.duckdb", [csv], source.profile, codes=source.codes)
-        ingested = time.perf_counter()
-        build_priors(scratch / "w.duckdb", scratch / "priors")
-        built = time.perf_counter()
+        ingested, ingest_cpu = time.perf_counter(), time.process_time()
+        build.build_priors(scratch / "w.duckdb", scratch / "priors", k=K, min_share=MIN_SHARE)
+        built, build_cpu = time.perf_counter(), time.process_time()
     finally:
-        ingest.connect = connect
+        ingest.connect, build.connect_warehouse = originals
         import shutil
 
         shutil.rmtree(scratch, ignore_errors=True)
     rows = sorted(timings.items(), key=lambda kv: -kv[1])[:lines]
-    text = [f"ingest {ingested - start:.2f} s + build {built - ingested:.2f} s on {reports:,} reports; "
-            "ingest statements by time:"]
+    text = [f"ingest {ingested - start:.2f} s (CPU {ingest_cpu - cpu:.2f} s) + build {built - ingested:.2f} s "
+            f"(CPU {build_cpu - ingest_cpu:.2f} s) on {reports:,} reports; statements of both by wall time "
+            f"({sum(timings.values()):.2f} s in all):"]
     text += [f"  {seconds:7.2f} s  {sql}" for sql, seconds in rows]
     return "\n".join(text) + "\n"
 

@@ -17,7 +17,7 @@ RESULTS_DIR = Path(__file__).resolve().parent / "results"
 # headline key -> (suite, how to read it from the suite's figures, target)
 HEADLINES = {
     "score_speedup_vs_reference": ("score", lambda r: r["timing"]["ratio"], 10.0),
-    "frames_per_second_one_core": ("score", lambda r: r["frames_per_second"][PROJECT], 100.0),
+    "frames_per_second_one_core": ("score", lambda r: r["frames_per_second"][PROJECT], 200.0),
     "batched_propagation_speedup": ("batched", lambda r: r["timing"]["ratio"], 20.0),
     "priors_speedup_vs_pandas": ("priors", lambda r: r["timing"]["ratio"], 3.0),
 }
