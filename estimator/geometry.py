@@ -93,7 +93,7 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     fx, fy, cx, cy = float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy)
     divide = not (np.isfinite(fx) and np.isfinite(fy) and fx != 0.0 and fy != 0.0)
     capacity = np.zeros(0, np.int64) if pixels is None else np.asarray(pixels, dtype=np.int64).reshape(n_objects)
-    if (capacity < 0).any():
+    if (capacity < 0).any() or capacity.sum() > instance_map.size:   # not mask sizes of this map
         capacity = np.zeros(0, np.int64)
     xs, ys, zs, starts, counts, status = kernels.bucket_by_object(instance_map, depth_m, fx, fy, cx, cy,
                                                                   int(n_objects), capacity, divide)
