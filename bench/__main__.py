@@ -27,7 +27,10 @@ def _human(results: dict) -> str:
         sign = "≤" if target.get("at_most") else "≥"
         lines.append(f"  {key:<30} {shown:>10}   target {sign} {target['target']:g}{verdict}")
     for suite, medians in results["medians_s"].items():
-        lines.append(f"  {suite:<10} median s: reference {medians['reference']:.4f}, project {medians['project']:.4f}")
+        cpu = results["suites"].get(suite, {}).get("timing", {}).get("median_cpu_s") or {}
+        shown = {side: f"{medians[side]:.4f}" + (f" (CPU {cpu[side]:.4f})" if side in cpu else "")
+                 for side in ("reference", "project")}
+        lines.append(f"  {suite:<10} median s: reference {shown['reference']}, project {shown['project']}")
     for suite, error in results["errors"].items():
         lines.append(f"  {suite}: failed: {error}")
     if results.get("data_source"):

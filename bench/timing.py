@@ -14,6 +14,7 @@ class Comparison:
 
     names: tuple[str, str]
     samples: dict[str, list[float]] = field(default_factory=dict)
+    cpu_samples: dict[str, list[float]] = field(default_factory=dict)   # the process's CPU seconds per call
 
     def median(self, name: str) -> float:
         return statistics.median(self.samples[name])
@@ -33,19 +34,29 @@ class Comparison:
             "median_s": {name: self.median(name) for name in self.names},
             "samples_s": {name: list(self.samples[name]) for name in self.names},
             "ratio": self.ratio,
+            # CPU time of the whole process (all its threads): steadier than wall time on a shared
+            # machine, where waiting for a core stretches the wall clock of both sides
+            "median_cpu_s": {name: statistics.median(self.cpu_samples[name]) for name in self.names
+                             if self.cpu_samples.get(name)},
+            "cpu_samples_s": {name: list(self.cpu_samples.get(name, [])) for name in self.names},
         }
 
 
-def time_once(func: Callable[[], object], after: Callable[[], object] | None = None) -> float:
+def time_once(func: Callable[[], object], after: Callable[[], object] | None = None,
+              cpu: list[float] | None = None) -> float:
     """One call's wall time; garbage is collected before, and the collector kept off during it.
-    ``after`` (untimed) runs once the clock has stopped: clearing what the call left behind."""
+    ``after`` (untimed) runs once the clock has stopped: clearing what the call left behind;
+    ``cpu`` receives the process's CPU seconds of the call."""
     gc.collect()
     enabled = gc.isenabled()
     gc.disable()
     try:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         func()
-        return time.perf_counter() - start
+        wall = time.perf_counter() - start
+        if cpu is not None:
+            cpu.append(time.process_time() - start_cpu)
+        return wall
     finally:
         if enabled:
             gc.enable()
@@ -68,11 +79,12 @@ def interleave(reference: tuple[str, Callable[[], object]], candidate: tuple[str
     for _ in range(warmup):
         ref_func()
         cand_func()
-    comparison = Comparison(names=(ref_name, cand_name), samples={ref_name: [], cand_name: []})
+    comparison = Comparison(names=(ref_name, cand_name), samples={ref_name: [], cand_name: []},
+                            cpu_samples={ref_name: [], cand_name: []})
     for rep in range(repetitions):
         order = [(ref_name, ref_func), (cand_name, cand_func)]
         if rep % 2:
             order.reverse()
         for name, func in order:
-            comparison.samples[name].append(time_once(func, (after or {}).get(name)))
+            comparison.samples[name].append(time_once(func, (after or {}).get(name), comparison.cpu_samples[name]))
     return comparison

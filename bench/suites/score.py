@@ -104,4 +104,7 @@ def run(size) -> dict:
     frames = workload.facts["frames"]
     return {"facts": workload.facts, "agreement": agree, "timing": timing,
             "frames_per_second": {side: frames / timing["median_s"][side] for side in (REFERENCE, PROJECT)},
-            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)}}
+            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)},
+            # one thread per side, so the process's CPU time is the frame's cost without the
+            # waiting a shared machine adds (the headline keys stay on wall time)
+            "cpu_ms_per_frame": {side: 1000 * timing["median_cpu_s"][side] / frames for side in (REFERENCE, PROJECT)}}
