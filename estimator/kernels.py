@@ -139,18 +139,6 @@ def _fma32(typingctx, a, b, c):
     return sig, codegen
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz"})
-def row_extremes(row, extremes):
-    """Fold one float32 row into ``extremes`` = [min, max] (float64). The painted values are
-    finite (NaN is painted as 0), which lets the compiler vectorise the two reductions."""
-    lo, hi = np.float32(extremes[0]), np.float32(extremes[1])
-    for x in range(row.size):
-        v = row[x]
-        lo = v if v < lo else lo
-        hi = v if v > hi else hi
-    extremes[0], extremes[1] = lo, hi
-
-
 @njit(cache=True)
 def reflect101(p, n):
     """OpenCV's ``BORDER_REFLECT_101`` index of position ``p`` in ``0..n-1`` (any distance)."""
@@ -171,14 +159,12 @@ The heatmaps' painting and Gaussian blur in one compiled pass; see ``estimator.k
 import numpy as np
 from numba import njit
 
-from estimator.kernels import _fma32, row_extremes, reflect101
+from estimator.kernels import _fma32, reflect101
 
 
 @njit(cache=True)
-def painted_blur_{taps}(instance_map, lut, kernel, out, extremes):
+def painted_blur_{taps}(instance_map, lut, kernel, out):
     h, w = instance_map.shape
-    extremes[0] = np.inf
-    extremes[1] = -np.inf
     r = {r}
     taps = {taps}
 {coefficients}
@@ -208,7 +194,6 @@ def painted_blur_{taps}(instance_map, lut, kernel, out, extremes):
         for x in range(w):
 {column_taps}
             out[y, x] = s
-        row_extremes(out[y], extremes)
     return out
 '''
 

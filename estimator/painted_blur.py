@@ -5,14 +5,12 @@ The heatmaps' painting and Gaussian blur in one compiled pass; see ``estimator.k
 import numpy as np
 from numba import njit
 
-from estimator.kernels import _fma32, row_extremes, reflect101
+from estimator.kernels import _fma32, reflect101
 
 
 @njit(cache=True)
-def painted_blur_25(instance_map, lut, kernel, out, extremes):
+def painted_blur_25(instance_map, lut, kernel, out):
     h, w = instance_map.shape
-    extremes[0] = np.inf
-    extremes[1] = -np.inf
     r = 12
     taps = 25
     k0 = kernel[0]
@@ -126,5 +124,4 @@ def painted_blur_25(instance_map, lut, kernel, out, extremes):
             s = _fma32(ring[r1, x] + ring[r23, x], k23, s)
             s = _fma32(ring[r0, x] + ring[r24, x], k24, s)
             out[y, x] = s
-        row_extremes(out[y], extremes)
     return out

@@ -108,9 +108,7 @@ def test_painted_blur_is_opencv_on_the_painted_image(shape):
     lut = np.zeros(256, np.float32)
     lut[1:9] = rng.random(8)
     want = cv2.GaussianBlur(cv2.LUT(inst, lut), (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101)
-    extremes = np.empty(2)
-    got = painted_blur(inst, lut, extremes=extremes)
-    assert extremes.tolist() == [float(got.min()), float(got.max())]
+    got = painted_blur(inst, lut)
     if shape[1] % 16 == 0:
         np.testing.assert_array_equal(got, want)
     np.testing.assert_allclose(got, want, rtol=0, atol=2.5e-7)
