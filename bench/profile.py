@@ -39,16 +39,21 @@ def profile_score(frames: int, lines: int) -> str:
     workload = score.prepare(dataclasses.replace(SIZES["quick"], frames=frames))
     try:
         workload.sides["project"]()                      # compile, warm caches
-        start = time.perf_counter()
-        workload.sides["project"]()
-        per_frame = (time.perf_counter() - start) / frames
-        profile = cProfile.Profile()
+        walls, cpus = [], []
+        for _ in range(5):
+            start, start_cpu = time.perf_counter(), time.thread_time()
+            workload.sides["project"]()
+            walls.append((time.perf_counter() - start) / frames)
+            cpus.append((time.thread_time() - start_cpu) / frames)
+        per_frame, cpu_per_frame = sorted(walls)[2], sorted(cpus)[2]
+        profile = cProfile.Profile(time.thread_time)
         profile.enable()
         workload.sides["project"]()
         profile.disable()
     finally:
         workload.close()
-    return f"scoring: {1000 * per_frame:.1f} ms per frame ({frames} frames, one core)\n" + _top(profile, frames, lines)
+    return (f"scoring: {1000 * per_frame:.2f} ms per frame, CPU {1000 * cpu_per_frame:.2f} ms (medians of 5 runs of "
+            f"{frames} frames, one core); cProfile, CPU time:\n" + _top(profile, frames, lines))
 
 
 class _TimedConnection:
