@@ -69,9 +69,10 @@ def prepare(size) -> Workload:
 def agreement(workload, frames: int = 2) -> dict:
     """Largest differences between the two sides on the first frames.
 
-    Centroids are compared on their own (the project's are float32-keyed medians, exact to
-    about 0.1 mm); risks and maps are compared with the reference fed the project's centroids,
-    since paper-mode propagation (100 oscillating sweeps) amplifies a 0.1 mm difference.
+    Centroids are compared on their own (the project's equal the reference's per-object
+    ``np.median`` bit for bit); risks and maps are compared with the reference fed the project's
+    centroids all the same, since paper-mode propagation (100 oscillating sweeps) would amplify
+    any difference in them.
     """
     worst_centroid = worst_risk = worst_map = 0.0
     types = workload.ref_prior.types
