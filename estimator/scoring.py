@@ -351,13 +351,15 @@ class Scorer:
             initial, final = p.prior.copy(), p.prior.copy()
             initial[g.nodes], final[g.nodes] = initial_n, final_n
             how = MAP_NORMALISATION[mode]
-            maps, maps_initial, peaks = {}, {}, {}
+            maps, maps_initial, peaks, means = {}, {}, {}, {}
             if canvas is not None:
                 for a, name in enumerate(self.types):
                     maps[name], peaks[name] = canvas.heatmap_peak(final[:, a], how)
+                    if how == "max":   # every paper map peaks at 1, so its tie-break mean is asked:
+                        means[name] = map_mean(maps[name])   # now, while the map is still in cache
                     if self.maps == "all":
                         maps_initial[name] = canvas.heatmap(initial[:, a], how)
-            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n)
+            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n, means)
             parts = []
             w = p.weights[mode]
             for a in range(t):
@@ -370,7 +372,8 @@ class Scorer:
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
                            p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids)
 
-    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
+    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int,
+                means: dict | None = None):
         """``max_risk``, ``risky`` per type and the scene's type for one mode.
 
         The activation of a type is its map's maximum, or without a painted map its riskiest
@@ -383,7 +386,8 @@ class Scorer:
             return {name: 0.0 for name in self.types}, {name: False for name in self.types}, None
         if maps:
             max_risk = {name: peaks[name] for name in self.types}
-            mean = lambda name: map_mean(maps[name])   # noqa: E731 (asked only on a tied peak)
+            known_means = means or {}
+            mean = lambda name: known_means[name] if name in known_means else map_mean(maps[name])   # noqa: E731
         else:
             kept = final[known]
             max_risk = {name: float(np.nanmax(kept[:, a])) for a, name in enumerate(self.types)}
