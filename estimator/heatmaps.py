@@ -79,7 +79,11 @@ class Canvas:
             own = self._lut[1:self.objects + 1]
             own[:] = values
             own[np.isnan(own)] = 0.0
-            return normalise_peak(painted_blur(self._small, self._lut, sigma), how)
+            heat = painted_blur(self._small, self._lut, sigma)
+            if heat.size and own.min(initial=0.0) >= 0.0 and own.max(initial=0.0) < np.inf:
+                # positive weights keep a blur of finite values >= 0 at >= 0, exactly: only the max is needed
+                return normalise_peak(heat, how, (0.0, float(heat.max())))
+            return normalise_peak(heat, how)
         if self._buffer is None:
             self._buffer = np.empty(self.shape, dtype=np.float32)
         return normalise_peak(smooth(self.paint(values, out=self._buffer), sigma), how)
@@ -134,8 +138,9 @@ def normalise(heat: np.ndarray, how: str) -> np.ndarray:
     return normalise_peak(heat, how)[0]
 
 
-def normalise_peak(heat: np.ndarray, how: str) -> tuple[np.ndarray, float]:
+def normalise_peak(heat: np.ndarray, how: str, extremes: tuple[float, float] | None = None) -> tuple[np.ndarray, float]:
     """:func:`normalise`, also returning the normalised map's maximum (0 for an empty map).
+    ``extremes``: the map's (min, max) where the caller knows them already.
 
     The clip pass runs only when a value lies
     outside [0, 1] (a blur of values in [0, 1] rarely leaves it). The division by the maximum is
@@ -145,7 +150,7 @@ def normalise_peak(heat: np.ndarray, how: str) -> tuple[np.ndarray, float]:
         raise ValueError(f"unknown heatmap normalisation {how!r}; choose one of {', '.join(NORMALISATIONS)}")
     if not heat.size:
         return heat, 0.0
-    low, top = _extremes(heat)
+    low, top = _extremes(heat) if extremes is None else extremes
     if how == "max" and top > 0:
         np.divide(heat, heat.dtype.type(top), out=heat)
         low, top = low / top, 1.0
