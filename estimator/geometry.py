@@ -103,14 +103,14 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     if status:
         raise ValueError(f"instance map holds {int(status)} but the scene has {n_objects} objects")
     scale_x, scale_y = (1.0, 1.0) if divide else (fx, fy)
-    for k in np.flatnonzero(counts):
-        part = slice(starts[k], starts[k] + counts[k])
-        low, high = _median_pair(xs[part])
-        centroids[k, 0] = _mean_of_two(low / scale_x, high / scale_x)
-        low, high = _median_pair(ys[part])
-        centroids[k, 1] = _mean_of_two(low / scale_y, high / scale_y)
-        low, high = _median_pair(zs[part])
-        centroids[k, 2] = _mean_of_two(np.float64(low), np.float64(high))
+    present = np.flatnonzero(counts)
+    for k, start, count in zip(present.tolist(), starts[present].tolist(), counts[present].tolist()):
+        end = start + count      # Python floats from here: the same IEEE doubles, less overhead
+        low_x, high_x = _median_pair(xs[start:end])
+        low_y, high_y = _median_pair(ys[start:end])
+        low_z, high_z = _median_pair(zs[start:end])
+        centroids[k] = (_mean_of_two(low_x / scale_x, high_x / scale_x),
+                        _mean_of_two(low_y / scale_y, high_y / scale_y), _mean_of_two(low_z, high_z))
     return centroids, counts
 
 
@@ -120,13 +120,13 @@ def _median_pair(a: np.ndarray):
     numba quickselect) for the upper middle value, and for an even size the largest value below it."""
     n = a.size
     a.partition(n // 2)
-    upper = a[n // 2]
-    return (upper, upper) if n % 2 else (a[:n // 2].max(), upper)
+    upper = float(a[n // 2])
+    return (upper, upper) if n % 2 else (float(a[:n // 2].max()), upper)
 
 
-def _mean_of_two(low, high) -> float:
+def _mean_of_two(low: float, high: float) -> float:
     """``np.median``'s value from the two middle values: the middle one, or their mean."""
-    return float(high) if low == high else float((low + high) / 2.0)
+    return high if low == high else (low + high) / 2.0
 
 
 def warm_up() -> None:
