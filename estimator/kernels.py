@@ -101,16 +101,19 @@ def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity,
     cu = np.empty(w)
     for u in range(w):
         cu[u] = u + 1 - cx
+    run_k, i, limit = 0, 0, 0      # the object being filled and its next slot, kept out of memory
     for v in range(h):
         cv = v + 1 - cy
         for u in range(w):
             k = instance_map[v, u]
             z = depth_m[v, u]
             if k > 0 and z > 0 and z < np.inf:
-                if k > n_objects:
-                    return xs[:0], ys[:0], zs[:0], starts, starts, k
-                i = fill[k]
-                if i >= end[k]:
+                if k != run_k:
+                    if k > n_objects:
+                        return xs[:0], ys[:0], zs[:0], starts, starts, k
+                    fill[run_k] = i
+                    run_k, i, limit = k, fill[k], end[k]
+                if i >= limit:
                     return xs[:0], ys[:0], zs[:0], starts, starts, -1
                 z64 = np.float64(z)
                 if divide:
@@ -120,9 +123,10 @@ def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity,
                     xs[i] = cu[u] * z64
                     ys[i] = cv * z64
                 zs[i] = z
-                fill[k] = i + 1
+                i += 1
             elif k > n_objects:
                 return xs[:0], ys[:0], zs[:0], starts, starts, k
+    fill[run_k] = i
     return xs, ys, zs, starts, fill[1:] - starts, 0
 
 
