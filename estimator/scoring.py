@@ -306,9 +306,11 @@ class Scorer:
         self._params = self.params
         if "paper" in modes:   # compile (or load from numba's cache) now, not on the first frame
             kernels.paper_kernel(np.zeros((1, 2)), np.zeros((1, 2, 2)), 1e-8, 1e-4, 1)
-        from estimator.geometry import warm_up   # the centroid kernel of attach_geometry, likewise
+        from estimator import geometry, heatmaps   # the centroid and blur kernels, likewise
 
-        warm_up()
+        geometry.warm_up()
+        if maps != "none":
+            heatmaps.warm_up()
 
     @property
     def params(self) -> dict:
@@ -449,13 +451,15 @@ class Scorer:
                 paint_final, paint_initial = final.copy(), initial.copy()
                 paint_final[p.hidden], paint_initial[p.hidden] = np.nan, np.nan
             how = MAP_NORMALISATION[mode]
-            maps, maps_initial, peaks = {}, {}, {}
+            maps, maps_initial, peaks, means = {}, {}, {}, {}
             if canvas is not None:
                 for a, name in enumerate(self.types):
                     maps[name], peaks[name] = canvas.heatmap_peak(paint_final[:, a], how)
+                    if how == "max":   # every paper map peaks at 1, so its tie-break mean is asked:
+                        means[name] = map_mean(maps[name])   # now, while the map is still in cache
                     if self.maps == "all":
                         maps_initial[name] = canvas.heatmap(paint_initial[:, a], how)
-            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n)
+            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n, means)
             parts = []
             w = p.weights[mode]
             for a in range(t):
@@ -469,7 +473,8 @@ class Scorer:
                            p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids,
                            ["surface" if v else "object" for v in p.surface.tolist()], p.whose)
 
-    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
+    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int,
+                means: dict | None = None):
         """``max_risk``, ``risky`` per type and the scene's type for one mode.
 
         The activation of a type is its map's maximum, or without a painted map its riskiest
@@ -482,7 +487,8 @@ class Scorer:
             return {name: 0.0 for name in self.types}, {name: False for name in self.types}, None
         if maps:
             max_risk = {name: peaks[name] for name in self.types}
-            mean = lambda name: map_mean(maps[name])   # noqa: E731 (asked only on a tied peak)
+            known_means = means or {}
+            mean = lambda name: known_means[name] if name in known_means else map_mean(maps[name])   # noqa: E731
         else:
             kept = final[known]
             max_risk = {name: float(np.nanmax(kept[:, a])) for a, name in enumerate(self.types)}

@@ -56,8 +56,12 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
     except (duckdb.Error, ValueError) as err:
         raise open_error(path, err) from None
     _OPEN.add(con)
-    if not read_only:
-        con.execute(read_sql("schema.sql"))
+    if not read_only:   # one transaction: one WAL sync for the whole schema, not one per statement
+        try:
+            con.execute("BEGIN TRANSACTION;\n" + read_sql("schema.sql") + "\n;\nCOMMIT;")
+        except BaseException:
+            con.close()
+            raise
     return con
 
 

@@ -70,9 +70,10 @@ def prepare(size) -> Workload:
 def agreement(workload, frames: int = 2) -> dict:
     """Largest differences between the two sides on the first frames.
 
-    Centroids are compared on their own (the project's are float32-keyed medians, exact to
-    about 0.1 mm); risks and maps are compared with the reference fed the project's centroids,
-    since paper-mode propagation (100 oscillating sweeps) amplifies a 0.1 mm difference.
+    Centroids are compared on their own (the project's equal the reference's per-object
+    ``np.median`` bit for bit); risks and maps are compared with the reference fed the project's
+    centroids all the same, since paper-mode propagation (100 oscillating sweeps) would amplify
+    any difference in them.
     """
     worst_centroid = worst_risk = worst_map = 0.0
     types = workload.ref_prior.types
@@ -105,4 +106,7 @@ def run(size) -> dict:
     frames = workload.facts["frames"]
     return {"facts": workload.facts, "agreement": agree, "timing": timing,
             "frames_per_second": {side: frames / timing["median_s"][side] for side in (REFERENCE, PROJECT)},
-            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)}}
+            "ms_per_frame": {side: 1000 * timing["median_s"][side] / frames for side in (REFERENCE, PROJECT)},
+            # one thread per side, so the process's CPU time is the frame's cost without the
+            # waiting a shared machine adds (the headline keys stay on wall time)
+            "cpu_ms_per_frame": {side: 1000 * timing["median_cpu_s"][side] / frames for side in (REFERENCE, PROJECT)}}
