@@ -8,6 +8,7 @@ An optional ``frame.json`` sidecar describes frames that the file names do not (
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Iterator
@@ -18,8 +19,8 @@ import numpy as np
 from warehouse.errors import UserError
 
 from .classes import ClassTable, builtin, class_table
-from .geometry import GUPTA_CROP, NYU_RGB, attach_geometry, cropped
-from .scene import Intrinsics, Scene, SceneObject
+from .geometry import GUPTA_CROP, NYU_RGB, attach_geometry, cropped, warn_without_depth
+from .scene import MAX_OBJECTS, Intrinsics, Scene, SceneObject
 
 SIDECAR = "frame.json"
 DEFAULT_MIN_AREA = 64
@@ -54,7 +55,10 @@ def frame_folders(root: str | Path) -> list[Path]:
 def frame_number(folder: Path, sidecar: dict) -> int | None:
     """The NYU frame number (sidecar ``frame``, else a numeric folder name such as ``0001``)."""
     if "frame" in sidecar:
-        return int(sidecar["frame"])
+        value = sidecar["frame"]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise UserError(f"{folder / SIDECAR}: frame must be a 1-based NYU frame number, not {value!r}.")
+        return value
     return int(folder.name) if folder.name.isdigit() else None
 
 
@@ -86,6 +90,8 @@ def read_sidecar(folder: Path) -> dict:
 
 def _find(folder: Path, sidecar: dict, key: str, test) -> Path | None:
     if key in sidecar:
+        if not isinstance(sidecar[key], str) or not sidecar[key].strip():
+            raise UserError(f"{folder / SIDECAR}: {key} must name a file, not {sidecar[key]!r}.")
         path = folder / sidecar[key]
         if not path.is_file():
             raise UserError(f"{folder / SIDECAR} names {key} file {sidecar[key]!r}, which does not exist.")
@@ -122,7 +128,7 @@ def depth_scale(path: Path, sidecar: dict) -> float:
     """Metres per depth unit: sidecar ``depth_scale_m``, else from the name (``_1e-4m``, ``_mm``)."""
     if "depth_scale_m" in sidecar:
         value = sidecar["depth_scale_m"]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise UserError(f"depth_scale_m in {path.parent / SIDECAR} must be a positive number (metres per unit).")
         return float(value)
     name = path.stem.lower()
@@ -151,6 +157,8 @@ def _label_file(folder: Path, sidecar: dict, classes) -> tuple[Path, ClassTable]
         return path, class_table(classes)
     if spec in ("nyu40", "nyu13"):
         return path, builtin(spec)
+    if not isinstance(spec, str) or not spec.strip():
+        raise UserError(f"{folder / SIDECAR}: label_set must be nyu894, nyu40, nyu13 or a names file, not {spec!r}.")
     return path, class_table(folder / spec)
 
 
@@ -159,6 +167,8 @@ def _sidecar_intrinsics(folder: Path, spec) -> Intrinsics:
         values = {k: float(spec[k]) for k in ("fx", "fy", "cx", "cy")}
     except (KeyError, TypeError, ValueError):
         raise UserError(f"{folder / SIDECAR}: intrinsics must give numbers fx, fy, cx and cy.") from None
+    if not all(map(math.isfinite, values.values())):
+        raise UserError(f"{folder / SIDECAR}: intrinsics must be finite numbers, not {spec!r}.")
     if values["fx"] <= 0 or values["fy"] <= 0:
         raise UserError(f"{folder / SIDECAR}: intrinsics fx and fy must be positive.")
     return Intrinsics(**values)
@@ -220,8 +230,13 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
                             f"(give crop_offset in {SIDECAR} if they are a crop).")
     table.check_ids(labels, str(label_path))
 
-    area = int(min_area if min_area is not None else side.get("min_area", DEFAULT_MIN_AREA))
+    area = min_area if min_area is not None else side.get("min_area", DEFAULT_MIN_AREA)
+    if isinstance(area, bool) or not isinstance(area, int) or area < 0:
+        raise UserError(f"{folder}: min_area must be a non-negative whole number of pixels, not {area!r}.")
     instance_map, class_ids, bboxes, areas = components_per_class(labels, area)
+    if len(class_ids) > MAX_OBJECTS:
+        raise UserError(f"{label_path} gives {len(class_ids):,} objects (connected components of at least {area} px), "
+                        f"more than the {MAX_OBJECTS:,} a scene may have; raise min_area in {SIDECAR}.")
     objects = [SceneObject(id=i + 1, label=table.name(int(c)), bbox=b, pixels=a)
                for i, (c, b, a) in enumerate(zip(class_ids, bboxes, areas))]
     number = frame_number(folder, side)
@@ -233,7 +248,7 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
               "class_ids": [int(c) for c in class_ids], "min_area": area,
               **({"scene_type": side["scene_type"]} if "scene_type" in side else {})},
     )
-    return attach_geometry(scene)
+    return warn_without_depth(attach_geometry(scene), str(folder))
 
 
 def components_per_class(labels: np.ndarray, min_area: int = DEFAULT_MIN_AREA

@@ -9,6 +9,8 @@ Layout (primary mode at the top, each other mode under ``modes/<mode>/``)::
     heatmaps/<scene>.npz          one float32 H×W map in [0, 1] per type (compressed), after propagation
     heatmaps_initial/<scene>.npz  the same before propagation
     modes/<mode>/{objects.parquet, scenes.parquet, edges.parquet, heatmaps/, heatmaps_initial/}
+    baseline/{objects.parquet, scenes.parquet, heatmaps/}   household runs: the same scenes for
+                         population ``all`` (primary mode, maps after propagation), for the report
 
 A run is written into a staging folder and renamed into place, so a reader never sees half a run.
 """
@@ -31,18 +33,21 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from estimator.scoring import SceneResult
+from warehouse import faults
 from warehouse.errors import UserError
 
 OBJECT_COLUMNS = [("scene_id", pa.string()), ("object_id", None), ("label", pa.string()),
                   ("accident_type", pa.string()), ("prior", pa.float64()), ("risk_initial", pa.float64()),
                   ("risk_final", pa.float64()), ("excluded", pa.bool_()), ("exclusion_reason", pa.string()),
                   ("depth_valid", pa.bool_()), ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64()),
-                  ("role", pa.string())]
+                  ("role", pa.string()),
+                  ("resident", pa.string()), ("population", pa.string())]   # whose prior (household runs; else null)
 SCENE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("max_risk", pa.float64()),
                  ("risky", pa.bool_()), ("scene_type", pa.string()), ("iterations", pa.int64()),
                  ("converged", pa.bool_()), ("threshold", pa.float64())]
 EDGE_COLUMNS = [("scene_id", pa.string()), ("accident_type", pa.string()), ("from_object", None),
                 ("to_object", None), ("weight", pa.float64()), ("contribution", pa.float64())]
+BASELINE = "baseline"
 _SAFE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 
 
@@ -98,6 +103,7 @@ def staged_run(scores_dir, run_id: str | None = None):
     staging.mkdir(parents=True)
     try:
         yield run_id, staging
+        faults.reached("run:staged")
         staging.rename(final)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
@@ -132,6 +138,8 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
         all_ids_int = True
         types: list[str] = []
         scorer_params: dict = {}
+        baseline = _Tables()
+        baseline_mode = None
         for result in results:
             if modes is None:
                 modes, types, scorer_params = list(result.modes), list(result.types), dict(result.params)
@@ -145,12 +153,18 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
             for mode in modes:
                 m, where = result.modes[mode], mode_dir(staging, mode, modes[0])
                 _save_maps(where / "heatmaps" / name, m.heatmaps)
+                faults.reached("run:maps")
                 if m.heatmaps_initial:
                     _save_maps(where / "heatmaps_initial" / name, m.heatmaps_initial)
                 t = tables[mode]
                 t.objects += result.object_rows(mode)
                 t.scenes += result.scene_rows(mode)
                 t.edges += result.edge_rows(mode)
+            if result.baseline is not None:
+                baseline_mode = next(iter(result.baseline.modes))
+                _save_maps(staging / BASELINE / "heatmaps" / name, result.baseline.primary.heatmaps)
+                baseline.objects += result.baseline.object_rows()
+                baseline.scenes += result.baseline.scene_rows()
         modes = modes or list((params or {}).get("modes", []))
         id_type = pa.int64() if all_ids_int else pa.string()
         n_objects = 0
@@ -163,10 +177,17 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
             pq.write_table(_table(t.edges, EDGE_COLUMNS, id_type), where / "edges.parquet")
             if mode == modes[0]:
                 n_objects = len({(r["scene_id"], r["object_id"]) for r in t.objects})
-        write_run_json(staging, {"run": run_id, "prior_version": prior_version,
-                                 "params": {**scorer_params, **(params or {})}, "source": str(source),
-                                 "modes": modes, "types": types, "scenes": len(scene_ids), "objects": n_objects,
-                                 "scene_ids": scene_ids})
+        meta = {"run": run_id, "prior_version": prior_version, "params": {**scorer_params, **(params or {})},
+                "source": str(source), "modes": modes, "types": types, "scenes": len(scene_ids),
+                "objects": n_objects, "scene_ids": scene_ids}
+        household = meta["params"].get("household")
+        if household:
+            meta["household"] = household["residents"]
+        if baseline_mode is not None:
+            pq.write_table(_table(baseline.objects, OBJECT_COLUMNS, id_type), staging / BASELINE / "objects.parquet")
+            pq.write_table(_table(baseline.scenes, SCENE_COLUMNS, id_type), staging / BASELINE / "scenes.parquet")
+            meta["baseline"] = {"folder": BASELINE, "population": "all", "mode": baseline_mode}
+        write_run_json(staging, meta)
     return Path(scores_dir) / run_id
 
 
@@ -195,12 +216,17 @@ class Run:
         path = folder / heatmap_name(scene_id)
         if not path.exists():
             raise UserError(f"Run {self.meta['run']} has no {'initial ' if initial else ''}heatmaps for scene {scene_id!r} ({path}).")
-        with np.load(path) as data:
-            return {name: data[name] for name in data.files}
+        return read_maps(path)
 
 
-def read_run(run_dir, mode: str | None = None) -> Run:
-    """Read a run folder written by :func:`write_run`."""
+def damaged(run_dir, problem: str) -> UserError:
+    """The one sentence for a run folder that is incomplete or corrupt."""
+    return UserError(f"Run {Path(run_dir)} is damaged: {problem}; score its scenes again ('homerisk score') "
+                     "or remove the folder.")
+
+
+def read_run_meta(run_dir) -> dict:
+    """``run.json`` of a run folder, checked to be an object with a list of modes."""
     run_dir = Path(run_dir)
     meta_path = run_dir / "run.json"
     if not meta_path.is_file():
@@ -208,12 +234,46 @@ def read_run(run_dir, mode: str | None = None) -> Run:
     try:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as err:
-        raise UserError(f"{meta_path} is not readable JSON ({err}).") from err
+        raise damaged(run_dir, f"run.json is not readable JSON ({err})") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("modes", []), list) \
+            or not all(isinstance(m, str) for m in meta.get("modes", [])):
+        raise damaged(run_dir, "run.json is not a run's record (an object with a list of modes)")
+    return meta
+
+
+def read_run_table(path: Path) -> pd.DataFrame:
+    """One Parquet table of a run; missing or unreadable is a damaged run."""
+    run_dir = next((p for p in Path(path).parents if (p / "run.json").exists()), Path(path).parent)
+    if not Path(path).is_file():
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} is missing")
+    try:
+        return pq.read_table(path).to_pandas()
+    except (OSError, pa.ArrowException) as err:
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} cannot be read ({err})") from None
+
+
+def read_maps(path: Path) -> dict[str, np.ndarray]:
+    """The maps of one ``.npz`` (float32 per accident type); missing or corrupt is a damaged run."""
+    import zipfile
+
+    run_dir = next((p for p in Path(path).parents if (p / "run.json").exists()), Path(path).parent)
+    if not Path(path).is_file():
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} is missing")
+    try:
+        with np.load(path) as data:
+            return {k: data[k].astype(np.float32, copy=False) for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} cannot be read ({err})") from None
+
+
+def read_run(run_dir, mode: str | None = None) -> Run:
+    """Read a run folder written by :func:`write_run`."""
+    run_dir = Path(run_dir)
+    meta = read_run_meta(run_dir)
     modes = meta.get("modes") or []
     mode = mode or (modes[0] if modes else None)
     if mode not in modes:
         raise UserError(f"Run {meta.get('run')} has no mode {mode!r}; it has {', '.join(modes) or 'none'}.")
     where = mode_dir(run_dir, mode, modes[0])
-    tables = {name: pq.read_table(where / f"{name}.parquet").to_pandas() for name in ("objects", "scenes", "edges")}
+    tables = {name: read_run_table(where / f"{name}.parquet") for name in ("objects", "scenes", "edges")}
     return Run(run_dir, meta, mode, tables["objects"], tables["scenes"], tables["edges"])
-

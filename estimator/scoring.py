@@ -95,6 +95,8 @@ class SceneResult:
     params: dict = field(default_factory=dict)   # the Scorer's parameters (recorded in run.json)
     centroids: np.ndarray | None = None          # objects × 3 metres (NaN: no valid depth)
     roles: list[str] | None = None               # per object: "object" | "surface" (priors.roles)
+    whose: "Whose | None" = None                  # with a household: who sets each risk (estimator.household)
+    baseline: "SceneResult | None" = None        # the same scene for population ``all`` (household runs)
 
     def role(self, k: int) -> str:
         return self.roles[k] if self.roles is not None else "object"
@@ -123,7 +125,8 @@ class SceneResult:
                     "prior": _num(self.prior[k, a]), "risk_initial": _num(m.risk_initial[k, a]),
                     "risk_final": _num(m.risk_final[k, a]), "excluded": bool(self.excluded[k]),
                     "exclusion_reason": self.reasons[k], "depth_valid": bool(np.isfinite(cents[k]).all()),
-                    "x": x, "y": y, "z": z, "role": self.role(k),
+                    "x": x, "y": y, "z": z, "role": self.role(k), "resident": self.resident(k, a),
+                    "population": None if self.whose is None else self.whose.population_name(k, a),
                 })
         return rows
 
@@ -143,6 +146,21 @@ class SceneResult:
                  "to_object": ids[d], "weight": w, "contribution": c}
                 for t, s, d, w, c in zip(e.type_index.tolist(), e.source.tolist(), e.target.tolist(),
                                          e.weight.tolist(), e.contribution.tolist())]
+
+    def resident(self, k: int, a: int) -> str | None:
+        """The name of the resident who sets object ``k``'s risk of type ``a`` (None without a household)."""
+        return None if self.whose is None else self.whose.name(k, a)
+
+    def for_whom(self, object_id, accident_type: str) -> str | None:
+        """Whom an object's risk is for: ``"fall 0.62 for Grandpa (81): home-65-plus"`` (its initial
+        risk and the resident whose population sets it); None without a household or for an unknown label."""
+        ids = [o.id for o in self.objects]
+        if object_id not in ids:
+            raise UserError(f"Scene {self.scene_id} has no object {object_id!r}.")
+        if accident_type not in self.types:
+            raise UserError(f"Accident type {accident_type!r} was not scored; scored: {', '.join(self.types)}.")
+        k, a = ids.index(object_id), self.types.index(accident_type)
+        return None if self.whose is None else self.whose.describe(k, a, accident_type, float(self.prior[k, a]))
 
     def explain(self, object_id, accident_type: str, mode: str | None = None) -> list[dict]:
         """Which neighbours raised ``object_id``'s risk of ``accident_type``, largest first."""
@@ -238,6 +256,7 @@ class _Prepared:
     centroids: np.ndarray
     surface: np.ndarray      # per object: role "surface"
     hidden: np.ndarray       # per object: surfaces under surfaces="context" (not painted, never decide)
+    whose: object = None     # with a household: estimator.household.Whose
 
 
 class Scorer:
@@ -251,12 +270,15 @@ class Scorer:
     which heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``);
     ``surfaces``: ``"context"`` (surfaces raise others but receive nothing, are not painted and
     never decide a scene) or ``"paint"`` (surfaces are objects like any other).
+    ``household``: score for the people who live there (``estimator.household``: a ``Household``,
+    its dict or a TOML path; read once, here) — each object's initial risk is the highest over the
+    residents' population priors, and ``SceneResult.whose`` says whose.
     """
 
     def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold="prior", *,
                  maps: str = "all", epsilon: float = PAPER_EPSILON, tolerance: float = PAPER_TOLERANCE,
                  max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA,
-                 surfaces: str = "context"):
+                 surfaces: str = "context", household=None):
         modes = tuple(dict.fromkeys(modes))
         unknown = [m for m in modes if m not in MODES]
         if not modes or unknown:
@@ -268,7 +290,12 @@ class Scorer:
         if kappa <= 0:
             raise UserError(f"The damping kappa must be positive, not {kappa}.")
         self.prior = prior
-        self.tables = LabelTables(prior)
+        self.household = None
+        if household is not None:
+            from estimator.household import HouseholdPrior, as_household
+
+            self.household = HouseholdPrior(prior, as_household(household))
+        self.tables = LabelTables(self.household or prior)
         self.types = self.tables.types
         self.modes = modes
         self.surfaces = surfaces
@@ -279,17 +306,22 @@ class Scorer:
         self._params = self.params
         if "paper" in modes:   # compile (or load from numba's cache) now, not on the first frame
             kernels.paper_kernel(np.zeros((1, 2)), np.zeros((1, 2, 2)), 1e-8, 1e-4, 1)
-        from estimator.geometry import warm_up   # the centroid kernel of attach_geometry, likewise
+        from estimator import geometry, heatmaps   # the centroid and blur kernels, likewise
 
-        warm_up()
+        geometry.warm_up()
+        if maps != "none":
+            heatmaps.warm_up()
 
     @property
     def params(self) -> dict:
         """The parameters that determine the scores (for a run's ``run.json``)."""
-        return {"modes": list(self.modes), **self._threshold_record, "maps": self.maps,
-                "surfaces": self.surfaces, "surface_classes": sorted(self.tables.surfaces),
-                "types": list(self.types), "paper": dict(self.paper_params), "damped": dict(self.damped_params),
-                "map_normalisation": {m: MAP_NORMALISATION[m] for m in self.modes}, "sigma_px": 3.0}
+        params = {"modes": list(self.modes), **self._threshold_record, "maps": self.maps,
+                  "surfaces": self.surfaces, "surface_classes": sorted(self.tables.surfaces),
+                  "types": list(self.types), "paper": dict(self.paper_params), "damped": dict(self.damped_params),
+                  "map_normalisation": {m: MAP_NORMALISATION[m] for m in self.modes}, "sigma_px": 3.0}
+        if self.household is not None:
+            params["household"] = self.household.params
+        return params
 
     def _thresholds(self, spec) -> tuple[dict[str, float], dict]:
         """Per-type thresholds and what ``run.json`` records of them (``threshold`` stays the single
@@ -376,6 +408,7 @@ class Scorer:
         centroids = _centroids(scene)
         graph = build_graph(labels, [c if np.isfinite(c).all() else None for c in centroids], self.tables, excluded)
         weights = {m: graph.weights(m) for m in self.modes}
+        whose = self.household.whose(labels) if self.household is not None else None
         surface = self.tables.surface_mask(labels)
         hidden = surface if self.surfaces == "context" else np.zeros(len(labels), dtype=bool)
         receivers = hidden[graph.nodes]
@@ -383,7 +416,7 @@ class Scorer:
             for w in weights.values():
                 w[:, receivers, :] = 0.0
         return _Prepared(scene, graph, weights, self.tables.prior_risk(labels), excluded, [s[1] for s in status],
-                         centroids, surface, hidden)
+                         centroids, surface, hidden, whose)
 
     def _propagate_frame(self, p: _Prepared, mode: str):
         """(initial (n, T), final (n, T), iterations (T,), converged (T,)) for one scene."""
@@ -418,13 +451,15 @@ class Scorer:
                 paint_final, paint_initial = final.copy(), initial.copy()
                 paint_final[p.hidden], paint_initial[p.hidden] = np.nan, np.nan
             how = MAP_NORMALISATION[mode]
-            maps, maps_initial, peaks = {}, {}, {}
+            maps, maps_initial, peaks, means = {}, {}, {}, {}
             if canvas is not None:
                 for a, name in enumerate(self.types):
                     maps[name], peaks[name] = canvas.heatmap_peak(paint_final[:, a], how)
+                    if how == "max":   # every paper map peaks at 1, so its tie-break mean is asked:
+                        means[name] = map_mean(maps[name])   # now, while the map is still in cache
                     if self.maps == "all":
                         maps_initial[name] = canvas.heatmap(paint_initial[:, a], how)
-            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n)
+            max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n, means)
             parts = []
             w = p.weights[mode]
             for a in range(t):
@@ -436,9 +471,10 @@ class Scorer:
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),
                            p.prior, p.excluded, p.reasons, modes, dict(scene.meta), self._params, p.centroids,
-                           ["surface" if v else "object" for v in p.surface.tolist()])
+                           ["surface" if v else "object" for v in p.surface.tolist()], p.whose)
 
-    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int):
+    def _decide(self, maps: dict, peaks: dict, final: np.ndarray, known: np.ndarray, nodes: int,
+                means: dict | None = None):
         """``max_risk``, ``risky`` per type and the scene's type for one mode.
 
         The activation of a type is its map's maximum, or without a painted map its riskiest
@@ -451,7 +487,8 @@ class Scorer:
             return {name: 0.0 for name in self.types}, {name: False for name in self.types}, None
         if maps:
             max_risk = {name: peaks[name] for name in self.types}
-            mean = lambda name: map_mean(maps[name])   # noqa: E731 (asked only on a tied peak)
+            known_means = means or {}
+            mean = lambda name: known_means[name] if name in known_means else map_mean(maps[name])   # noqa: E731
         else:
             kept = final[known]
             max_risk = {name: float(np.nanmax(kept[:, a])) for a, name in enumerate(self.types)}

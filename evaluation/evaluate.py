@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation import metrics
+from warehouse import faults
 from evaluation.annotations import NONE, agreement, aggregate, read_annotations
 from estimator.decisions import calibrated, highest_activation, map_mean, write_thresholds
 from estimator.decisions import run_thresholds as decided_by
@@ -294,12 +295,13 @@ def _read_parquet(path: Path, run_dir: Path) -> pd.DataFrame:
 
 
 def _write_outputs(run_dir: Path, result: dict, scenes: pd.DataFrame) -> None:
-    """Write both files next to each other, each through a temporary name and a rename."""
-    tmp_json = run_dir / ".evaluation.json.tmp"
+    """Write both files next to each other, each through a temporary name (this process's) and a rename."""
+    tmp_json = run_dir / f".evaluation.json.{os.getpid()}.tmp"
     tmp_json.write_text(json.dumps(result, indent=2, default=_json_default), encoding="utf-8")
-    tmp_parquet = run_dir / ".evaluation_scenes.parquet.tmp"
+    tmp_parquet = run_dir / f".evaluation_scenes.parquet.{os.getpid()}.tmp"
     scenes.to_parquet(tmp_parquet, index=False)
     os.replace(tmp_parquet, run_dir / "evaluation_scenes.parquet")
+    faults.reached("evaluate:renamed")      # the scene table is new, evaluation.json (what readers open) not yet
     os.replace(tmp_json, run_dir / "evaluation.json")
 
 

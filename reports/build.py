@@ -14,13 +14,14 @@ import jinja2
 
 from reports import population_section, prior_section, quality_section
 from reports.prior_section import Picture
+from warehouse.atomic import replace_folder
 
 TEMPLATES = Path(__file__).with_name("templates")
 
 
 def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_quality: dict | None = None,
                  synthetic: bool | None = None, warehouse=None, quality_origin: str | None = None,
-                 annotations=None) -> Path:
+                 annotations=None, household_run=None) -> Path:
     """Render the report of ``version`` (an id or ``latest``) and return the path of ``index.html``.
 
     ``warehouse``: the DuckDB warehouse the version was built from; the prior quality is then computed
@@ -29,17 +30,19 @@ def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_qualit
     of this version (``quality_origin`` names where they came from in the error). ``synthetic``
     forces the synthetic-data notice (default: detected from the manifest and the run).
     ``annotations``: the annotation file of the run's per-scene human maps (default: the one its
-    ``evaluation.json`` used). The folder is replaced as a whole, so a reader never sees half a report.
+    ``evaluation.json`` used). ``household_run``: a household run of the same scenes whose maps go
+    beside ``run_dir``'s (a household run as ``run_dir`` brings its own). The folder is replaced as
+    a whole, so a reader never sees half a report.
     """
     from priors.store import PriorStore
 
     return render_report(PriorStore(priors_dir), version, reports_dir, run_dir=run_dir,
                          prior_quality=prior_quality, synthetic=synthetic, warehouse=warehouse,
-                         quality_origin=quality_origin, annotations=annotations)
+                         quality_origin=quality_origin, annotations=annotations, household_run=household_run)
 
 
 def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=None, synthetic=None,
-                  warehouse=None, quality_origin=None, annotations=None) -> Path:
+                  warehouse=None, quality_origin=None, annotations=None, household_run=None) -> Path:
     """:func:`write_report` on any object with the ``PriorStore`` methods (``resolve``, ``load``, ``list``, ``diff``)."""
     version = store.resolve(version)
     prior = store.load(version)
@@ -58,7 +61,8 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
     if run_dir is not None:
         from reports.run_section import run_content
 
-        run, run_pictures = run_content(Path(run_dir), annotations=annotations)
+        run, run_pictures = run_content(Path(run_dir), annotations=annotations,
+                                        household_run=Path(household_run) if household_run else None)
         pictures.extend(run_pictures)
     flagged = synthetic if synthetic is not None else (
         prior_section.is_synthetic(manifest) or bool(run and "synthetic" in str(run.get("source", "")).lower()))
@@ -95,7 +99,7 @@ def _quality(store, version: str, manifest: dict, target: Path, given, warehouse
 
 def _previous_version(store, version: str) -> str | None:
     """The version published just before ``version`` (``store.list()`` is newest first)."""
-    ids = [v["version"] for v in store.list()]
+    ids = [v["version"] for v in store.list() if not v.get("problem")]   # a damaged version is no baseline
     if version in ids and ids.index(version) + 1 < len(ids):
         return ids[ids.index(version) + 1]
     return None
@@ -138,14 +142,7 @@ def _publish(target: Path, context: dict, pictures: list[Picture], quality: dict
         (staging / "index.md").write_text(markdown, encoding="utf-8")
         quality_section.save(quality, staging)
         os.chmod(staging, 0o755)
-        old = None
-        if target.exists():
-            old = target.with_name(f".{target.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(target, old)
-        os.replace(staging, target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_folder(staging, target)          # one atomic swap: never only .<V>.old
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

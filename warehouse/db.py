@@ -1,7 +1,9 @@
 """The warehouse database: connecting (schema applied), the writers' lock, transactions."""
 from __future__ import annotations
 
+import math
 import os
+import weakref
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -13,7 +15,28 @@ from warehouse.errors import UserError
 from warehouse.sqlfiles import read_sql
 
 CONFIG = {"autoinstall_known_extensions": False}
-LOCK_TIMEOUT_S = float(os.environ.get("HOMERISK_LOCK_TIMEOUT", "120"))
+_OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
+
+
+def lock_timeout_s() -> float:
+    """``HOMERISK_LOCK_TIMEOUT`` (seconds a second writer waits; default 120), checked."""
+    text = os.environ.get("HOMERISK_LOCK_TIMEOUT", "120")
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value < 0:
+        raise UserError(f"HOMERISK_LOCK_TIMEOUT={text!r} is not a number of seconds (e.g. 120).")
+    return value
+
+
+def interrupt_all() -> None:
+    """Interrupt the queries running on every open connection (from a signal watcher thread)."""
+    for con in list(_OPEN):
+        try:
+            con.interrupt()
+        except Exception:  # closed meanwhile
+            pass
 
 
 def connect(path: str | os.PathLike, read_only: bool = False, *,
@@ -30,15 +53,28 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
     try:
         config = dict(CONFIG, **({"memory_limit": memory_limit} if memory_limit else {}))
         con = duckdb.connect(str(path), read_only=read_only, config=config)
-    except duckdb.IOException as err:
-        if "lock" in str(err).lower():
-            raise UserError(f"The warehouse {path} is in use by another process; try again when it has finished.") from None
-        raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
     except (duckdb.Error, ValueError) as err:
-        raise UserError(f"The warehouse {path} cannot be opened ({str(err).splitlines()[0]}).") from None
-    if not read_only:
-        con.execute(read_sql("schema.sql"))
+        raise open_error(path, err) from None
+    _OPEN.add(con)
+    if not read_only:   # one transaction: one WAL sync for the whole schema, not one per statement
+        try:
+            con.execute("BEGIN TRANSACTION;\n" + read_sql("schema.sql") + "\n;\nCOMMIT;")
+        except BaseException:
+            con.close()
+            raise
     return con
+
+
+def open_error(path: Path, err: Exception) -> UserError:
+    """The one sentence for a warehouse file that cannot be opened: busy, or damaged and how to recover."""
+    first = str(err).splitlines()[0] if str(err) else type(err).__name__
+    if "could not set lock" in first.lower() or "conflicting lock" in first.lower():
+        return UserError(f"The warehouse {path} is in use by another process; try again when it has finished.")
+    if any(word in first.lower() for word in ("corrupt", "not a valid duckdb", "checksum", "invalid", "serializ")):
+        return UserError(f"The warehouse {path} is damaged ({first}); it cannot be repaired in place: move it aside "
+                         f"(mv {path} {path}.broken) and load the exports again with 'homerisk ingest' "
+                         "(published priors are separate files and stay as they are).")
+    return UserError(f"The warehouse {path} cannot be opened ({first}).")
 
 
 def lock_path(db_path: str | os.PathLike) -> Path:
@@ -50,7 +86,7 @@ def lock_path(db_path: str | os.PathLike) -> Path:
 @contextmanager
 def write_lock(db_path: str | os.PathLike, timeout: float | None = None) -> Iterator[None]:
     """Hold the warehouse's writer lock; a second writer waits up to ``timeout`` seconds, then refuses."""
-    timeout = LOCK_TIMEOUT_S if timeout is None else timeout
+    timeout = lock_timeout_s() if timeout is None else timeout
     path = lock_path(db_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     lock = FileLock(str(path))

@@ -96,7 +96,10 @@ def _serve(home, source, frames, run_dir, name, port, host, token, show_model, a
                 click.echo(f"Token (generated; every request needs it): {required}")
             click.echo("Press Ctrl-C to stop.")
 
-    serve(app, sock, on_started=started)
+    from flows import interrupts
+
+    with interrupts.serving():  # Ctrl-C / SIGTERM is how annotate stops: its own summary, exit 0
+        serve(app, sock, on_started=started)
     rows = store.rows()
     out = {"annotations": str(store.path), "set": name, "lines": len(rows),
            "annotators": len({r["annotator"] for r in rows})}

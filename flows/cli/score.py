@@ -1,4 +1,4 @@
-"""``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T]``: score scenes into a run."""
+"""``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T] [--household FILE]``: score scenes into a run."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -21,12 +21,17 @@ def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def _human(out: dict) -> str:
+    from estimator.household import title
+
     risky = ", ".join(f"{t} {n}" for t, n in out["risky_scenes"].items())
     levels = ", ".join(f"{t} {v:.3g}" for t, v in out["thresholds"].items())
     return (f"run {out['run']}: {out['scenes']} scenes, {out['objects']} objects, prior {out['prior_version']}, "
             f"modes {', '.join(out['modes'])}, surfaces {out['surfaces']}\n  risky scenes ({out['modes'][0]}, "
             f"thresholds {levels} [{out['threshold_rule']}]): "
-            f"{risky or 'none'}\n  written: {out['path']}")
+            f"{risky or 'none'}\n  written: {out['path']}"
+            + ("\n  household: " + "; ".join(f"{title(r)} → {r['population']}" for r in out["household"])
+               if out.get("household") else "")
+            + "".join(f"\nnote: {w}" for w in out.get("warnings", [])))
 
 
 @click.command()
@@ -46,14 +51,18 @@ def _human(out: dict) -> str:
               help="Class names of 894-class label PNGs in frame folders (line k = id k, e.g. nyu894_names.txt).")
 @click.option("--depth", type=click.Choice(["filled", "raw"]), default=None,
               help="Depth to take centroids from (NYU file and frame folders).")
+@click.option("--household", type=click.Path(), default=None,
+              help="Household TOML ([[resident]] name, age, sex): score for the people who live there.")
 @click.option("--runner", default=None, metavar="threads|processes|dask[=ADDRESS]",
               help="Score in chunks on a Prefect task runner (recorded as a flow run).")
 @click.option("--workers", type=int, default=None, help="Workers for --runner.")
 @click.option("--chunk-size", type=int, default=None, help="Scenes per task with --runner (default 64).")
 @command_options()
-def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, classes, depth, runner, workers,
-          chunk_size, home, as_json):
+def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, classes, depth, household, runner,
+          workers, chunk_size, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
+    import os
+    import warnings
 
     from estimator.runs import read_run
     from estimator.sources import parse_frames
@@ -70,19 +79,37 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
     version = store.resolve(prior)
     params = {"frames": frames, "depth": depth, "classes": str(Path(classes).resolve()) if classes else None}
     source_options = {k: v for k, v in (("depth", depth), ("classes", params["classes"])) if v}
+    options = {"modes": list(modes), "threshold": level, "surfaces": surfaces}
+    notes = []
+    if household:   # checked here, before anything runs: one sentence per problem
+        from estimator.household import assign, definitions, fallback_sentence, read_household
+
+        residents = read_household(household)
+        note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
+        notes += [note] if note else []
+        options["household"] = residents.to_dict()
     from flows import commands
 
-    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance:
-        run_dir = commands.score(home, source, version, frames,
-                                 options={"modes": list(modes), "threshold": level, "surfaces": surfaces},
+    from estimator.scene import NoDepthWarning
+
+    with progress(as_json, "score", total=len(wanted) if wanted else None) as advance, \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", NoDepthWarning)
+        run_dir = commands.score(home, source, version, frames, options=options,
                                  source_options=source_options or None, batch={}, params=params,
                                  runner=runner, workers=workers, chunk_size=chunk_size,
-                                 run_source=str(Path(source).resolve()), progress=advance)  # a Prefect flow run
+                                 run_source=os.path.realpath(source), progress=advance)  # a Prefect flow run
+    depth_warnings = list(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, NoDepthWarning)))
+    for message in depth_warnings:
+        click.echo(f"warning: {message}", err=True)
     run = read_run(run_dir)
     risky = run.scenes[run.scenes["risky"]].groupby("accident_type")["scene_id"].nunique()
     out = {"run": run.meta["run"], "path": str(run_dir), "prior_version": version, "modes": run.modes,
            "scenes": run.meta["scenes"], "objects": run.meta["objects"], "threshold": threshold,
            "thresholds": run.meta["params"].get("thresholds", {}), "threshold_rule": run.meta["params"].get("threshold_rule"),
            "surfaces": run.meta["params"].get("surfaces", surfaces),
-           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])}}
+           "risky_scenes": {t: int(risky.get(t, 0)) for t in run.meta.get("types", [])},
+           "warnings": notes + depth_warnings}
+    if household:
+        out.update(household=run.meta.get("household"))
     emit(out, as_json, _human)
