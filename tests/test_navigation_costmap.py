@@ -5,15 +5,15 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from estimator.scoring import Scorer
 from estimator_fakes import FakePrior
 from navigation.files import write_costmaps
 from navigation.floor import plane_from_camera
-from navigation.grid import costmap, floor_plane, scene_costmap
-from navigation_scenes import BOX, BOX_CENTRE, HEIGHT, PITCH, box_scene, hole_centre_on_floor
+from navigation.grid import costmap, floor_plane, map_axes, scene_costmap
+from navigation_scenes import BOX, BOX_CENTRE, HEIGHT, PITCH, box_scene, hole_centre_on_floor, rays
 from warehouse.errors import UserError
 
 RISK = 0.8
@@ -63,13 +63,22 @@ def test_object_cell_holds_its_risk_and_cells_without_depth_are_unknown():
 @settings(max_examples=8, deadline=None)
 @given(height=st.floats(0.8, 1.8), pitch=st.floats(5.0, 35.0), x=st.floats(-0.6, 0.6), y=st.floats(2.0, 3.5),
        risk=st.floats(0.05, 1.0))
+@example(height=1.75, pitch=5.0, x=0.0, y=2.0, risk=1.0)    # the box below the field of view: skipped
 def test_any_box_cell_holds_its_risk(height, pitch, x, y, risk):
     scene = box_scene(height=height, pitch=pitch, box=((x - 0.2, x + 0.2), (y - 0.2, y + 0.2), 0.4), hole=False)
+    assume(_sees_box_centre(scene, height, pitch, x, y))    # a camera high and level may look over a near box
     cm = scene_costmap(scene, box_maps(scene, risk))
     assert cm.plane.camera_height_m == pytest.approx(height, abs=1e-3)
     row, col = cm.cell_of(x, y)
     assert np.nanmax(near(cm.risk["fire"], int(row), int(col))) == pytest.approx(risk, abs=1e-6)
     assert np.nanmax(cm.risk["fire"]) == pytest.approx(risk, abs=1e-6)
+
+
+def _sees_box_centre(scene, height, pitch, x, y, within=0.05) -> bool:
+    """Whether some pixel of the box lands within ``within`` m (map x, y) of the box's centre."""
+    hits = (rays() @ map_axes(plane_from_camera(height, pitch))) * scene.depth_m[..., None]
+    on_box = scene.instance_map == 1
+    return bool(np.any(np.hypot(hits[..., 0][on_box] - x, hits[..., 1][on_box] - y) < within))
 
 
 def test_on_board_costmap_of_a_scene_result():
