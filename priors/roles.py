@@ -9,12 +9,11 @@ How the estimator uses them: docs/estimator.md ("Surfaces").
 """
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 from dataclasses import dataclass
 from pathlib import Path
 
+from priors.vocabulary import csv_records, read_csv_bytes
 from warehouse.errors import UserError
 
 DEFAULT_PATH = Path(__file__).resolve().parent / "data" / "roles.csv"
@@ -42,29 +41,14 @@ class Roles:
 def load_roles(path: str | Path | None = None) -> Roles:
     """Read and validate a roles CSV (the shipped one when ``path`` is None); UserError naming the line."""
     path = Path(path) if path is not None else DEFAULT_PATH
-    try:
-        content = path.read_bytes()
-    except FileNotFoundError:
-        raise UserError(f"Roles file {path} does not exist.") from None
-    except OSError as err:
-        raise UserError(f"Roles file {path} cannot be read ({err.strerror}).") from None
+    content = read_csv_bytes(path, "Roles")
     return parse_roles(content, path)
 
 
 def parse_roles(content: bytes, path: Path) -> Roles:
-    try:
-        text = content.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise UserError(f"Roles file {path} is not UTF-8 text.") from None
-    reader = csv.reader(io.StringIO(text, newline=""))
-    header = next(reader, None)
-    if header is None or [h.strip() for h in header] != HEADER:
-        raise UserError(f"Roles file {path} must start with the header 'object,role'.")
     seen: dict[str, int] = {}
     surfaces = set()
-    for line_no, record in enumerate(reader, start=2):
-        if not record or all(not f.strip() for f in record):
-            continue
+    for line_no, record in csv_records(content, path, "Roles", HEADER):
         if len(record) != 2:
             raise UserError(f"Roles file {path}, line {line_no}: expected 2 fields, found {len(record)}.")
         obj, role = (f.strip() for f in record)

@@ -44,36 +44,46 @@ class Vocabulary:
         return pa.table({"object": pa.array(self.objects, pa.string())})
 
 
+def read_csv_bytes(path: Path, what: str) -> bytes:
+    """The bytes of a shipped-or-given CSV table (``what`` names it in messages: "Vocabulary", "Roles")."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise UserError(f"{what} file {path} does not exist.") from None
+    except OSError as err:
+        raise UserError(f"{what} file {path} cannot be read ({err.strerror}).") from None
+
+
+def csv_records(content: bytes, path: Path, what: str, header: list[str]):
+    """``(line_no, fields)`` of a UTF-8 CSV table after checking its header; blank lines skipped."""
+    try:
+        text = content.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise UserError(f"{what} file {path} is not UTF-8 text.") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    first = next(reader, None)
+    if first is None or [h.strip() for h in first] != header:
+        raise UserError(f"{what} file {path} must start with the header '{','.join(header)}'.")
+    for line_no, record in enumerate(reader, start=2):
+        if record and any(f.strip() for f in record):
+            yield line_no, record
+
+
 def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
     """Read and validate a vocabulary CSV (the default one when ``path`` is None).
 
     Raises :class:`UserError` naming the file and line for any problem.
     """
     path = Path(path) if path is not None else DEFAULT_PATH
-    try:
-        content = path.read_bytes()
-    except FileNotFoundError:
-        raise UserError(f"Vocabulary file {path} does not exist.") from None
-    except OSError as err:
-        raise UserError(f"Vocabulary file {path} cannot be read ({err.strerror}).") from None
+    content = read_csv_bytes(path, "Vocabulary")
     return parse_vocabulary(content, path)
 
 
 def parse_vocabulary(content: bytes, path: Path) -> Vocabulary:
     """Validate vocabulary bytes; ``path`` names the file in messages."""
-    try:
-        text = content.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise UserError(f"Vocabulary file {path} is not UTF-8 text.") from None
-    reader = csv.reader(io.StringIO(text, newline=""))
-    header = next(reader, None)
-    if header is None or [h.strip() for h in header] != HEADER:
-        raise UserError(f"Vocabulary file {path} must start with the header 'object,match,value'.")
     rows: list[tuple[str, str, str]] = []
     seen: dict[tuple[str, str, str], int] = {}
-    for line_no, record in enumerate(reader, start=2):
-        if not record or all(not f.strip() for f in record):
-            continue
+    for line_no, record in csv_records(content, path, "Vocabulary", HEADER):
         if len(record) != 3:
             raise UserError(f"Vocabulary file {path}, line {line_no}: expected 3 fields, found {len(record)}.")
         obj, match, value = (f.strip() for f in record)
