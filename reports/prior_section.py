@@ -55,8 +55,7 @@ def lineage(manifest: dict) -> dict:
     tables = [{"name": name, "path": info.get("path", ""), "rows": info.get("rows", ""),
                "sha256": str(info.get("sha256", ""))[:12]}
               for name, info in (manifest.get("tables") or {}).items() if isinstance(info, dict)]
-    params = [{"name": k, "value": ", ".join(map(str, v)) if isinstance(v, (list, tuple)) else v}
-              for k, v in (manifest.get("params") or {}).items()]
+    params = [{"name": k, "value": _param_text(v)} for k, v in (manifest.get("params") or {}).items()]
     return {"version": manifest.get("version"), "created_at": manifest.get("created_at"),
             "code_version": manifest.get("code_version"), "params": params, "inputs": inputs,
             "vocabulary": str(vocab or "")[:12], "vocabulary_detail": vocabulary if isinstance(vocabulary, dict) else None,
@@ -131,3 +130,10 @@ def prior_pictures(objects: dict[str, list[dict]], pairs: dict[str, list[dict]])
             {k: [(f"{r['object_a']} + {r['object_b']}", float(r["phi"])) for r in v] for k, v in pairs.items()},
             "pair correlation φ_accrel", "Object pairs most often in one accident of each type"), "Top pairs per accident type"))
     return pictures
+
+
+def _param_text(value) -> str:
+    """A build parameter as a person reads it: lists joined, population definitions by name."""
+    if isinstance(value, (list, tuple)):
+        return ", ".join(str(v["name"]) if isinstance(v, dict) and "name" in v else str(v) for v in value)
+    return value
