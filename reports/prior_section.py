@@ -55,7 +55,7 @@ def lineage(manifest: dict) -> dict:
     tables = [{"name": name, "path": info.get("path", ""), "rows": info.get("rows", ""),
                "sha256": str(info.get("sha256", ""))[:12]}
               for name, info in (manifest.get("tables") or {}).items() if isinstance(info, dict)]
-    params = [{"name": k, "value": _param_text(v)} for k, v in (manifest.get("params") or {}).items()]
+    params = [{"name": k, "value": param_text(v)} for k, v in (manifest.get("params") or {}).items()]
     return {"version": manifest.get("version"), "created_at": manifest.get("created_at"),
             "code_version": manifest.get("code_version"), "params": params, "inputs": inputs,
             "vocabulary": str(vocab or "")[:12], "vocabulary_detail": vocabulary if isinstance(vocabulary, dict) else None,
@@ -132,8 +132,11 @@ def prior_pictures(objects: dict[str, list[dict]], pairs: dict[str, list[dict]])
     return pictures
 
 
-def _param_text(value) -> str:
-    """A build parameter as a person reads it: lists joined, population definitions by name."""
+def param_text(value):
+    """A parameter as a person reads it: lists joined, mappings as ``key value`` pairs, population
+    definitions by name; numbers and strings unchanged."""
     if isinstance(value, (list, tuple)):
-        return ", ".join(str(v["name"]) if isinstance(v, dict) and "name" in v else str(v) for v in value)
+        return ", ".join(str(v["name"]) if isinstance(v, dict) and "name" in v else str(param_text(v)) for v in value)
+    if isinstance(value, dict):
+        return "; ".join(f"{k} {param_text(v)}" for k, v in value.items())
     return value

@@ -15,7 +15,7 @@ from estimator.decisions import run_thresholds
 from estimator.run_folders import run_source
 from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
 from reports import charts, household_section
-from reports.prior_section import Picture
+from reports.prior_section import Picture, param_text
 from warehouse.errors import UserError
 
 MAX_SCENES = 12
@@ -146,6 +146,9 @@ def _read(path: Path, columns=None) -> pd.DataFrame:
     return pd.DataFrame(columns=columns)
 
 
+# run.json params the run table already shows in its own rows (or the household section does)
+_SHOWN_ABOVE = {"modes", "threshold", "thresholds", "threshold_rule", "surfaces", "surface_classes", "household"}
+
 def run_content(run_dir: Path, annotations=None, household_run: Path | None = None) -> tuple[dict, list[Picture]]:
     """The run part of a report (primary mode's maps, every mode's metrics) and its pictures;
     the human maps from ``annotations`` (a file), else from the file the evaluation used. For a
@@ -211,7 +214,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
     content = {
         "id": run.get("run", run_dir.name), "prior_version": run.get("prior_version"), "modes": modes,
         "primary": primary, "source": run.get("source"),
-        "params": {k: v for k, v in (run.get("params") or {}).items() if k != "household"},
+        "params": {k: param_text(v) for k, v in (run.get("params") or {}).items() if k not in _SHOWN_ABOVE},
         "household": household.residents if household else None,
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
