@@ -203,7 +203,7 @@ def _column(fields: list[str], name: str | None) -> str:
 
 
 def _product_values(fields: list[str], names) -> str:
-    """classify.sql's list of one product column per position: trimmed, null when empty of a value
+    """classify.sql's list of one product column per position: trimmed, null when empty or a value
     that means "no product" ($absent); one scalar expression per position (no per-row lambda)."""
     values = [f"case when list_contains($absent, upper(trim({c}))) then null else trim({c}) end"
               for c in (_column(fields, n) for n in names)]
