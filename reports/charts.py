@@ -194,12 +194,7 @@ def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarr
             cells.append(_panel(_letterbox(topdown[kind]) if kind in topdown else None,
                                 f"{kind} - top-down ({next(iter(afters))})", "no floor map"))
         columns.append(np.vstack(cells))
-    gap = np.full((columns[0].shape[0], 6, 3), 255, np.uint8)
-    grid = np.hstack([c for col in columns for c in (col, gap)][:-1])
-    grid = np.vstack([grid, _legend(grid.shape[1])])
-    # a photo: JPEG is ~5× smaller than PNG here and keeps the self-contained HTML light
-    ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
-    return jpeg.tobytes()
+    return _grid_jpeg(columns)
 
 
 def confusion_panels(rows: dict[str, list[tuple[str, list[str], list[list[int]]]]],
@@ -264,6 +259,12 @@ def comparison_grid(scene_id: str, rgb: np.ndarray | None, rows: dict[str, dict[
             else:
                 cells.append(_panel(None, f"{kind} - {title}", "no map"))
         columns.append(np.vstack(cells))
+    return _grid_jpeg(columns)
+
+
+def _grid_jpeg(columns: list[np.ndarray]) -> bytes:
+    """Picture columns side by side with the colour legend below, as JPEG (a photo: ~5× smaller
+    than PNG here, which keeps the self-contained HTML light)."""
     gap = np.full((columns[0].shape[0], 6, 3), 255, np.uint8)
     grid = np.hstack([c for col in columns for c in (col, gap)][:-1])
     grid = np.vstack([grid, _legend(grid.shape[1])])
