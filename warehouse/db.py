@@ -15,6 +15,11 @@ from warehouse.errors import UserError
 from warehouse.sqlfiles import read_sql
 
 CONFIG = {"autoinstall_known_extensions": False}
+# Rows per row group of the tables a read-write connection appends to (DuckDB's default is 122,880).
+# A batch writes its full row groups to the file while it is inserted; with the default, a batch
+# under 122,880 reports has none, so all of it waits for the commit's checkpoint. It is an option
+# of the attachment, not of the file: warehouses made before (or by plain DuckDB) attach the same.
+ROW_GROUP_SIZE = 16_384
 _OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
 
 
@@ -50,9 +55,12 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
         raise UserError(f"There is no warehouse at {path}; load data with `homerisk ingest` first.")
     if not read_only:
         path.parent.mkdir(parents=True, exist_ok=True)
+    config = dict(CONFIG, **({"memory_limit": memory_limit} if memory_limit else {}))
     try:
-        config = dict(CONFIG, **({"memory_limit": memory_limit} if memory_limit else {}))
-        con = duckdb.connect(str(path), read_only=read_only, config=config)
+        if read_only:
+            con = duckdb.connect(str(path), read_only=True, config=config)
+        else:
+            con = _attach(path, config)
     except (duckdb.Error, ValueError) as err:
         raise open_error(path, err) from None
     _OPEN.add(con)
@@ -62,6 +70,19 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
         except BaseException:
             con.close()
             raise
+    return con
+
+
+def _attach(path: Path, config: dict) -> duckdb.DuckDBPyConnection:
+    """A read-write connection to the warehouse file, attached as the default catalog ``warehouse``
+    with :data:`ROW_GROUP_SIZE` rows per row group."""
+    con = duckdb.connect(config=config)
+    try:
+        con.execute(f"ATTACH $path AS warehouse (ROW_GROUP_SIZE {ROW_GROUP_SIZE:d})", {"path": str(path)})
+        con.execute("USE warehouse")
+    except BaseException:
+        con.close()
+        raise
     return con
 
 
