@@ -130,6 +130,36 @@ in = ["68"]
     assert sorted(query(db, "select report_id, accident_type from report_types")) == [("1", "poisoning"), ("2", "cut")]
 
 
+def test_rules_over_two_columns(tmp_path, db):
+    """An "in" rule fires when either column's value is listed (an empty one never matches); a
+    pattern rule reads the non-empty columns joined by a newline."""
+    from warehouse.profiles import PROFILE_DIR
+
+    base = (PROFILE_DIR / "neiss.toml").read_text(encoding="utf-8")
+    base = base.replace('types = ["cut", "fire", "fall"]', 'types = ["cut", "fire", "fall", "poisoning", "burn"]')
+    text = tmp_path / "two.toml"
+    text.write_text(base.replace('name = "neiss"', 'name = "neiss-two"') + '''
+[[rules]]
+type = "poisoning"
+columns = ["diagnosis", "Other_Diagnosis"]
+in = ["68", "POISON"]
+
+[[rules]]
+type = "burn"
+columns = ["narrative", "Other_Diagnosis"]
+pattern = "(?s)STOVE.*HOT|^HOT$"
+''', encoding="utf-8")
+    rows = [neiss_row("1", diagnosis="68", narrative="X"),
+            neiss_row("2", diagnosis="57", narrative="X", Other_Diagnosis=" poison "),
+            neiss_row("3", diagnosis="57", narrative="X", Other_Diagnosis=""),
+            neiss_row("4", diagnosis="57", narrative="TOUCHED STOVE", Other_Diagnosis="HOT"),
+            neiss_row("5", diagnosis="57", narrative="", Other_Diagnosis="HOT"),
+            neiss_row("6", diagnosis="57", narrative="STOVE HOT")]
+    ingest_files(db, [write_rows(tmp_path / "two.csv", rows)], text)
+    got = sorted(query(db, "select report_id, accident_type from report_types where accident_type in ('poisoning', 'burn')"))
+    assert got == [("1", "poisoning"), ("2", "poisoning"), ("4", "burn"), ("5", "burn"), ("6", "burn")]
+
+
 def _bad(tmp_path, db, path, profile="neiss", match=None):
     ingest_files(db, [write_rows(tmp_path / "ok.csv", [neiss_row("1")])], "neiss")
     before = snapshot(db)

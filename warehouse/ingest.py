@@ -210,9 +210,14 @@ def _product_values(fields: list[str], names) -> str:
     return "[" + ", ".join(values) + "]::varchar[]"
 
 
-def _column_list(fields: list[str], names) -> str:
-    """A list literal of the staged columns of ``names`` (nulls for absent ones), in order."""
-    return "[" + ", ".join(_column(fields, n) for n in names) + "]::varchar[]"
+def _rule_text(fields: list[str], names) -> str:
+    """A rule's text: its one staged column itself, or its columns joined by newlines (nulls left
+    out; ``array_to_string`` of a one-column list is that column, null included, so the shortcut
+    gives the same value without building a list per row)."""
+    columns = [_column(fields, n) for n in names]
+    if len(columns) == 1:
+        return columns[0]
+    return "array_to_string([" + ", ".join(columns) + "]::varchar[], chr(10))"
 
 
 def _fragments(prof: Profile, cols: dict[str, str | None], header: list[str]) -> dict[str, str]:
@@ -513,7 +518,11 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
             if rule.unless:
                 fragment = "rule_pattern_unless.sql"
                 params[f"unless_{n}"], params[f"replace_flags_{n}"] = rule.unless, "g" + flags
-        expression = _sql_body(read_sql(f"ingest/{fragment}")).format(n=n, columns=_column_list(fields, rule.columns))
+        body = _sql_body(read_sql(f"ingest/{fragment}"))
+        if rule.kind == "in":       # one scalar test per column, any of them
+            expression = "(" + " or ".join(body.format(n=n, column=_column(fields, c)) for c in rule.columns) + ")"
+        else:
+            expression = body.format(n=n, text=_rule_text(fields, rule.columns))
         by_type.setdefault(rule.type, []).append(f"when {expression} then $rule_{n}")
     if not by_type:
         return
