@@ -211,3 +211,20 @@ def test_refused_first_ingest_leaves_no_warehouse(tmp_path, db):
 def test_missing_file_is_refused(tmp_path, db):
     with pytest.raises(UserError, match="does not exist"):
         ingest_files(db, [tmp_path / "nope.csv"], "neiss")
+
+
+def test_row_group_size_is_the_attachments_and_older_warehouses_take_new_batches(tmp_path, db, monkeypatch):
+    """A warehouse written with DuckDB's default row groups (as older code wrote them) takes a new
+    batch in row groups of ``ROW_GROUP_SIZE`` rows; every row stays readable, by plain DuckDB too."""
+    from warehouse import db as warehouse_db
+
+    first = write_rows(tmp_path / "a.csv", [neiss_row(str(i)) for i in range(3000)])
+    second = write_rows(tmp_path / "b.csv", [neiss_row(str(i)) for i in range(3000, 8000)])
+    monkeypatch.setattr(warehouse_db, "ROW_GROUP_SIZE", 122_880)         # DuckDB's default
+    ingest_files(db, [first], "neiss")
+    monkeypatch.setattr(warehouse_db, "ROW_GROUP_SIZE", 2_048)
+    ingest_files(db, [second], "neiss")
+    assert query(db, "select count(*), count(distinct report_id) from reports") == [(8000, 8000)]
+    groups = query(db, "select row_group_id, max(count) from pragma_storage_info('reports') "
+                       "where column_name = 'report_id' and segment_type = 'VARCHAR' group by all order by 1")
+    assert groups[0][1] == 3000 and len(groups) > 2 and all(rows <= 2048 for _, rows in groups[1:])

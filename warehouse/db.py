@@ -19,7 +19,7 @@ CONFIG = {"autoinstall_known_extensions": False}
 # A batch writes its full row groups to the file while it is inserted; with the default, a batch
 # under 122,880 reports has none, so all of it waits for the commit's checkpoint. It is an option
 # of the attachment, not of the file: warehouses made before (or by plain DuckDB) attach the same.
-ROW_GROUP_SIZE = 16_384
+ROW_GROUP_SIZE = 65_536
 _OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
 
 
