@@ -67,8 +67,20 @@ def select_inputs(con: duckdb.DuckDBPyConnection, vocabulary: Vocabulary, *,
     con.unregister("vocabulary_arrow")
     con.unregister("vocab_objects_arrow")
     con.execute("create or replace temp table selected_reports as " + sql("selected_reports"))
-    con.execute("create or replace temp table report_objects as " + sql("report_objects"))
+    terms = [r[0] for r in con.sql(sql("narrative_terms")).fetchall()]
+    con.execute("create or replace temp table report_objects as " + sql("report_objects"),
+                {"narrative_any": any_term_pattern(terms)})
     return rows
+
+
+def any_term_pattern(terms: Sequence[str]) -> str | None:
+    """An RE2 pattern that matches a text exactly when one of ``terms`` is a substring of it: the
+    terms as literals (every character but an ASCII letter or digit written ``\\x{hex}``), joined
+    by ``|``; None (no match) for no terms."""
+    if not terms:
+        return None
+    return "|".join("".join(c if c.isascii() and c.isalnum() else f"\\x{{{ord(c):x}}}" for c in term)
+                    for term in terms)
 
 
 def register_table(con: duckdb.DuckDBPyConnection, name: str, table: pa.Table) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from priors.coverage import vocabulary_coverage
 from priors.vocabulary import DEFAULT_PATH, load_vocabulary
@@ -182,3 +183,22 @@ def test_ovens_showers_and_oven_mitts_map_one_object_per_product(tmp_path):
         "BATHTUBS OR SHOWERS": {"bathtub"}, "POTHOLDERS, OVEN MITTS OR HOT PADS": {"oven mitt"},
         "シャワーカーテン": {"shower curtain"}, "カーテン": {"curtain"}, "シャワーヘッド": {"shower head"},
         "鍋つかみ": {"oven mitt"}, "鍋": {"pot"}}
+
+
+_TEXT = "ab .|*+?()[]{}^$\\-é\u0130ß\n"
+
+
+@settings(max_examples=300, deadline=None)
+@given(terms=st.lists(st.text(_TEXT, min_size=1, max_size=4), max_size=5),
+       texts=st.lists(st.text(_TEXT, max_size=12), min_size=1, max_size=8))
+def test_any_term_pattern_matches_exactly_the_texts_that_contain_a_term(terms, texts):
+    """report_objects.sql's narrative prefilter keeps exactly the narratives the keyword join can match."""
+    import duckdb
+
+    from priors.inputs import any_term_pattern
+
+    con = duckdb.connect()
+    pattern = any_term_pattern(terms)
+    got = [bool(r[0]) for r in con.execute("select regexp_matches(t, $p) from unnest($texts) as u(t)",
+                                           {"p": pattern, "texts": texts}).fetchall()]
+    assert got == [any(term in text for term in terms) for text in texts]

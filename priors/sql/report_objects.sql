@@ -2,7 +2,7 @@
 -- product-name keyword or narrative keyword (all keywords case-insensitive substrings; of two
 -- product keywords found in one name where one contains the other, only the longer counts).
 -- Grain: one row per (source, report_id, object): a report that maps twice to one object counts once.
--- Reads the temp tables selected_reports and vocabulary (object, match, value).
+-- Reads the temp tables selected_reports and vocabulary (object, match, value); $narrative_any.
 with
 
 code_terms as (            -- grain: one row per (object, product_code)
@@ -64,11 +64,20 @@ by_name as (
     join name_objects as n on p.product_name = n.product_name
 ),
 
-narratives as materialized (  -- grain: one row per selected report with a narrative, lower-cased once
-                              -- (inside the join below, lower() ran once per report and keyword)
+lowered as materialized (  -- grain: one row per selected report with a narrative, lower-cased once
+                           -- (inside the join below, lower() ran once per report and keyword)
     select source, report_id, lower(narrative) as text
     from selected_reports
     where narrative is not null
+),
+
+narratives as (            -- grain: one row per lowered narrative that contains a narrative term:
+                           -- $narrative_any is every term as one RE2 alternation of literals
+                           -- (priors.inputs.any_term_pattern; null when there is none), so the
+                           -- join below pairs only these few with the terms, not every report
+    select source, report_id, text
+    from lowered
+    where regexp_matches(text, $narrative_any)
 ),
 
 by_narrative as (
