@@ -38,6 +38,35 @@ def _medians(results: dict, suite: str) -> tuple[float | None, float | None]:
     return med["reference"], med["project"]
 
 
+def _mark(results: dict, key: str) -> str:
+    met = results["targets"][key]["met"]
+    return "" if met is None else (" ✓" if met else " ✗ missed")
+
+
+def _frame_rows(results: dict) -> list[str]:
+    """Rows for the per-frame keys without a reference implementation: scoring for a household
+    against scoring for nobody (a ratio), and a costmap export in ms per frame."""
+    rows = []
+    household = results["suites"].get("household")
+    if household and results.get("household_scoring_ratio") is not None:
+        ms = household["ms_per_frame"]
+        target = results["targets"]["household_scoring_ratio"]["target"]
+        residents = len(household["facts"].get("residents") or ())
+        rows.append(f"| Scoring for a {residents}-resident household, "
+                    f"against scoring for nobody, one core | {_fmt(ms['reference'])} ms per frame | "
+                    f"{_fmt(ms['project'])} ms per frame | **{_fmt(results['household_scoring_ratio'], 2)}×** | "
+                    f"≥ {target:g}×{_mark(results, 'household_scoring_ratio')} |")
+    costmap = results["suites"].get("costmap")
+    if costmap and results.get("costmap_ms_per_frame") is not None:
+        target = results["targets"]["costmap_ms_per_frame"]["target"]
+        rows.append(f"| Navigation costmap export of one 640×480 frame (all types), one core | "
+                    f"{_fmt(costmap['ms_per_frame']['scoring'])} ms (scoring it) | "
+                    f"**{_fmt(results['costmap_ms_per_frame'])} ms** | "
+                    f"{_fmt(results.get('costmap_to_scoring'), 2)}× scoring | ≤ {target:g} ms"
+                    f"{_mark(results, 'costmap_ms_per_frame')} |")
+    return rows
+
+
 def section(results: dict, source: str) -> str:
     """The Markdown between the markers."""
     m = results["machine"]
@@ -64,6 +93,7 @@ def section(results: dict, source: str) -> str:
     fps = results.get("frames_per_second_one_core")
     fps_target = results["targets"]["frames_per_second_one_core"]["target"]
     lines.append(f"| Frames per second, one core (homerisk scoring path) | | **{_fmt(fps)}** | | ≥ {fps_target:g} |")
+    lines += _frame_rows(results)
     rebuild = (results["suites"].get("priors") or {}).get("rebuild")
     if results.get("rebuild_seconds_1m") is not None and rebuild:
         limit = results["targets"]["rebuild_seconds_1m"]

@@ -149,3 +149,20 @@ def test_rebuild_timing_times_the_populations_side_where_the_build_takes_them(mo
     assert own["populations"] == list(suite.REBUILD_POPULATIONS) and own["pandas_median_s"] == 8.0
     assert calls == ["build", "clear"] * 2 and len(own["samples_s"]) == 2
     assert suite.memory_sides(size) == ("reference", "project", "rebuild")
+
+
+def test_readme_rows_for_household_and_costmap():
+    from bench.run import headlines
+
+    household = {"timing": {"ratio": 0.97, "median_s": {"reference": 0.1, "project": 0.103}},
+                 "facts": {"residents": {"Mia": "under-5", "Grandpa": "65-plus", "Ann": "all"}},
+                 "ms_per_frame": {"reference": 6.0, "project": 6.2}}
+    costmap = {"timing": {"ratio": 1.0, "median_s": {"reference": 0.1, "project": 0.2}},
+               "ms_per_frame": {"scoring": 6.0, "costmap": 9.6}, "costmap_to_scoring": 1.6}
+    results = {"mode": "quick", "started_at": "2026-12-15T00:00:00", "machine": {"cpu_model": "x", "cores": 2},
+               "suites": {"household": household, "costmap": costmap}, "errors": {}}
+    results.update(headlines(results))
+    section = readme.section(results, "r.json")
+    assert "| Scoring for a 3-resident household, against scoring for nobody, one core | 6.0 ms per frame | " \
+           "6.2 ms per frame | **0.97×** | ≥ 0.9× ✓ |" in section
+    assert "| 6.0 ms (scoring it) | **9.6 ms** | 1.60× scoring | ≤ 20 ms ✓ |" in section
