@@ -1,7 +1,8 @@
 """Where the time goes, for a missed target: ``python -m bench.profile score|ingest|pandas``.
 
 ``score``   cProfile of the project's scoring path on NYU-size frames (one core), per frame.
-``ingest``  the project's ingest + build on resampled NEISS reports, timed statement by statement.
+``ingest``  the project's ingest + build on resampled NEISS reports, timed statement by statement
+            (wall and CPU; ``--populations`` for the nightly rebuild's four).
 ``pandas``  cProfile of the pandas reference on the same reports.
 """
 from __future__ import annotations
@@ -57,23 +58,30 @@ def profile_score(frames: int, lines: int) -> str:
 
 
 class _TimedConnection:
-    """A DuckDB connection whose ``execute`` calls are timed by their SQL's first line."""
+    """A DuckDB connection whose ``execute`` calls and ``close`` (the checkpoint) are timed
+    by their SQL's first line: wall and the process's CPU seconds (DuckDB's threads included)."""
 
     def __init__(self, con, timings: dict):
         self._con, self._timings = con, timings
 
-    def execute(self, query, *args, **kwargs):
-        start = time.perf_counter()
-        result = self._con.execute(query, *args, **kwargs)
-        key = str(query).strip().splitlines()[0][:90]
-        self._timings[key] = self._timings.get(key, 0.0) + time.perf_counter() - start
+    def _timed(self, key: str, call, *args, **kwargs):
+        start, cpu = time.perf_counter(), time.process_time()
+        result = call(*args, **kwargs)
+        wall_sum, cpu_sum = self._timings.get(key, (0.0, 0.0))
+        self._timings[key] = (wall_sum + time.perf_counter() - start, cpu_sum + time.process_time() - cpu)
         return result
+
+    def execute(self, query, *args, **kwargs):
+        return self._timed(str(query).strip().splitlines()[0][:90], self._con.execute, query, *args, **kwargs)
+
+    def close(self):
+        return self._timed("(close: checkpoint)", self._con.close)
 
     def __getattr__(self, name):
         return getattr(self._con, name)
 
 
-def profile_ingest(reports: int, lines: int) -> str:
+def profile_ingest(reports: int, lines: int, populations: str | None = None) -> str:
     """Ingest + build as the priors suite runs them, every DuckDB statement of both timed (wall),
     with the process's CPU time beside the wall time (a shared machine stretches the wall)."""
     from bench.suites import scratch_dir
@@ -85,14 +93,14 @@ def profile_ingest(reports: int, lines: int) -> str:
     scratch = scratch_dir("profile")
     source = neiss.seed(scratch)
     csv = neiss.resample(source, reports, scratch / "reports.csv")
-    timings: dict[str, float] = {}
+    timings: dict[str, tuple[float, float]] = {}
     originals = ingest.connect, build.connect_warehouse
 
     def timed_connect(connect, what):
         def opened(*args, **kwargs):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             con = connect(*args, **kwargs)
-            timings[f"({what}: connect)"] = timings.get(f"({what}: connect)", 0.0) + time.perf_counter() - start
+            timings[f"({what}: connect)"] = (time.perf_counter() - start, time.process_time() - cpu)
             return _TimedConnection(con, timings)
         return opened
 
@@ -102,18 +110,22 @@ def profile_ingest(reports: int, lines: int) -> str:
         start, cpu = time.perf_counter(), time.process_time()
         ingest.ingest_files(scratch / "w.duckdb", [csv], source.profile, codes=source.codes)
         ingested, ingest_cpu = time.perf_counter(), time.process_time()
-        build.build_priors(scratch / "w.duckdb", scratch / "priors", k=K, min_share=MIN_SHARE)
+        build.build_priors(scratch / "w.duckdb", scratch / "priors", k=K, min_share=MIN_SHARE,
+                           **({"populations": populations} if populations else {}))
         built, build_cpu = time.perf_counter(), time.process_time()
     finally:
         ingest.connect, build.connect_warehouse = originals
         import shutil
 
         shutil.rmtree(scratch, ignore_errors=True)
-    rows = sorted(timings.items(), key=lambda kv: -kv[1])[:lines]
+    rows = sorted(timings.items(), key=lambda kv: -kv[1][1])[:lines]
     text = [f"ingest {ingested - start:.2f} s (CPU {ingest_cpu - cpu:.2f} s) + build {built - ingested:.2f} s "
-            f"(CPU {build_cpu - ingest_cpu:.2f} s) on {reports:,} reports; statements of both by wall time "
-            f"({sum(timings.values()):.2f} s in all):"]
-    text += [f"  {seconds:7.2f} s  {sql}" for sql, seconds in rows]
+            f"(CPU {build_cpu - ingest_cpu:.2f} s) on {reports:,} reports; statements of both by CPU time "
+            f"(wall {sum(w for w, _ in timings.values()):.2f} s, CPU {sum(c for _, c in timings.values()):.2f} s "
+            "in all; the rest: Python (hashing, the record scan, Parquet, the manifest) and the build's few "
+            "lazy `sql()` reads):",
+            "     wall      CPU"]
+    text += [f"  {wall:6.3f} s {cpu_s:6.3f} s  {sql}" for sql, (wall, cpu_s) in rows]
     return "\n".join(text) + "\n"
 
 
@@ -140,11 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=20)
     parser.add_argument("--reports", type=int, default=100_000)
     parser.add_argument("--lines", type=int, default=12)
+    parser.add_argument("--populations", default=None, help="ingest: the build's populations (e.g. all,home,under-5,65-plus)")
     args = parser.parse_args(argv)
     if args.what == "score":
         print(profile_score(args.frames, args.lines), end="")
     elif args.what == "ingest":
-        print(profile_ingest(args.reports, args.lines), end="")
+        print(profile_ingest(args.reports, args.lines, args.populations), end="")
     else:
         print(profile_pandas(args.reports, args.lines), end="")
     return 0
