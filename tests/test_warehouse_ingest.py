@@ -228,3 +228,14 @@ def test_row_group_size_is_the_attachments_and_older_warehouses_take_new_batches
     groups = query(db, "select row_group_id, max(count) from pragma_storage_info('reports') "
                        "where column_name = 'report_id' and segment_type = 'VARCHAR' group by all order by 1")
     assert groups[0][1] == 3000 and len(groups) > 2 and all(rows <= 2048 for _, rows in groups[1:])
+
+
+def test_a_writer_spills_beside_the_warehouse_not_into_the_working_directory(tmp_path):
+    from warehouse.db import connect
+
+    path = tmp_path / "w.duckdb"
+    con = connect(path)
+    try:
+        assert con.sql("select current_setting('temp_directory')").fetchall() == [(str(path) + ".tmp",)]
+    finally:
+        con.close()

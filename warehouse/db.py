@@ -75,8 +75,9 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
 
 def _attach(path: Path, config: dict) -> duckdb.DuckDBPyConnection:
     """A read-write connection to the warehouse file, attached as the default catalog ``warehouse``
-    with :data:`ROW_GROUP_SIZE` rows per row group."""
-    con = duckdb.connect(config=config)
+    with :data:`ROW_GROUP_SIZE` rows per row group. DuckDB spills beside the file
+    (``<file>.tmp``, as when it opens the file itself), not into the working directory."""
+    con = duckdb.connect(config=dict(config, temp_directory=str(path) + ".tmp"))
     try:
         con.execute(f"ATTACH $path AS warehouse (ROW_GROUP_SIZE {ROW_GROUP_SIZE:d})", {"path": str(path)})
         con.execute("USE warehouse")
