@@ -6,6 +6,7 @@ grids, so with 0-based numpy ``u = column``, ``v = row``:
 """
 from __future__ import annotations
 
+import threading
 import warnings
 from dataclasses import replace
 from functools import lru_cache
@@ -82,8 +83,8 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     ``valid_pixels`` (n,) int64. The values equal a per-object ``np.median`` of
     ``X = (u + 1 - cx) * z / fx``, ``Y = (v + 1 - cy) * z / fy``, ``Z = z`` in float64. O(pixels), no
     sort: one compiled pass groups the values by object (:func:`estimator.kernels.bucket_by_object`),
-    then each group's median by selection (:func:`_median_pair`), divided by ``fx``/``fy`` after
-    the selection. ``pixels`` (n,): each object's mask size where known (the loaders measure it),
+    then each group's middle values by selection (:func:`_middle_values`), divided by ``fx``/``fy``
+    after the selection. ``pixels`` (n,): each object's mask size where known (the loaders measure it),
     which saves the counting pass; a wrong one costs that pass again, never a wrong centroid.
     """
     centroids = np.full((n_objects, 3), np.nan)
@@ -96,38 +97,51 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     capacity = np.zeros(0, np.int64) if pixels is None else np.asarray(pixels, dtype=np.int64).reshape(n_objects)
     if (capacity < 0).any() or capacity.sum() > instance_map.size:   # not mask sizes of this map
         capacity = np.zeros(0, np.int64)
-    xs, ys, zs, starts, counts, status = kernels.bucket_by_object(instance_map, depth_m, fx, fy, cx, cy,
-                                                                  int(n_objects), capacity, divide)
+    values = _scratch(3 * instance_map.size)
+    bases, rooms, counts, status = kernels.bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, int(n_objects),
+                                                            capacity, divide, values)
     if status == -1:   # a mask size below its valid pixels: count them after all
-        xs, ys, zs, starts, counts, status = kernels.bucket_by_object(
-            instance_map, depth_m, fx, fy, cx, cy, int(n_objects), np.zeros(0, np.int64), divide)
+        bases, rooms, counts, status = kernels.bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, int(n_objects),
+                                                                np.zeros(0, np.int64), divide, values)
     if status:
         raise ValueError(f"instance map holds {int(status)} but the scene has {n_objects} objects")
-    scale_x, scale_y = (1.0, 1.0) if divide else (fx, fy)
     present = np.flatnonzero(counts)
-    for k, start, count in zip(present.tolist(), starts[present].tolist(), counts[present].tolist()):
-        end = start + count      # Python floats from here: the same IEEE doubles, less overhead
-        low_x, high_x = _median_pair(xs[start:end])
-        low_y, high_y = _median_pair(ys[start:end])
-        low_z, high_z = _median_pair(zs[start:end])
-        centroids[k] = (_mean_of_two(low_x / scale_x, high_x / scale_x),
-                        _mean_of_two(low_y / scale_y, high_y / scale_y), _mean_of_two(low_z, high_z))
+    low, high = _middle_values(values, bases[present], rooms[present], counts[present])
+    scale = np.array([1.0, 1.0, 1.0] if divide else [fx, fy, 1.0])
+    low, high = low / scale, high / scale
+    odd = (counts[present] % 2 == 1)[:, None]
+    centroids[present] = np.where(odd, high, (low + high) / 2.0)   # np.median's arithmetic
     return centroids, counts
 
 
-def _median_pair(a: np.ndarray):
-    """The two middle values of a non-empty NaN-free 1-D array (the same one twice for an odd
-    size), reordering it: one in-place selection (numpy's SIMD partition; measured faster than a
-    numba quickselect) for the upper middle value, and for an even size the largest value below it."""
-    n = a.size
-    a.partition(n // 2)
-    upper = float(a[n // 2])
-    return (upper, upper) if n % 2 else (float(a[:n // 2].max()), upper)
+_SCRATCH = threading.local()
 
 
-def _mean_of_two(low: float, high: float) -> float:
-    """``np.median``'s value from the two middle values: the middle one, or their mean."""
-    return high if low == high else (low + high) / 2.0
+def _scratch(size: int) -> np.ndarray:
+    """This thread's float64 grouping buffer, at least ``size`` long. It is kept from frame to
+    frame: a fresh one costs a page fault per 4 KiB written, about 0.6 ms a frame (docs/estimator.md,
+    Speed)."""
+    buffer = getattr(_SCRATCH, "buffer", None)
+    if buffer is None or buffer.size < size:
+        buffer = _SCRATCH.buffer = np.empty(size)
+    return buffer
+
+
+def _middle_values(values: np.ndarray, bases: np.ndarray, rooms: np.ndarray,
+                   counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per object (rows) and axis x, y, z (columns): the lower and upper middle value of its
+    grouped values (the same one for an odd count), reordering them. One in-place selection per
+    object for all three axes (numpy's SIMD partition; measured faster than compiled quickselect
+    and histogram selections) gives the upper middle value; for an even count the lower one is
+    the largest value below it."""
+    low, high = np.empty((len(counts), 3)), np.empty((len(counts), 3))
+    for row, (base, room, count) in enumerate(zip(bases.tolist(), rooms.tolist(), counts.tolist())):
+        block = values[base:base + 3 * room].reshape(3, room)[:, :count]
+        half = count // 2
+        block.partition(half, axis=1)
+        high[row] = block[:, half]
+        low[row] = high[row] if count % 2 else block[:, :half].max(axis=1)
+    return low, high
 
 
 def warm_up() -> None:

@@ -60,48 +60,47 @@ def paper_kernel(risk, weights, epsilon, tolerance, max_iterations):
 
 
 @njit(cache=True)
-def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity, divide):
+def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity, divide, out):
     """The back-projected valid pixels of objects 1..n, grouped by object, in O(pixels).
 
     Valid: ``0 < depth < inf`` (NaN fails both). Per valid pixel ``(u + 1 - cx)·z``, ``(v + 1 - cy)·z``
-    (float64) and ``z`` (the depth's own dtype), divided by ``fx`` / ``fy`` only when ``divide``:
-    the caller divides the selected medians instead, which gives the same numbers (a correctly
-    rounded division by a constant is monotone, so it commutes with order statistics) for two
-    divisions per object instead of two per pixel.
+    and ``z`` in float64, divided by ``fx`` / ``fy`` only when ``divide``: the caller divides the
+    selected medians instead, which gives the same numbers (a correctly rounded division by a
+    constant is monotone, so it commutes with order statistics) for two divisions per object
+    instead of two per pixel.
 
     ``capacity`` (n,): an upper bound on each object's valid pixels (its mask's pixel count, which
-    loaders measure), so one pass fills the groups; empty: a counting pass comes first. Returns
-    ``(x, y, z, starts (n,), counts (n,), status)``: object k's values are ``x[starts[k-1]:
-    starts[k-1] + counts[k-1]]`` (likewise y, z) in raster order; ``status`` is the first id above
-    n met (the caller raises), -1 when an object has more valid pixels than its capacity (the
-    caller retries without), else 0; ids <= 0 are background.
+    loaders measure), so one pass fills the groups; empty: a counting pass comes first. ``out``
+    (float64, at least 3 × the frame's pixel count; the caller keeps it from frame to frame)
+    receives object k's values as one block of three rows, x, y and z, each ``rooms[k-1]`` long:
+    ``out[bases[k-1]:bases[k-1] + 3 * rooms[k-1]].reshape(3, -1)[:, :counts[k-1]]``, in raster
+    order, so that one call selects in all three. Returns ``(bases, rooms, counts, status)``
+    (each (n,)); ``status`` is the first id above n met (the caller raises), -1 when an object has
+    more valid pixels than its capacity (the caller retries without), else 0; ids <= 0 are
+    background.
     """
     h, w = instance_map.shape
-    counts = np.zeros(n_objects + 1, np.int64)
+    room = np.zeros(n_objects + 1, np.int64)
     if capacity.size == 0:
         for v in range(h):
             for u in range(w):
                 k = instance_map[v, u]
                 if k > n_objects:
-                    return np.empty(0), np.empty(0), np.empty(0, depth_m.dtype), counts[1:], counts[1:], k
+                    return room[1:], room[1:], room[1:], k
                 z = depth_m[v, u]
                 if k > 0 and z > 0 and z < np.inf:
-                    counts[k] += 1
-        room = counts
+                    room[k] += 1
     else:
-        room = np.zeros(n_objects + 1, np.int64)
         room[1:] = capacity
-    fill = np.zeros(n_objects + 1, np.int64)
+    base = np.zeros(n_objects + 1, np.int64)
     for k in range(2, n_objects + 1):
-        fill[k] = fill[k - 1] + room[k - 1]
-    starts = fill[1:].copy()
-    end = fill + room
-    total = fill[n_objects] + room[n_objects] if n_objects else 0
-    xs, ys, zs = np.empty(total), np.empty(total), np.empty(total, depth_m.dtype)
+        base[k] = base[k - 1] + 3 * room[k - 1]
+    fill = base.copy()       # each object's next x slot
+    end = base + room        # one past its last x slot
     cu = np.empty(w)
     for u in range(w):
         cu[u] = u + 1 - cx
-    run_k, i, limit = 0, 0, 0      # the object being filled and its next slot, kept out of memory
+    run_k, i, limit, row = 0, 0, 0, 0   # the object being filled, its next slot, end and row length
     for v in range(h):
         cv = v + 1 - cy
         for u in range(w):
@@ -110,24 +109,24 @@ def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity,
             if k > 0 and z > 0 and z < np.inf:
                 if k != run_k:
                     if k > n_objects:
-                        return xs[:0], ys[:0], zs[:0], starts, starts, k
+                        return base[1:], room[1:], room[1:], k
                     fill[run_k] = i
-                    run_k, i, limit = k, fill[k], end[k]
+                    run_k, i, limit, row = k, fill[k], end[k], room[k]
                 if i >= limit:
-                    return xs[:0], ys[:0], zs[:0], starts, starts, -1
+                    return base[1:], room[1:], room[1:], -1
                 z64 = np.float64(z)
                 if divide:
-                    xs[i] = cu[u] * z64 / fx
-                    ys[i] = cv * z64 / fy
+                    out[i] = cu[u] * z64 / fx
+                    out[i + row] = cv * z64 / fy
                 else:
-                    xs[i] = cu[u] * z64
-                    ys[i] = cv * z64
-                zs[i] = z
+                    out[i] = cu[u] * z64
+                    out[i + row] = cv * z64
+                out[i + 2 * row] = z64
                 i += 1
             elif k > n_objects:
-                return xs[:0], ys[:0], zs[:0], starts, starts, k
+                return base[1:], room[1:], room[1:], k
     fill[run_k] = i
-    return xs, ys, zs, starts, fill[1:] - starts, 0
+    return base[1:], room[1:], fill[1:] - base[1:], 0
 
 
 # -- the Gaussian of the heatmaps, painted and blurred in one pass ---------------------------------
