@@ -103,15 +103,18 @@ def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity,
     run_k, i, limit, row = 0, 0, 0, 0   # the object being filled, its next slot, end and row length
     for v in range(h):
         cv = v + 1 - cy
+        ids, zs = instance_map[v], depth_m[v]
         for u in range(w):
-            k = instance_map[v, u]
-            z = depth_m[v, u]
-            if k > 0 and z > 0 and z < np.inf:
-                if k != run_k:
-                    if k > n_objects:
-                        return base[1:], room[1:], room[1:], k
-                    fill[run_k] = i
-                    run_k, i, limit, row = k, fill[k], end[k], room[k]
+            k = ids[u]
+            if k <= 0:
+                continue
+            if k != run_k:   # a run of another object starts: check its id once per run
+                if k > n_objects:
+                    return base[1:], room[1:], room[1:], k
+                fill[run_k] = i
+                run_k, i, limit, row = k, fill[k], end[k], room[k]
+            z = zs[u]
+            if z > 0 and z < np.inf:
                 if i >= limit:
                     return base[1:], room[1:], room[1:], -1
                 z64 = np.float64(z)
@@ -123,8 +126,6 @@ def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity,
                     out[i + row] = cv * z64
                 out[i + 2 * row] = z64
                 i += 1
-            elif k > n_objects:
-                return base[1:], room[1:], room[1:], k
     fill[run_k] = i
     return base[1:], room[1:], fill[1:] - base[1:], 0
 

@@ -81,3 +81,26 @@ def test_an_id_past_the_objects_is_refused():
     inst = np.array([[0, 1, 3]], dtype=np.int32)
     with pytest.raises(ValueError, match="holds 3 but the scene has 2 objects"):
         object_centroids(inst, np.ones((1, 3), np.float32), NYU_RGB, 2)
+
+
+def test_threads_and_frame_sizes_do_not_share_values():
+    """The grouping buffer is kept per thread and reused: frames of other sizes and dtypes, one
+    after another and in parallel threads, each get their own medians."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(5)
+    frames = []
+    for h, w, dtype in ((480, 640, np.float32), (7, 9, np.float64), (120, 160, np.float32), (480, 640, np.float64)):
+        inst = rng.integers(0, 6, size=(h, w)).astype(np.int32)
+        depth = (rng.integers(0, 60000, size=(h, w)) * 1e-4).astype(dtype)
+        frames.append((inst, depth, per_object_medians(inst, depth, NYU_RGB, 5)[0]))
+
+    def check(frame):
+        inst, depth, want = frame
+        np.testing.assert_array_equal(object_centroids(inst, depth, NYU_RGB, 5)[0], want)
+        return True
+
+    for frame in frames + frames[::-1]:
+        check(frame)
+    with ThreadPoolExecutor(4) as pool:
+        assert all(pool.map(check, frames * 4))
