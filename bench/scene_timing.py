@@ -41,7 +41,7 @@ def main(argv: list[str]) -> None:
     frame_dir = Path(argv[0]) if argv else REAL_FRAME
     if frame_dir.is_dir():
         scene = load_frame_folder(frame_dir)
-        from .frames import LABEL_FILES, read_label_png
+        from estimator.frames import LABEL_FILES, read_label_png
         label_path = next(frame_dir / n for n, _ in LABEL_FILES if (frame_dir / n).is_file())
         labels = read_label_png(label_path)
         what = f"{frame_dir.name} ({scene.width}x{scene.height}, {len(scene.objects)} objects)"
