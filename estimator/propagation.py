@@ -97,19 +97,23 @@ def contributions(mode: str, initial: np.ndarray, final: np.ndarray, weights: np
 
     ``damped``: the exact terms of its fixed point. ``paper``: the node's net rise
     ``max(0, final_i − initial_i)`` split in proportion to ``w_ij · max(0, final_j − initial_i)``
-    (the paper's normalisation leaves no exact decomposition).
+    (the paper's normalisation leaves no exact decomposition). Leading axes broadcast: ``initial``
+    and ``final`` (T, n) with ``weights`` (T, n, n) give every type's (T, n, n) in one call, the
+    same numbers as one call per type.
     """
-    r0, r = np.asarray(initial, dtype=np.float64), np.asarray(final, dtype=np.float64)
-    w = np.asarray(weights, dtype=np.float64).copy()
-    np.fill_diagonal(w, 0.0)
+    # C order throughout, so that every row sum runs in the order one type's call takes
+    r0, r = np.ascontiguousarray(initial, dtype=np.float64), np.ascontiguousarray(final, dtype=np.float64)
+    w = np.array(weights, dtype=np.float64, order="C")
+    diagonal = np.arange(w.shape[-1])
+    w[..., diagonal, diagonal] = 0.0
+    lifted = np.maximum(r[..., None, :] - r0[..., :, None], 0.0)   # final_j − initial_i, at least 0
     if mode == "damped":
-        w = np.where(r0[None, :] > r0[:, None], w, 0.0)
-        pull = w * np.maximum(r[None, :] - r0[:, None], 0.0)
-        return pull / (kappa + w.sum(1, keepdims=True))
+        w = np.where(r0[..., None, :] > r0[..., :, None], w, 0.0)
+        return w * lifted / (kappa + w.sum(-1, keepdims=True))
     if mode == "paper":
-        pull = w * np.maximum(r[None, :] - r0[:, None], 0.0)
-        total = pull.sum(1, keepdims=True)
-        rise = np.maximum(r - r0, 0.0)[:, None]
+        pull = w * lifted
+        total = pull.sum(-1, keepdims=True)
+        rise = np.maximum(r - r0, 0.0)[..., :, None]
         return np.divide(pull * rise, total, out=np.zeros_like(pull), where=total > 0)
     raise ValueError(f"unknown propagation mode {mode!r}")
 

@@ -460,13 +460,10 @@ class Scorer:
                     if self.maps == "all":
                         maps_initial[name] = canvas.heatmap(paint_initial[:, a], how)
             max_risk, risky, scene_type = self._decide(maps if painted else {}, peaks, final, known, g.n, means)
-            parts = []
-            w = p.weights[mode]
-            for a in range(t):
-                c = contributions(mode, initial_n[:, a], final_n[:, a], w[a], **(self.damped_params if mode == "damped" else {}))
-                i, j = np.nonzero(c > 0)
-                parts.append(Edges(np.full(len(i), a, np.int64), g.nodes[j], g.nodes[i], w[a, i, j], c[i, j]))
-            edges = Edges.concat(parts)
+            w = p.weights[mode]   # every type's contributions in one call (fixed cost per frame)
+            c = contributions(mode, initial_n.T, final_n.T, w, **(self.damped_params if mode == "damped" else {}))
+            a, i, j = np.nonzero(c > 0)
+            edges = Edges(a.astype(np.int64), g.nodes[j], g.nodes[i], w[a, i, j], c[a, i, j])
             modes[mode] = ModeResult(mode, initial, final, np.asarray(iterations), np.asarray(converged, dtype=bool),
                                      maps, maps_initial, edges, max_risk, risky, scene_type)
         return SceneResult(scene.scene_id, scene.width, scene.height, self.types, self.threshold, list(scene.objects),

@@ -190,3 +190,17 @@ def test_contributions_add_up_to_each_nodes_rise(graph):
 def test_unknown_mode_is_refused():
     with pytest.raises(ValueError, match="unknown propagation mode"):
         propagate("jacobi", np.zeros(1), np.zeros((1, 1)))
+
+
+@pytest.mark.parametrize("mode", ["damped", "paper"])
+def test_contributions_of_all_types_at_once_equal_one_call_per_type(mode):
+    """Scoring asks for every type's contributions in one call, with (n, T) results transposed:
+    the same numbers, bit for bit, as one call per type."""
+    rng = np.random.default_rng(4)
+    for n, t in ((1, 3), (7, 2), (24, 3), (50, 1)):
+        initial = rng.random((n, t))
+        final = np.clip(initial + rng.normal(0.0, 0.2, (n, t)), 0.0, 1.0)
+        weights = rng.random((n, n, t)).transpose(2, 0, 1)   # types innermost, as the graph makes them
+        together = contributions(mode, initial.T, final.T, weights)
+        one_by_one = np.stack([contributions(mode, initial[:, a], final[:, a], weights[a]) for a in range(t)])
+        np.testing.assert_array_equal(together, one_by_one)
