@@ -58,7 +58,7 @@ def test_readme_section_from_results(smoke, tmp_path):
     target.write_text("# x\n\n<!-- bench:start -->\nold\n<!-- bench:end -->\n\nafter\n")
     code = readme.main(["--results", smoke["_path"], "--readme", str(target)])
     text = target.read_text()
-    assert code == 0 and "old" not in text and text.endswith("after\n")
+    assert code == 0 and "\nold\n" not in text and text.endswith("after\n")   # not "household"
     section = text.split("<!-- bench:start -->")[1].split("<!-- bench:end -->")[0]
     assert "frames per second" in section and "minutes per million" in section
     assert f"{smoke['score_speedup_vs_reference']:,.1f}×" in section
