@@ -1,6 +1,7 @@
 """Compiled (numba) kernels for the per-frame path: propagation (following estimator.propagation
-line by line), per-object centroids (``estimator.geometry.object_centroids``) and the heatmaps'
-painting + Gaussian blur in one pass (``estimator.heatmaps.Canvas``).
+line by line), per-object centroids (``estimator.geometry.object_centroids``) and the unrolled
+taps of the heatmaps' Gaussian (``estimator/blur_taps.py``, generated here; the blur that uses
+them is ``estimator.painted_blur``).
 
 ``estimator.propagation`` is the readable reference; these loops do the same arithmetic for all
 accident types of one frame at once, fast enough for camera rate (docs/estimator.md, Speed).
@@ -130,7 +131,7 @@ def bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, n_objects, capacity,
     return xs, ys, zs, starts, fill[1:] - starts, 0
 
 
-# -- the Gaussian of the heatmaps, painted and blurred in one pass ---------------------------------
+# -- the Gaussian of the heatmaps: its taps, with OpenCV's arithmetic --------------------------------
 
 @intrinsic
 def _fma32(typingctx, a, b, c):

@@ -83,37 +83,131 @@ def test_canvas_lookup_paths_agree():
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_smooth_is_opencv_gaussian_blur_bit_for_bit(dtype):
+@pytest.mark.parametrize("shape", [(48, 64), (1, 40), (30, 1), (1, 1)])
+def test_smooth_is_opencv_gaussian_blur_bit_for_bit(dtype, shape):
     import cv2
 
     from estimator.heatmaps import smooth
 
-    image = np.random.default_rng(5).random((48, 64)).astype(dtype)
+    image = np.random.default_rng(5).random(shape).astype(dtype)
     expected = cv2.GaussianBlur(image, (0, 0), sigmaX=3.0, sigmaY=3.0, borderType=cv2.BORDER_REFLECT_101)
     got = smooth(image)
     assert got.dtype == dtype and got is not image
     np.testing.assert_array_equal(got, expected)
 
 
-@pytest.mark.parametrize("shape", [(480, 640), (425, 560), (48, 64), (37, 51), (3, 2), (1, 1)])
-def test_painted_blur_is_opencv_on_the_painted_image(shape):
-    """Bit for bit where OpenCV's vector path covers whole rows (NYU frames and crops); one float32
-    ulp elsewhere (OpenCV's scalar tail); the canvas takes this path for masks without boxes."""
+def _opencv_painted(inst, lut):
     import cv2
 
+    return cv2.GaussianBlur(cv2.LUT(inst, lut), (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101)
+
+
+def _same_bits(a, b):
+    return a.shape == b.shape and a.dtype == b.dtype == np.float32 and np.array_equal(a.view(np.uint32), b.view(np.uint32))
+
+
+def _bench_like_ids(rng, h, w, objects):
+    """Boxes and ellipses over a background, as the bench's synthetic frames draw them."""
+    import cv2
+
+    inst = np.zeros((h, w), np.uint8)
+    for k in range(1, objects + 1):
+        x, y = int(rng.integers(0, w)), int(rng.integers(0, h))
+        if k % 2:
+            inst[y:y + int(rng.integers(5, max(6, h // 3))), x:x + int(rng.integers(5, max(6, w // 3)))] = k
+        else:
+            cv2.ellipse(inst, (x, y), (int(rng.integers(5, max(6, w // 6))), int(rng.integers(5, max(6, h // 6)))), 0, 0, 360, k, -1)
+    return inst
+
+
+@pytest.mark.parametrize("shape", [(480, 640), (425, 560), (48, 64), (37, 51), (3, 2), (1, 1), (1, 30), (30, 1)])
+def test_painted_blur_is_opencv_on_the_painted_image(shape):
+    """Bit for bit at every size (OpenCV's vector path and its tails); the canvas takes this path
+    for masks without boxes."""
     from estimator.heatmaps import Canvas, painted_blur
 
     rng = np.random.default_rng(7)
-    inst = rng.integers(0, 9, shape).astype(np.uint8)
-    lut = np.zeros(256, np.float32)
-    lut[1:9] = rng.random(8)
-    want = cv2.GaussianBlur(cv2.LUT(inst, lut), (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101)
-    got = painted_blur(inst, lut)
-    if shape[1] % 16 == 0:
-        np.testing.assert_array_equal(got, want)
-    np.testing.assert_allclose(got, want, rtol=0, atol=2.5e-7)
-    heat, peak = Canvas(inst.astype(np.int32), 8).heatmap_peak(lut[1:9], "none")
-    np.testing.assert_allclose(heat, np.clip(want, 0, 1), rtol=0, atol=2.5e-7)
+    for inst in (rng.integers(0, 9, shape).astype(np.uint8), _bench_like_ids(rng, *shape, 8) if min(shape) > 30 else
+                 np.full(shape, 3, np.uint8)):
+        lut = np.zeros(256, np.float32)
+        lut[1:9] = rng.random(8)
+        want = _opencv_painted(inst, lut)
+        assert _same_bits(painted_blur(inst, lut), want)
+        heat, peak = Canvas(inst.astype(np.int32), 8).heatmap_peak(lut[1:9], "none")
+        assert _same_bits(heat, np.clip(want, 0, 1)) and peak == float(want.max())
+
+
+def test_the_bench_frame_takes_every_shortcut_and_stays_exact():
+    """A 640×480 frame of boxes and ellipses: rows repeated, level rows, columns copied and
+    level columns all occur (so the test above checks them), and the result is OpenCV's."""
+    from estimator import painted_blur as compiled
+    from estimator.heatmaps import painted_blur
+
+    rng = np.random.default_rng(3)
+    inst = _bench_like_ids(rng, 480, 640, 24)
+    inst[200:300, 100:400] = 30   # a wide box: its top and bottom edges are level
+    starts, run_ids, row_runs, present, segments, _ = compiled.blur_plan(inst)
+    assert (np.diff(row_runs) == 0).any()
+    assert {compiled.SUM, compiled.COPY, compiled.LEVEL} <= set(segments[:, 2].tolist())
+    assert set(present.tolist()) == set(np.unique(inst).tolist())
+    lut = rng.random(256).astype(np.float32)
+    assert _same_bits(painted_blur(inst, lut), _opencv_painted(inst, lut))
+
+
+def _id_maps():
+    from hypothesis import strategies as st
+
+    @st.composite
+    def ids(draw):
+        h, w = draw(st.integers(1, 80)), draw(st.integers(1, 80))
+        seed = draw(st.integers(0, 2 ** 32 - 1))
+        rng = np.random.default_rng(seed)
+        kind = draw(st.sampled_from(["runs", "noise", "mixed", "one"]))
+        if kind == "one":
+            inst = np.full((h, w), rng.integers(0, 256), np.uint8)
+        else:
+            inst = _bench_like_ids(rng, h, w, int(rng.integers(1, 8))) if min(h, w) >= 16 else \
+                np.repeat(rng.integers(0, 6, (h, 1)), w, axis=1).astype(np.uint8)
+            if kind != "runs":   # speckle: isolated ids inside runs
+                speckle = rng.random((h, w)) < (0.5 if kind == "noise" else 0.02)
+                inst[speckle] = rng.integers(0, 256, int(speckle.sum()))
+        lut = (rng.standard_normal(256) * draw(st.sampled_from([1e-3, 1.0, 1e3]))).astype(np.float32)
+        if draw(st.booleans()):
+            lut[0] = 0.0
+        return inst, lut
+
+    return ids()
+
+
+def test_painted_blur_is_opencv_bit_for_bit_on_any_id_map():
+    """Property: runs, speckle and one-id maps from 1×1 to 80×80, any float32 values (either sign)."""
+    from hypothesis import given, settings
+
+    from estimator.heatmaps import painted_blur
+
+    @settings(max_examples=300, deadline=None)
+    @given(_id_maps())
+    def check(case):
+        inst, lut = case
+        assert _same_bits(painted_blur(inst, lut), _opencv_painted(inst, lut))
+
+    check()
+
+
+def test_a_canvas_blurs_every_map_with_one_plan_of_its_ids():
+    """Several maps over one instance map share its plan; each equals OpenCV's on its own paint."""
+    from estimator.heatmaps import Canvas
+
+    rng = np.random.default_rng(11)
+    inst = _bench_like_ids(rng, 120, 160, 12)
+    canvas = Canvas(inst, 12)
+    values = rng.random((3, 12))
+    for v in values:
+        heat, _ = canvas.heatmap_peak(v, "none")
+        lut = np.zeros(256, np.float32)
+        lut[1:13] = v
+        assert _same_bits(heat, np.clip(_opencv_painted(inst, lut), 0, 1))
+    assert canvas._plan._plan is not None
 
 
 def test_the_generated_blur_module_is_current():
@@ -121,8 +215,8 @@ def test_the_generated_blur_module_is_current():
 
     from estimator import kernels
 
-    generated = Path(kernels.__file__).with_name("painted_blur.py")
-    assert generated.read_text() == kernels.painted_blur_source(), "run python -m estimator.kernels"
+    generated = Path(kernels.__file__).with_name("blur_taps.py")
+    assert generated.read_text() == kernels.blur_taps_source(), "run python -m estimator.kernels"
 
 
 def test_normalise_peak_returns_the_maximum_and_clips_only_outside_the_unit_interval():
