@@ -156,14 +156,13 @@ def blur_plan(ids):
                 for b in range((starts[k] + block - 1) // block, min(min(end - 2 * r, wr) // block, blocks)):
                     level[b] = True   # its 8 row sums see only run k
         row_runs[v + 1] = n
-        for b in range(blocks):
-            rows_same[b] = rows_same[b] + 1 if same[b] and same[b + 1] and same[b + 2] and same[b + 3] else 0
-            rows_level[b] = rows_level[b] + 1 if level[b] else 0
-            if v >= 2 * r:   # output row v - 12, whose window rows v - 24 .. v do not reflect
-                if v >= 2 * r + 1 and rows_same[b] >= taps:   # rows v - 25 .. v alike: as one row up
-                    kind[v - r, b] = COPY
-                elif rows_level[b] >= taps:
-                    kind[v - r, b] = LEVEL
+        for b in range(blocks):   # branch-free, so that it vectorises
+            rows_same[b] = (rows_same[b] + 1) * (same[b] & same[b + 1] & same[b + 2] & same[b + 3])
+            rows_level[b] = (rows_level[b] + 1) * level[b]
+        if v >= 2 * r:   # output row v - 12, whose window rows v - 24 .. v do not reflect
+            out = kind[v - r]
+            for b in range(blocks):   # COPY: rows v - 25 .. v alike (so v > 24), as one row up
+                out[b] = COPY if rows_same[b] >= taps else LEVEL if rows_level[b] >= taps else SUM
         line, above, words, words_above = above, line, words_above, words
     segments, row_segments = _segments(kind, wc)
     return starts[:n], run_ids[:n], row_runs, np.unique(run_ids[:n]), segments, row_segments
