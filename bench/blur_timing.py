@@ -7,6 +7,10 @@ against painting with ``cv2.LUT`` and ``cv2.GaussianBlur``, which give the same 
 here). CPU ms per frame on one core, medians; and how the column filter went (the shares of
 pixels that took the 25-tap sums, copies from one row up, level spans) with the share of rows
 whose ids repeat the row above.
+
+``kept``: the project's blurs again, each repetition's maps kept alive as the scoring path keeps
+them in its results (the score bench holds all its frames' results), so every map lands on
+memory the process has not touched yet; ``faults``: the minor page faults per frame that costs.
 """
 from __future__ import annotations
 
@@ -26,14 +30,21 @@ FRAMES = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "ny
 MAPS = 3
 
 
-def median_cpu_ms(func, repeat: int = 30) -> float:
+def median_cpu_ms(func, repeat: int = 30, keep: bool = False) -> tuple[float, float]:
+    """Median CPU ms of ``func`` and its minor page faults per call; ``keep``: hold every result."""
+    import resource
+
     func()
-    cpu = []
+    cpu, kept = [], []
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(repeat):
         start = time.thread_time()
-        func()
+        result = func()
         cpu.append(time.thread_time() - start)
-    return 1000.0 * float(np.median(cpu))
+        if keep:
+            kept.append(result)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
+    return 1000.0 * float(np.median(cpu)), faults / repeat
 
 
 def frames() -> list[tuple[str, np.ndarray, int]]:
@@ -62,7 +73,8 @@ def main() -> None:
 
     single_core.pin_libraries()
     print(f"CPU ms per frame for {MAPS} maps, one core, medians; column filter: shares of pixels")
-    print(f"{'frame':<16} {'size':>8} {'objects':>7} {'project':>8} {'OpenCV':>7}   sums  copied  level  rows repeated")
+    print(f"{'frame':<16} {'size':>8} {'objects':>7} {'project':>8} {'OpenCV':>7} {'kept':>6} {'faults':>6}"
+          "   sums  copied  level  rows repeated")
     for name, instance_map, objects in frames():
         ids = instance_map.astype(np.uint8)
         rng = np.random.default_rng(0)
@@ -82,9 +94,10 @@ def main() -> None:
         _, _, row_runs, _, segments, _ = compiled.blur_plan(ids)
         length = segments[:, 1] - segments[:, 0]
         share = [float(length[segments[:, 2] == k].sum() / length.sum()) for k in (compiled.SUM, compiled.COPY, compiled.LEVEL)]
-        print(f"{name:<16} {ids.shape[1]:>4}x{ids.shape[0]:<3} {objects:>7} {median_cpu_ms(project):>8.2f} "
-              f"{median_cpu_ms(opencv):>7.2f}   {share[0]:.2f}  {share[1]:.2f}    {share[2]:.2f}   "
-              f"{float(np.mean(np.diff(row_runs) == 0)):.2f}")
+        kept, faults = median_cpu_ms(project, keep=True)
+        print(f"{name:<16} {ids.shape[1]:>4}x{ids.shape[0]:<3} {objects:>7} {median_cpu_ms(project)[0]:>8.2f} "
+              f"{median_cpu_ms(opencv)[0]:>7.2f} {kept:>6.2f} {faults:>6.0f}   {share[0]:.2f}  {share[1]:.2f}    "
+              f"{share[2]:.2f}   {float(np.mean(np.diff(row_runs) == 0)):.2f}")
 
 
 if __name__ == "__main__":
