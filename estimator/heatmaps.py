@@ -123,18 +123,19 @@ class BlurPlan:
 
 
 def painted_blur(instance_map: np.ndarray, lut: np.ndarray, sigma: float = SIGMA, *,
-                 plan: BlurPlan | None = None) -> np.ndarray:
+                 plan: BlurPlan | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """``smooth(lut[instance_map], sigma)`` without storing the painted image, bit for bit
     (``estimator.painted_blur``: only pixels near an id boundary take the 25-tap sums;
     docs/estimator.md, Speed). ``lut``: float32, one value per id; ``plan``: the instance map's
-    :class:`BlurPlan`, to share it between maps; another σ is painted, then ``smooth``ed."""
+    :class:`BlurPlan`, to share it between maps; ``out``: an H×W float32 array for the map
+    (default: from :data:`MAPS`); another σ is painted, then ``smooth``ed."""
     kernel = _gaussian_kernel(float(sigma), cv2.CV_32F)
     if kernel.size != kernels.BLUR_TAPS or min(instance_map.shape, default=0) < 2:   # paint, then OpenCV
         return smooth(cv2.LUT(instance_map, lut) if instance_map.dtype == np.uint8 else lut[instance_map], sigma)
     from estimator import painted_blur as compiled
 
     plan = (plan or BlurPlan(instance_map)).get()
-    return compiled.painted_blur(plan, lut, kernel.ravel(), MAPS.empty(instance_map.shape))
+    return compiled.painted_blur(plan, lut, kernel.ravel(), MAPS.empty(instance_map.shape) if out is None else out)
 
 
 class MapPool:
