@@ -176,7 +176,7 @@ MAPS = MapPool()   # the painted blur's maps
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the painted blur for 8-bit instance maps now."""
-    painted_blur(np.ones((1, 1), np.uint8), np.ones(256, np.float32))
+    painted_blur(np.ones((2, 2), np.uint8), np.ones(256, np.float32))   # 1-pixel axes go to OpenCV
 
 
 def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = None) -> np.ndarray:
