@@ -8,10 +8,10 @@ here). CPU ms per frame on one core, medians; and how the column filter went (th
 pixels that took the 25-tap sums, copies from one row up, level spans) with the share of rows
 whose ids repeat the row above.
 
-``project`` takes its maps from ``estimator.heatmaps.MAPS`` as scoring does: memory of maps
-already dropped, warm. ``kept``: the project's blurs again, into new arrays that are all kept
-alive (as a batch that holds every result, with no pool), so every map lands on memory the
-process has not touched yet; ``faults``: the minor page faults per frame that costs.
+``project`` drops each repetition's maps, as a camera loop does (the allocator hands their
+memory out again). ``kept``: the project's blurs again, all repetitions' maps kept alive (as a
+batch that holds every result), so every map lands on memory the process has not touched yet;
+``faults``: the minor page faults per frame that costs.
 """
 from __future__ import annotations
 
@@ -82,10 +82,9 @@ def main() -> None:
         luts = np.zeros((MAPS, 256), np.float32)
         luts[:, 1:objects + 1] = rng.random((MAPS, objects))
 
-        def project(fresh: bool = False):
+        def project():
             plan = BlurPlan(ids)
-            return [painted_blur(ids, lut, plan=plan, out=np.empty(ids.shape, np.float32) if fresh else None)
-                    for lut in luts]
+            return [painted_blur(ids, lut, plan=plan) for lut in luts]
 
         def opencv():
             return [cv2.GaussianBlur(cv2.LUT(ids, lut), (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101) for lut in luts]
@@ -96,7 +95,7 @@ def main() -> None:
         _, _, row_runs, _, segments, _ = compiled.blur_plan(ids)
         length = segments[:, 1] - segments[:, 0]
         share = [float(length[segments[:, 2] == k].sum() / length.sum()) for k in (compiled.SUM, compiled.COPY, compiled.LEVEL)]
-        kept, faults = median_cpu_ms(lambda: project(fresh=True), keep=True)
+        kept, faults = median_cpu_ms(project, keep=True)
         print(f"{name:<16} {ids.shape[1]:>4}x{ids.shape[0]:<3} {objects:>7} {median_cpu_ms(project)[0]:>8.2f} "
               f"{median_cpu_ms(opencv)[0]:>7.2f} {kept:>6.2f} {faults:>6.0f}   {share[0]:.2f}  {share[1]:.2f}    "
               f"{share[2]:.2f}   {float(np.mean(np.diff(row_runs) == 0)):.2f}")

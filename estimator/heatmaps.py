@@ -8,8 +8,6 @@ absolute maps, so one threshold means the same in every scene).
 """
 from __future__ import annotations
 
-import ctypes
-import weakref
 from functools import lru_cache
 from typing import Sequence
 
@@ -123,55 +121,18 @@ class BlurPlan:
 
 
 def painted_blur(instance_map: np.ndarray, lut: np.ndarray, sigma: float = SIGMA, *,
-                 plan: BlurPlan | None = None, out: np.ndarray | None = None) -> np.ndarray:
+                 plan: BlurPlan | None = None) -> np.ndarray:
     """``smooth(lut[instance_map], sigma)`` without storing the painted image, bit for bit
     (``estimator.painted_blur``: only pixels near an id boundary take the 25-tap sums;
     docs/estimator.md, Speed). ``lut``: float32, one value per id; ``plan``: the instance map's
-    :class:`BlurPlan`, to share it between maps; ``out``: an H×W float32 array for the map
-    (default: from :data:`MAPS`); another σ is painted, then ``smooth``ed."""
+    :class:`BlurPlan`, to share it between maps; another σ is painted, then ``smooth``ed."""
     kernel = _gaussian_kernel(float(sigma), cv2.CV_32F)
     if kernel.size != kernels.BLUR_TAPS or min(instance_map.shape, default=0) < 2:   # paint, then OpenCV
         return smooth(cv2.LUT(instance_map, lut) if instance_map.dtype == np.uint8 else lut[instance_map], sigma)
     from estimator import painted_blur as compiled
 
     plan = (plan or BlurPlan(instance_map)).get()
-    return compiled.painted_blur(plan, lut, kernel.ravel(), MAPS.empty(instance_map.shape) if out is None else out)
-
-
-class MapPool:
-    """Memory for float32 maps, taken back once no array uses it any more.
-
-    A new map on memory the process has never touched costs a page fault per 4 KiB (≈ 850 a
-    frame of three 640×480 maps, ≈ 1.3 ms: more than their blur; ``python -m bench.blur_timing``,
-    ``kept``). Scoring frame after frame, the maps of frames already dropped are such memory,
-    warm: :meth:`empty` hands it out again. A map from here is an ordinary array; it and every
-    view of it keep its memory out of the pool (their base chain ends at the memory's owner,
-    whose end gives it back). At most ``keep_bytes`` of free memory is kept.
-    """
-
-    def __init__(self, keep_bytes: int = 128 << 20):
-        self.keep_bytes = keep_bytes
-        self._free: dict[int, list[np.ndarray]] = {}
-
-    def empty(self, shape: tuple[int, int]) -> np.ndarray:
-        nbytes = int(np.prod(shape)) * 4
-        try:
-            block = self._free.get(nbytes, []).pop()
-        except IndexError:
-            block = np.empty(nbytes, np.uint8)
-        owner = (ctypes.c_char * nbytes).from_buffer(block)
-        weakref.finalize(owner, self._give_back, block)
-        return np.frombuffer(owner, np.float32).reshape(shape)
-
-    def free_bytes(self) -> int:
-        return sum(block.nbytes for blocks in list(self._free.values()) for block in blocks)
-
-    def _give_back(self, block: np.ndarray) -> None:
-        if self.free_bytes() + block.nbytes <= self.keep_bytes:
-            self._free.setdefault(block.nbytes, []).append(block)
-
-
-MAPS = MapPool()   # the painted blur's maps
+    return compiled.painted_blur(plan, lut, kernel.ravel(), np.empty(instance_map.shape, dtype=np.float32))
 
 
 def warm_up() -> None:

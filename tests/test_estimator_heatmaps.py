@@ -246,22 +246,3 @@ def test_a_canvas_reuses_its_paint_buffer_without_touching_earlier_maps():
         assert peak == float(m.max())
     assert len({id(m) for m, _ in maps}) == 3
 
-
-def test_map_pool_hands_memory_out_again_only_when_no_array_uses_it():
-    from estimator.heatmaps import MapPool
-
-    pool = MapPool(keep_bytes=2 * 20 * 4)
-    first = pool.empty((4, 5))
-    first[:] = 7.0
-    address, view = first.ctypes.data, first[1:, 2:]
-    del first
-    second = pool.empty((4, 5))              # a view of the first map is alive: new memory
-    assert second.ctypes.data != address and np.all(view == 7.0)
-    del view
-    third = pool.empty((4, 5))               # now the first map's memory comes back
-    assert third.ctypes.data == address and third.flags.writeable and third.dtype == np.float32
-    del second, third
-    assert pool.free_bytes() == 2 * 20 * 4
-    extra = [pool.empty((4, 5)) for _ in range(3)]
-    del extra
-    assert pool.free_bytes() == 2 * 20 * 4   # no more than keep_bytes is kept
