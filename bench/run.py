@@ -40,10 +40,15 @@ BESIDE = {  # figures shown next to a limit (no target of their own)
 
 
 def _rebuild_peak(figures: dict) -> float | None:
-    """The rebuild's peak resident memory: its own side where measured, else the project side's
-    (the same path when the build takes no populations yet); only for the 1M rebuild."""
-    if not figures.get("rebuild"):
+    """The rebuild's peak resident memory: from its own process where measured
+    (``bench.suites.priors.rebuild_memory``), else the harness's memory process of its side or the
+    project side's (results written before); only for the 1M rebuild."""
+    rebuild = figures.get("rebuild")
+    if not rebuild:
         return None
+    own = rebuild.get("memory") or {}
+    if own.get("peak_rss_mb") is not None:
+        return own["peak_rss_mb"]
     memory = figures.get("memory") or {}
     side = memory.get("rebuild") or memory.get(PROJECT) or {}
     return side.get("peak_rss_mb")

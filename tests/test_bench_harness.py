@@ -118,6 +118,8 @@ def test_rebuild_keys_are_limits_read_only_from_the_million_report_run():
     assert out["rebuild_seconds_1m"] == 9.5 and out["rebuild_seconds_1m_pandas"] == 40.0
     assert out["targets"]["rebuild_seconds_1m"] == {"target": 10.0, "at_most": True, "met": True}
     assert out["rebuild_peak_rss_mb"] == 1100.0 and out["targets"]["rebuild_peak_rss_mb"]["met"] is False
+    alone = headlines({"suites": {"priors": priors({**rebuild, "memory": {"peak_rss_mb": 716.0}})}})
+    assert alone["rebuild_peak_rss_mb"] == 716.0 and alone["targets"]["rebuild_peak_rss_mb"]["met"] is True
     quick = headlines({"suites": {"priors": priors(None)}})      # quick mode: no rebuild figures
     assert quick["rebuild_seconds_1m"] is None and quick["targets"]["rebuild_seconds_1m"]["met"] is None
     results = {"mode": "full", "started_at": "2026-12-15T00:00:00", "machine": {"cpu_model": "x", "cores": 2},
@@ -143,12 +145,10 @@ def test_rebuild_timing_times_the_populations_side_where_the_build_takes_them(mo
     monkeypatch.setattr(suite, "build_keywords", lambda populations: {})
     same = suite.rebuild_timing(workload, timing, size)
     assert same["median_s"] == 2.0 and same["populations"] == ["all"] and not calls
-    assert suite.memory_sides(size) == ("reference", "project")
     monkeypatch.setattr(suite, "build_keywords", lambda populations: {"populations": ",".join(populations)})
     own = suite.rebuild_timing(workload, timing, size)
     assert own["populations"] == list(suite.REBUILD_POPULATIONS) and own["pandas_median_s"] == 8.0
     assert calls == ["build", "clear"] * 2 and len(own["samples_s"]) == 2
-    assert suite.memory_sides(size) == ("reference", "project", "rebuild")
 
 
 def test_readme_rows_for_household_and_costmap():

@@ -8,6 +8,7 @@ import inspect
 import itertools
 import shutil
 import statistics
+from pathlib import Path
 
 from bench.references import priors_pandas, profile_pandas
 from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
@@ -107,6 +108,8 @@ def run(size) -> dict:
             raise AssertionError("pandas and DuckDB priors differ: " + "; ".join(agree["problems"][:3]))
         timing = timed(workload, size.priors_repetitions)
         rebuild = rebuild_timing(workload, timing, size) if size.reports == REBUILD_REPORTS else None
+        if rebuild is not None and size.memory:
+            rebuild["memory"] = rebuild_memory(workload)
     finally:
         workload.close()
     reports = size.reports
@@ -131,7 +134,12 @@ def rebuild_timing(workload, timing: dict, size) -> dict:
             "pandas_median_s": timing["median_s"][REFERENCE]}
 
 
-def memory_sides(size) -> tuple[str, ...]:
-    """Whose peak memory the harness measures (each in its own process)."""
-    with_populations = size.reports == REBUILD_REPORTS and build_keywords(REBUILD_POPULATIONS)
-    return (REFERENCE, PROJECT, REBUILD) if with_populations else (REFERENCE, PROJECT)
+def rebuild_memory(workload) -> dict:
+    """The nightly rebuild's peak resident memory (``VmHWM``), in a fresh process that only
+    ingests the export on disk and builds (``bench.rebuild``), as a nightly job runs: the
+    harness's memory processes also hold the prepared workload (the resampled 1M reports, about
+    600 MB), which is not the rebuild's."""
+    from bench import rebuild
+
+    root = Path(__file__).resolve().parents[2]
+    return rebuild.run_once(workload.csv, workload.scratch / "rebuild-memory", root)
