@@ -128,9 +128,17 @@ def section(results: dict, source: str) -> str:
                      "the two give identical tables.")
     peaks = results.get("peak_rss_mb") or {}
     if peaks:
-        shown = "; ".join(f"{suite}: reference {p['reference']} MB, homerisk {p['project']} MB"
+        added = {suite: (figures.get("memory") or {}) for suite, figures in results["suites"].items()}
+
+        def side(suite, key, label, peak):
+            extra = (added.get(suite) or {}).get(key, {}).get("added_mb")
+            return f"{label} {peak} MB" + ("" if extra is None else f" ({extra} MB added by the run)")
+
+        shown = "; ".join(f"{suite}: {side(suite, 'reference', 'reference', p['reference'])}, "
+                          f"{side(suite, 'project', 'homerisk', p['project'])}"
                           for suite, p in peaks.items())
-        lines.append(f"- Peak resident memory of each side (own process): {shown}.")
+        lines.append(f"- Peak resident memory of each side (own process, the prepared workload included; "
+                     f"the rebuild's is a process that only rebuilds): {shown}.")
     for suite, error in results.get("errors", {}).items():
         lines.append(f"- {suite}: not measured ({error}).")
     lines += ["", "Reproduce: `.venv/bin/python -m bench` (writes `bench/results/<date>.json`), then "
