@@ -215,6 +215,7 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     priors_table, obj_records = _object_priors(counts, types, k, params["smoothing"], names)
     register_table(con, "object_priors", priors_table)
     _national(con, "object_cells", "national_objects")
+    con.execute(sql("unstable"))                        # the macros both tables flag with
     con.execute("create or replace temp table object_risk as " + sql("object_risk"), [params["min_share"], has_design, *rules])
     object_risk = con.sql("select * from object_risk").to_arrow_table()
 

@@ -5,6 +5,7 @@
 -- Grain: one row per (population, object, accident_type). Reads object_counts, object_priors
 -- (population, object, accident_type, prior_mean, strength) and national_objects (national.sql).
 -- $1 = min_share, $2 = the version has a survey design, $3 = min reports, $4 = min estimate, $5 = max cv.
+-- The flag and its reason: the macros of unstable.sql (run first).
 with
 
 shares as (                -- grain: (population, object, accident_type)
@@ -52,12 +53,7 @@ select
     national_total_cv,
     share_weighted,
     share_weighted_se,
-    case when $2 then (national_reports < $3 or national_estimate < $4 or coalesce(national_estimate_cv > $5, false)) end
-        as unstable,
-    nullif(concat_ws('; ',
-        case when national_reports < $3 then printf('fewer than %d reports (%d)', $3, national_reports) end,
-        case when national_estimate < $4 then printf('estimate %.0f below %.0f', national_estimate, $4) end,
-        case when national_estimate_cv > $5 then printf('cv %.1f%% above %.0f%%', 100 * national_estimate_cv, 100 * $5) end
-    ), '') as unstable_reason
+    cpsc_unstable($2, national_reports, national_estimate, national_estimate_cv, $3, $4, $5) as unstable,
+    cpsc_unstable_reason(national_reports, national_estimate, national_estimate_cv, $3, $4, $5) as unstable_reason
 from flagged
 order by population_position, object, position

@@ -5,6 +5,7 @@
 -- Grain: one row per (population, object_a, object_b, accident_type). Reads pair_counts, pair_priors
 -- (population, accident_type, prior_mean, strength, shrink_to_objects), object_risk and national_pairs.
 -- $1 = the version has a survey design, $2 = min reports, $3 = min estimate, $4 = max cv.
+-- The flag and its reason: the macros of unstable.sql (run first).
 with
 
 smoothed as (              -- grain: (population, object_a, object_b, accident_type)
@@ -42,12 +43,7 @@ select
     national_total_cv,
     share_weighted,
     share_weighted_se,
-    case when $1 then (national_reports < $2 or national_estimate < $3 or coalesce(national_estimate_cv > $4, false)) end
-        as unstable,
-    nullif(concat_ws('; ',
-        case when national_reports < $2 then printf('fewer than %d reports (%d)', $2, national_reports) end,
-        case when national_estimate < $3 then printf('estimate %.0f below %.0f', national_estimate, $3) end,
-        case when national_estimate_cv > $4 then printf('cv %.1f%% above %.0f%%', 100 * national_estimate_cv, 100 * $4) end
-    ), '') as unstable_reason
+    cpsc_unstable($1, national_reports, national_estimate, national_estimate_cv, $2, $3, $4) as unstable,
+    cpsc_unstable_reason(national_reports, national_estimate, national_estimate_cv, $2, $3, $4) as unstable_reason
 from smoothed
 order by population_position, object_a, object_b, position
