@@ -6,7 +6,7 @@ import io
 import tempfile
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from tests.warehouse_helpers import neiss_row, query
 from warehouse.errors import UserError
@@ -58,6 +58,8 @@ def _render(rows) -> tuple[str, dict]:
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(row_strategy, min_size=1, max_size=25))
+# DuckDB placed this short row's reject at the blank line before it, and it was quarantined with line 2
+@example([("valid", 1, ""), ("blank", 1, ""), ("blank", 1, ""), ("short", 1, "")])
 def test_every_malformed_row_is_accounted_for(rows):
     text, expected = _render(rows)
     with tempfile.TemporaryDirectory() as tmp:

@@ -308,9 +308,35 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
         })
     except duckdb.Error as err:
         raise UserError(f"File {path} cannot be read as delimited text ({str(err).splitlines()[0]}).") from None
+    _align_reject_positions(con, prepared.csv)
     for name in ("rejected_records", "good_lines"):
         con.execute(read_sql(f"ingest/{name}.sql"))
     return fields
+
+
+def _align_reject_positions(con, csv: Path) -> None:
+    """Move the reader errors' line positions past any line breaks they sit on (blank lines before
+    the record: see ``align_rejects.sql``); a record never starts with a line break."""
+    original = con.execute("select distinct line_byte_position from csv_rejects "
+                           "where line_byte_position is not null").fetchnumpy()["line_byte_position"]
+    if original.size == 0:
+        return
+    data = np.memmap(csv, dtype=np.uint8, mode="r")
+    aligned = original.astype(np.int64)
+    while True:
+        inside = aligned < data.size
+        at_break = np.zeros(aligned.size, dtype=bool)
+        at_break[inside] = np.isin(data[aligned[inside]], (10, 13))
+        if not at_break.any():
+            break
+        aligned[at_break] += 1
+    moved = aligned != original
+    if moved.any():
+        con.register("reject_positions", pa.table({"original": original[moved], "aligned": aligned[moved]}))
+        try:
+            con.execute(read_sql("ingest/align_rejects.sql"))
+        finally:
+            con.unregister("reject_positions")
 
 
 def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
