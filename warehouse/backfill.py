@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterable
 
-from warehouse.db import connect, transaction, write_lock
+from warehouse.db import connect, scratch, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
 from warehouse.ingest import (MEMORY_LIMIT, _check_readable, _prepare, _resolve_columns, _stage_and_classify,
@@ -71,20 +71,21 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
         prepared = _prepare(path, prof, Path(tmp))
         header = _unique_header(prepared.header)
         cols = _resolve_columns(path, prof, header)
-        try:
-            fields = _stage_and_classify(con, path, prof, prepared, header, cols)
-            con.execute(read_sql("backfill/keep_batch_records.sql"), {"batch_id": batch_id, "source": source})
-            kept = con.execute("select count(*) from classified").fetchone()[0]
-            if kept != rows_loaded:
-                raise UserError(f"File {path} gives {kept:,} of the {rows_loaded:,} reports of batch {batch_id} "
-                                f"with profile '{prof.name}'; nothing was backfilled.")
-            fs = field_sql(prof, fields, cols)
-            values = ", ".join(fs.values.get(name, "null") for name in FIELD_KINDS)
-            if fs.mapped:
-                con.execute(render("backfill/stage_values.sql", field_values=values), {"batch_id": batch_id, **fs.params})
-            stored = con.execute(read_sql("backfill/present_values.sql"), {"batch_id": batch_id}).fetchone()
-            tallies = tally_fields(con, fs, dict(zip(FIELD_KINDS, stored)), kept)
-        finally:
-            con.execute(read_sql("ingest/drop_temp.sql"))
+        with scratch(con, tmp):
+            try:
+                fields = _stage_and_classify(con, path, prof, prepared, header, cols)
+                con.execute(read_sql("backfill/keep_batch_records.sql"), {"batch_id": batch_id, "source": source})
+                kept = con.execute("select count(*) from classified").fetchone()[0]
+                if kept != rows_loaded:
+                    raise UserError(f"File {path} gives {kept:,} of the {rows_loaded:,} reports of batch {batch_id} "
+                                    f"with profile '{prof.name}'; nothing was backfilled.")
+                fs = field_sql(prof, fields, cols)
+                values = ", ".join(fs.values.get(name, "null") for name in FIELD_KINDS)
+                if fs.mapped:
+                    con.execute(render("backfill/stage_values.sql", field_values=values), {"batch_id": batch_id, **fs.params})
+                stored = con.execute(read_sql("backfill/present_values.sql"), {"batch_id": batch_id}).fetchone()
+                tallies = tally_fields(con, fs, dict(zip(FIELD_KINDS, stored)), kept)
+            finally:
+                con.execute(read_sql("ingest/drop_temp.sql"))
     return ({"file": str(path), "sha256": sha, "batch_id": batch_id, "profile": prof.name,
              "reports": rows_loaded, "fields": tallies}, prof.sha256 or None)

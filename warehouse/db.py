@@ -17,9 +17,17 @@ from warehouse.sqlfiles import read_sql
 CONFIG = {"autoinstall_known_extensions": False}
 # Rows per row group of the tables a read-write connection appends to (DuckDB's default is 122,880).
 # A batch writes its full row groups to the file while it is inserted; with the default, a batch
-# under 122,880 reports has none, so all of it waits for the commit's checkpoint. It is an option
-# of the attachment, not of the file: warehouses made before (or by plain DuckDB) attach the same.
-ROW_GROUP_SIZE = 65_536
+# under 122,880 reports has none, so all of it waits for the commit's checkpoint. Each thread
+# compresses the row groups it fills: at 32,768 the two threads of a 2-core machine each fill one
+# from a batch of 100,000 reports (at 65,536, one thread compressed nearly all of it). Measured on
+# 1,000,000 reports, the file is 1.6 % larger than at 65,536, and 47 % larger at 16,384. It is an
+# option of the attachment, not of the file: warehouses made before (or by plain DuckDB) attach
+# the same.
+ROW_GROUP_SIZE = 32_768
+# Rows per row group of a batch's scratch catalog (:func:`scratch`). DuckDB scans a table on one
+# thread per row group; a temp table keeps 122,880-row groups, so a batch of 100,000 reports staged
+# there is scanned by one thread, however many the machine has.
+SCRATCH_ROW_GROUP_SIZE = 16_384
 _OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
 
 
@@ -73,6 +81,14 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
     return con
 
 
+def cursor(con: duckdb.DuckDBPyConnection) -> duckdb.DuckDBPyConnection:
+    """Another connection to ``con``'s instance (its attached catalogs, not its temp tables), for
+    work beside a statement of ``con``; interrupted with the others (:func:`interrupt_all`)."""
+    cur = con.cursor()
+    _OPEN.add(cur)
+    return cur
+
+
 def _attach(path: Path, config: dict) -> duckdb.DuckDBPyConnection:
     """A read-write connection to the warehouse file, attached as the default catalog ``warehouse``
     with :data:`ROW_GROUP_SIZE` rows per row group. DuckDB spills beside the file
@@ -85,6 +101,23 @@ def _attach(path: Path, config: dict) -> duckdb.DuckDBPyConnection:
         con.close()
         raise
     return con
+
+
+@contextmanager
+def scratch(con: duckdb.DuckDBPyConnection, folder: str | os.PathLike) -> Iterator[None]:
+    """A scratch catalog ``scratch`` for one batch's staging tables: a file in ``folder`` (the
+    caller's temporary directory, which removes it) with :data:`SCRATCH_ROW_GROUP_SIZE` rows per
+    row group, searched after the warehouse, so that SQL names its tables unqualified. Detached
+    when the block ends, whatever happens in it."""
+    search_path = con.execute("select current_setting('search_path')").fetchone()[0]   # USE warehouse's
+    con.execute(f"ATTACH $path AS scratch (ROW_GROUP_SIZE {SCRATCH_ROW_GROUP_SIZE:d})",
+                {"path": str(Path(folder) / "scratch.duckdb")})
+    try:
+        con.execute("SET search_path = $path", {"path": f"{search_path},scratch.main"})
+        yield
+    finally:
+        con.execute("SET search_path = $path", {"path": search_path})
+        con.execute("DETACH scratch")
 
 
 def open_error(path: Path, err: Exception) -> UserError:

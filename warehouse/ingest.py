@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import codecs
 import os
+from concurrent.futures import Future, ThreadPoolExecutor
 import re
 import tempfile
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ import numpy as np
 import pyarrow as pa
 
 from warehouse import faults
-from warehouse.db import connect, transaction, write_lock
+from warehouse.db import connect, cursor, scratch, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
 from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
@@ -64,11 +65,17 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
     db_path = Path(db_path)
     with write_lock(db_path, lock_timeout):
         created = not db_path.exists()
-        con = connect(db_path, memory_limit=MEMORY_LIMIT)
+        hashing = ThreadPoolExecutor(1, thread_name_prefix="homerisk-hash")   # each file hashed ahead of its load
+        hashes = [hashing.submit(sha256_file, path) for path in paths]
+        try:
+            con = connect(db_path, memory_limit=MEMORY_LIMIT)
+        except BaseException:
+            hashing.shutdown(cancel_futures=True)
+            raise
         try:
             _load_code_table(con, codes_path)
-            for path in paths:
-                results.append(_ingest_one(con, path, prof))
+            for path, sha in zip(paths, hashes):
+                results.append(_ingest_one(con, path, prof, sha.result()))
                 if progress:
                     progress(1)
         except BaseException:
@@ -77,6 +84,8 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
                 for leftover in (db_path, db_path.with_name(db_path.name + ".wal")):
                     leftover.unlink(missing_ok=True)
             raise
+        finally:
+            hashing.shutdown(cancel_futures=True)
         con.close()
     return results
 
@@ -165,13 +174,18 @@ def _refuse_repeated_columns(path: Path, prof: Profile, header: list[str]) -> No
                                 f"which one profile '{_profile_label(prof)}' should read as {logical}; nothing was loaded.")
 
 
-def _refuse_changed(path: Path, summary: dict) -> None:
-    """The file must still be what was hashed before it was read (a file being written is refused)."""
+def _unchanged(path: Path, summary: dict) -> bool:
+    """Whether the file is still what was hashed before it was read."""
     try:
-        same = path.stat().st_size == summary["bytes"] and sha256_file(path) == summary["sha256"]
+        return path.stat().st_size == summary["bytes"] and sha256_file(path) == summary["sha256"]
     except OSError:
-        same = False
-    if not same:
+        return False
+
+
+def _refuse_changed(path: Path, unchanged: Future) -> None:
+    """``unchanged`` (a :func:`_unchanged` started after the last read) must hold: a file being
+    written is refused."""
+    if not unchanged.result():
         raise UserError(f"File {path} changed while it was being ingested (it is still being written?); "
                         "nothing was loaded: ingest it again once it is complete.")
 
@@ -242,8 +256,7 @@ def _profile_label(prof: Profile) -> str:
     return prof.name if prof.path.parent == PROFILE_DIR else str(prof.path)
 
 
-def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile) -> dict:
-    sha = sha256_file(path)
+def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, sha: str) -> dict:
     summary = {"file": str(path), "sha256": sha, "bytes": path.stat().st_size, "source": prof.source,
                "profile": _profile_label(prof)}
     earlier = con.execute(read_sql("ingest/batch_by_sha.sql"), {"sha256": sha}).fetchone()
@@ -263,51 +276,66 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile) -> di
         _refuse_repeated_columns(path, prof, prepared.header)
         header = _unique_header(prepared.header)
         cols = _resolve_columns(path, prof, header)
-        try:
-            counts = _load(con, path, prof, prepared, header, cols, summary)
-        finally:
-            con.execute(read_sql("ingest/drop_temp.sql"))
+        with scratch(con, tmp):
+            try:
+                counts = _load(con, path, prof, prepared, header, cols, summary)
+            finally:
+                con.execute(read_sql("ingest/drop_temp.sql"))
     return counts
 
 
 def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
-    con.execute(read_sql("ingest/record_lines.sql"))
-    seen = [0]
+    """The record scan into ``record_lines`` (a scratch table), through a cursor of its own, so
+    that it can run beside a statement of ``con``; returns the number of data records."""
+    cur = cursor(con)
+    try:
+        cur.execute(read_sql("ingest/record_lines.sql"))
+        seen = [0]
 
-    def sink(offsets, lines):
-        n = len(offsets)
-        chunk = pa.table({"idx": np.arange(seen[0], seen[0] + n, dtype=np.int64), "byte_pos": offsets, "line_no": lines})
-        con.register("record_chunk", chunk)
-        con.execute(read_sql("ingest/add_record_lines.sql"))
-        con.unregister("record_chunk")
-        seen[0] += n
+        def sink(offsets, lines):
+            n = len(offsets)
+            chunk = pa.table({"idx": np.arange(seen[0], seen[0] + n, dtype=np.int64), "byte_pos": offsets,
+                              "line_no": lines})
+            cur.register("record_chunk", chunk)
+            cur.execute(read_sql("ingest/add_record_lines.sql"))
+            cur.unregister("record_chunk")
+            seen[0] += n
 
-    return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8)
+        return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8)
+    finally:
+        cur.close()
 
 
 def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
                         cols: dict[str, str | None]) -> list[str]:
-    """Scan the file's records, then read and check them into the temp table ``classified`` in one
-    statement (no duplicate check yet; their lines in ``good_lines``); returns the logical columns
-    kept per record (``fields``)."""
-    records = _scan(con, prepared)
-    if records == 0:
-        raise UserError(f"File {path} has a header but no data rows.")
+    """Read and check the file's records into the scratch table ``classified`` in one statement
+    (no duplicate check yet; their lines in ``good_lines``), with the record scan beside it in a
+    thread (DuckDB's reader leaves a core part idle; the scan's error, e.g. bad UTF-8, comes
+    first and interrupts the read); returns the logical columns kept per record (``fields``)."""
     date_required = bool(prof.date_column and cols.get(prof.date_column) and prof.date_column not in prof.optional)
     fields = _fields(prof)
     _check_date_formats(con, prof)         # before the read: a bad format is the profile's fault, not the file's
-    try:
-        con.execute(render("ingest/classify.sql", **_fragments(prof, cols, header),
-                           codes=_product_values(fields, prof.product_codes),
-                           names=_product_values(fields, prof.product_names),
-                           field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
-            "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},
-            "delim": prepared.delimiter, "quote": prepared.quote,
-            "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
-            "date_required": date_required, "absent": list(prof.product_absent),
-        })
-    except duckdb.Error as err:
-        raise UserError(f"File {path} cannot be read as delimited text ({str(err).splitlines()[0]}).") from None
+    failure = None
+    with ThreadPoolExecutor(1, thread_name_prefix="homerisk-scan") as pool:
+        scanned = pool.submit(_scan, con, prepared)
+        scanned.add_done_callback(lambda done: done.exception() is not None and con.interrupt())
+        try:
+            con.execute(render("ingest/classify.sql", **_fragments(prof, cols, header),
+                               codes=_product_values(fields, prof.product_codes),
+                               names=_product_values(fields, prof.product_names),
+                               field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
+                "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},
+                "delim": prepared.delimiter, "quote": prepared.quote,
+                "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
+                "date_required": date_required, "absent": list(prof.product_absent),
+            })
+        except duckdb.Error as err:
+            failure = err
+        records = scanned.result()
+    if failure is not None:
+        raise UserError(f"File {path} cannot be read as delimited text ({str(failure).splitlines()[0]}).") from None
+    if records == 0:
+        raise UserError(f"File {path} has a header but no data rows.")
     _align_reject_positions(con, prepared.csv)
     for name in ("rejected_records", "good_lines"):
         con.execute(read_sql(f"ingest/{name}.sql"))
@@ -346,8 +374,11 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     rows_read, loaded, rejected, duplicate, scanned = con.execute(read_sql("ingest/counts.sql")).fetchone()
     _refuse_misfit(con, path, prof, rows_read, rejected)
     _checked_raw(con, prepared)
-    _refuse_changed(path, summary)         # the last read is done: what was loaded is what was hashed
-    with transaction(con):
+    # The last read is done: what is loaded must be what was hashed. The file is hashed again in a
+    # thread of its own while the first inserts run (hashlib and DuckDB release the GIL; the insert
+    # into reports compresses on one core), and checked before the commit.
+    with ThreadPoolExecutor(1, thread_name_prefix="homerisk-hash") as pool, transaction(con):
+        unchanged = pool.submit(_unchanged, path, summary)
         batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
             "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
@@ -361,6 +392,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
         without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
         con.execute(read_sql("ingest/set_products_without_code.sql"), {"n": without_code, "batch_id": batch_id})
+        _refuse_changed(path, unchanged)
         faults.reached("ingest:commit")
     faults.reached("ingest:committed")
     return {**summary, "batch_id": batch_id, "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,

@@ -2,7 +2,8 @@
 -- product-name keyword or narrative keyword (all keywords case-insensitive substrings; of two
 -- product keywords found in one name where one contains the other, only the longer counts).
 -- Grain: one row per (source, report_id, object): a report that maps twice to one object counts once.
--- Reads the temp tables selected_reports and vocabulary (object, match, value); $narrative_any.
+-- Reads the temp tables selected_reports, selected_batches and vocabulary (object, match, value),
+-- and the warehouse's narratives; $narrative_any.
 with
 
 code_terms as (            -- grain: one row per (object, product_code)
@@ -66,9 +67,10 @@ by_name as (
 
 lowered as materialized (  -- grain: one row per selected report with a narrative, lower-cased once
                            -- (inside the join below, lower() ran once per report and keyword)
-    select source, report_id, lower(narrative) as text
-    from selected_reports
-    where narrative is not null
+    select r.source, r.report_id, lower(r.narrative) as text
+    from reports as r
+    semi join selected_batches as b on r.batch_id = b.batch_id
+    where r.narrative is not null
 ),
 
 narratives as (            -- grain: one row per lowered narrative that contains a narrative term:

@@ -1,4 +1,4 @@
 -- Append one chunk of the record scan (the registered Arrow table record_chunk) to record_lines.
-insert into record_lines
+insert into scratch.record_lines
 select idx, byte_pos, line_no
 from record_chunk

@@ -16,7 +16,10 @@
 -- column), codes / names (a list literal, per product position
 -- `case when list_contains($absent, upper(trim(<its staged column>))) then null else trim(...) end`,
 -- null for a position without that column), field_columns (r."f1", r."f2", ...).
-create or replace temp table classified as
+-- classified lives in the batch's scratch catalog (warehouse.db.scratch: a file with small row
+-- groups, so that the statements over it scan on every thread; a temp table is one row group up
+-- to 122,880 rows, scanned by one thread).
+create or replace table scratch.classified as
 with
 
 rec as (                   -- grain: one row per data record that DuckDB's CSV reader accepts, in file order
@@ -37,7 +40,9 @@ rec as (                   -- grain: one row per data record that DuckDB's CSV r
         store_rejects = true,
         rejects_table = 'csv_rejects',
         rejects_scan = 'csv_reject_scans',
-        max_line_size = 16777216
+        max_line_size = 16777216,  -- a record (a long narrative) may take up to 16 MiB
+        buffer_size = 33554432     -- twice that: with the default buffer for a 16 MiB line, DuckDB
+                                   -- read a 27 MB file on one thread
     )
 ),
 
