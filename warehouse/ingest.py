@@ -218,10 +218,21 @@ def _column(fields: list[str], name: str | None) -> str:
 
 def _product_values(fields: list[str], names) -> str:
     """classify.sql's list of one product column per position: trimmed, null when empty or a value
-    that means "no product" ($absent); one scalar expression per position (no per-row lambda)."""
+    that means "no product" ($absent); one scalar expression per position (no per-row lambda). A
+    profile with no such column at all gives an empty list (every position reads null from it)."""
+    if not any(names):
+        return "[]::varchar[]"
     values = [f"case when list_contains($absent, upper(trim({c}))) then null else trim({c}) end"
               for c in (_column(fields, n) for n in names)]
     return "[" + ", ".join(values) + "]::varchar[]"
+
+
+def _bad_code(names) -> str:
+    """classify.sql's first product code (in position order) that is not a number, over its list
+    ``codes``: one scalar test per position with a code column (no per-row lambda), null for none."""
+    tests = [f"case when try_cast(codes[{i}] as integer) is null then codes[{i}] end"
+             for i, name in enumerate(names, 1) if name]
+    return f"coalesce({', '.join(tests)})" if tests else "null::varchar"
 
 
 def _rule_text(fields: list[str], names) -> str:
@@ -322,6 +333,7 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
         try:
             con.execute(render("ingest/classify.sql", **_fragments(prof, cols, header),
                                codes=_product_values(fields, prof.product_codes),
+                               bad_code=_bad_code(prof.product_codes),
                                names=_product_values(fields, prof.product_names),
                                field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
                 "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},

@@ -2,7 +2,7 @@
 -- Grain: one row per accident_type. Reads the temp table selected_reports and the warehouse's report_types.
 select
     rt.accident_type,
-    count(distinct (rt.source, rt.report_id)) as reports
+    count(*) as reports          -- a report carries a type once (the grain of report_types)
 from report_types as rt
 semi join selected_reports as sr on rt.source = sr.source and rt.report_id = sr.report_id
 group by rt.accident_type

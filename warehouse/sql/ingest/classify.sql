@@ -15,7 +15,9 @@
 -- over them), field_columns_csv (`<header column or null>::varchar as "f<n>"` per logical
 -- column), codes / names (a list literal, per product position
 -- `case when list_contains($absent, upper(trim(<its staged column>))) then null else trim(...) end`,
--- null for a position without that column), field_columns (r."f1", r."f2", ...).
+-- null for a position without that column; `[]` when no position has one), bad_code (the first
+-- code in `codes` that is not a number: a coalesce of one test per position with a code column,
+-- or null), field_columns (r."f1", r."f2", ...).
 -- classified lives in the batch's scratch catalog (warehouse.db.scratch: a file with small row
 -- groups, so that the statements over it scan on every thread; a temp table is one row group up
 -- to 122,880 rows, scanned by one thread).
@@ -60,19 +62,19 @@ checked as (               -- grain: one row per accepted record, with the first
     select
         *,
         try_strptime(date_text, $date_formats)::date as report_date,
-        list_filter(codes, lambda c: c is not null and try_cast(c as integer) is null) as bad_codes
+        {bad_code} as bad_code
     from parsed
 ),
 
 reasoned as (              -- grain: one row per accepted record
     select
-        * exclude (bad_codes),
+        * exclude (bad_code),
         case
             when report_id is null then 'missing report id'
             when date_text is null and $date_required then 'missing date'
             when date_text is not null and report_date is null
                 then 'unparseable date ''' || date_text || ''' (expected ' || array_to_string($date_formats, ' or ') || ')'
-            when len(bad_codes) > 0 then 'product code ''' || bad_codes[1] || ''' is not a number'
+            when bad_code is not null then 'product code ''' || bad_code || ''' is not a number'
         end as reason
     from checked
 )
