@@ -27,14 +27,14 @@ def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
         con = duckdb.connect(str(db_path), read_only=True, config={"autoinstall_known_extensions": False})
     except duckdb.Error as err:
         raise open_error(db_path, err) from None
-    present = {r[0] for r in con.sql("select table_name from information_schema.tables").fetchall()}
-    missing = [t for t in REQUIRED_TABLES if t not in present]
+    tables: dict[str, set[str]] = {}
+    for table, column in con.sql("select table_name, column_name from duckdb_columns()").fetchall():
+        tables.setdefault(table, set()).add(column)
+    missing = [t for t in REQUIRED_TABLES if t not in tables]
     if missing:
         con.close()
         raise UserError(f"The warehouse {db_path} lacks the table(s) {', '.join(missing)}; is it a homerisk warehouse?")
-    columns = {r[0] for r in con.sql("select column_name from information_schema.columns "
-                                     "where table_name = 'reports'").fetchall()}
-    if not set(REPORT_FIELDS) <= columns:     # a warehouse of the schema before the report fields
+    if not set(REPORT_FIELDS) <= tables["reports"]:     # a warehouse of the schema before the report fields
         con.close()
         upgrade(db_path)
         return connect_warehouse(db_path)

@@ -139,6 +139,9 @@ def test_bad_code_table_is_refused(tmp_path, db):
     path = write_rows(tmp_path / "decoded.csv", [_decoded_row("1", "KNIVES, NOT ELSEWHERE CLASSIFIED")])
     with pytest.raises(UserError, match="lacks the column"):
         ingest_files(db, [path], "neiss-decoded", codes=bad)
+    bad.write_bytes(b"\x00\xff\xfe\x00 not a table \x00")
+    with pytest.raises(UserError, match=f"Code table {bad}"):
+        ingest_files(db, [path], "neiss-decoded", codes=bad)
 
 
 def test_user_profile_for_an_unverified_header(tmp_path, db):

@@ -104,18 +104,27 @@ def _load_code_table(con: duckdb.DuckDBPyConnection, path: Path | None) -> None:
         con.execute(read_sql("ingest/product_codes_empty.sql"))
         return
     try:
-        names = [r[0] for r in con.execute(read_sql("ingest/describe_csv.sql"), {"path": str(path)}).fetchall()]
-    except duckdb.Error as err:
-        raise UserError(f"Code table {path} cannot be read as CSV ({str(err).splitlines()[0]}).") from None
-    missing = [c for c in CODE_TABLE_COLUMNS if c not in names]
-    if missing:
-        raise UserError(f"Code table {path} lacks the column(s) {', '.join(missing)} of the official NEISS_FMT table.")
-    try:
         con.execute(read_sql("ingest/product_codes.sql"), {"path": str(path)})
+    except duckdb.BinderException as err:  # a column is missing: say which (the file is read again, only then)
+        _refuse_code_table(con, path, err)
     except duckdb.Error as err:
         raise UserError(f"Code table {path} cannot be read ({str(err).splitlines()[0]}).") from None
     if not con.execute("select exists (from product_codes)").fetchone()[0]:
         raise UserError(f"Code table {path} has no PROD (product) entries.")
+
+
+def _refuse_code_table(con: duckdb.DuckDBPyConnection, path: Path, err: duckdb.Error) -> None:
+    """The one sentence for a code table that product_codes.sql could not bind: the official
+    columns it lacks, else the error."""
+    try:
+        names = [r[0] for r in con.execute(read_sql("ingest/describe_csv.sql"), {"path": str(path)}).fetchall()]
+    except duckdb.Error as described:
+        raise UserError(f"Code table {path} cannot be read as CSV ({str(described).splitlines()[0]}).") from None
+    missing = [c for c in CODE_TABLE_COLUMNS if c not in names]
+    if missing:
+        raise UserError(f"Code table {path} lacks the column(s) {', '.join(missing)} of the official NEISS_FMT "
+                        "table.") from None
+    raise UserError(f"Code table {path} cannot be read ({str(err).splitlines()[0]}).") from None
 
 
 def _prepare(path: Path, prof: Profile, workdir: Path) -> Prepared:
@@ -208,6 +217,14 @@ def _unique_header(header: list[str]) -> list[str]:
 def _fields(prof: Profile) -> list[str]:
     """The logical columns kept for each record, in order (positions in ``fields`` are 1-based)."""
     return prof.used_columns()
+
+
+def _later_fields(prof: Profile) -> list[str]:
+    """The logical columns that statements after classify.sql read (text, rule and report-field
+    columns): only these are kept in ``classified``; the id, the date and the products are read
+    once, by classify.sql itself, unless a later statement reads them too."""
+    later = {*prof.text_columns, *(c for r in prof.rules for c in r.columns), *(f.column for f in prof.fields)}
+    return [c for c in _fields(prof) if c in later]
 
 
 def _column(fields: list[str], name: str | None) -> str:
@@ -335,7 +352,7 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
                                codes=_product_values(fields, prof.product_codes),
                                bad_code=_bad_code(prof.product_codes),
                                names=_product_values(fields, prof.product_names),
-                               field_columns=", ".join(f"r.{_column(fields, c)}" for c in fields)), {
+                               field_columns=", ".join(f"r.{_column(fields, c)}" for c in _later_fields(prof))), {
                 "path": str(prepared.csv), "columns": {h: "VARCHAR" for h in header},
                 "delim": prepared.delimiter, "quote": prepared.quote,
                 "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
@@ -537,9 +554,11 @@ def present_fields(con: duckdb.DuckDBPyConnection, batch_id: int) -> tuple[dict[
 
 
 def record_fields(con: duckdb.DuckDBPyConnection, tallies: dict[str, dict], batch_id: int) -> None:
-    """The batch's batch_fields rows."""
-    for field, t in tallies.items():
-        con.execute(read_sql("ingest/insert_batch_field.sql"), {"batch_id": batch_id, "field": field, **t})
+    """The batch's batch_fields rows, in one statement."""
+    if not tallies:
+        return
+    columns = {name: [t[name] for t in tallies.values()] for name in ("present", "missing", "invalid", "example")}
+    con.execute(read_sql("ingest/insert_batch_field.sql"), {"batch_id": batch_id, "field": list(tallies), **columns})
 
 
 def _count_fields(con: duckdb.DuckDBPyConnection, fs: FieldSQL, batch_id: int) -> dict[str, dict]:

@@ -2,9 +2,9 @@
 -- classified as new or rejected (duplicates are marked next, by classify_duplicates.sql). The
 -- reader's refusals go to its reject table csv_rejects (rejected_records.sql reads them next).
 -- Grain: one row per accepted record, in file order: its rowid is its index among them (the `rec`
--- of good_lines, which gives its physical line). Only the columns the profile uses are kept, one
--- column each ("f1", "f2", ... in the order of its logical columns), so a later statement reads
--- only the fields it uses. Read and checked in one statement: the text is materialised once.
+-- of good_lines, which gives its physical line). Of the columns the profile uses ("f1", "f2", ...
+-- in the order of its logical columns), one column each is kept for those that later statements
+-- read, so a later statement reads only the fields it uses. Read and checked in one statement: the text is materialised once.
 -- Rejected: a missing report id, a missing (when required) or unparseable date, a product code
 -- that is not a number. Duplicate: a report id seen earlier in this file or already in the
 -- warehouse for this source (each duplicate record counts once). Only the record's own fields are
@@ -17,7 +17,8 @@
 -- `case when list_contains($absent, upper(trim(<its staged column>))) then null else trim(...) end`,
 -- null for a position without that column; `[]` when no position has one), bad_code (the first
 -- code in `codes` that is not a number: a coalesce of one test per position with a code column,
--- or null), field_columns (r."f1", r."f2", ...).
+-- or null), field_columns (r."f3", ...: the staged columns that later statements read, see
+-- ingest._later_fields; the others are only read here).
 -- classified lives in the batch's scratch catalog (warehouse.db.scratch: a file with small row
 -- groups, so that the statements over it scan on every thread; a temp table is one row group up
 -- to 122,880 rows, scanned by one thread).
@@ -80,6 +81,6 @@ reasoned as (              -- grain: one row per accepted record
 )
 
 select
-    *,
+    * exclude (date_text),
     case when reason is not null then 'rejected' else 'new' end as status
 from reasoned
