@@ -3,8 +3,8 @@
 - Every command (and every served ``rebuild`` run) holds a shared ``flock`` on ``$HOME/.in-use.lock``
   for its lifetime (the kernel drops it when the process dies, ``kill -9`` included). A process that
   can take it *exclusively* knows that no other process is working on the home, so every
-  ``scores/.staging-*``, ``scores/.chunks-*`` and ``reports/.<V>.*`` staging folder is stale (left
-  by a killed writer) and is removed; then it keeps its shared hold like the others. Report
+  ``scores/.staging-*``, ``scores/.chunks-*``, ``reports/.<V>.*`` and ``.warehouse.duckdb.scratch-*``
+  staging folder is stale (left by a killed writer) and is removed; then it keeps its shared hold like the others. Report
   backups ``reports/.<V>.old`` are left alone (restoring them is the report writer's business).
 - :func:`die_with_parent` is the initializer of ``--runner processes`` workers: a thread that ends
   the worker as soon as its parent is gone, so a killed command leaves no orphans.
@@ -18,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 
+from warehouse.db import SCRATCH_SUFFIX
 from warehouse.home import Home
 
 IN_USE = ".in-use.lock"
@@ -27,7 +28,9 @@ _held: dict[Path, int] = {}
 def stale_staging(home: Home) -> list[Path]:
     """Staging folders of writers on ``home`` (only safe to remove while no process works on it)."""
     found: list[Path] = []
-    for pattern, folder in ((".staging-*", home.scores), (".chunks-*", home.scores), (".*.*", home.reports)):
+    scratch = f".{home.warehouse.name}{SCRATCH_SUFFIX}*"     # an ingest's scratch catalog (warehouse.db.scratch)
+    for pattern, folder in ((".staging-*", home.scores), (".chunks-*", home.scores), (".*.*", home.reports),
+                            (scratch, home.root)):
         try:
             found += [p for p in folder.glob(pattern) if p.is_dir() and not p.name.endswith(".old")]
         except OSError:

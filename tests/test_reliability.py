@@ -125,7 +125,8 @@ def _holds(pid: int, path: Path) -> bool:
 # --- process hygiene -----------------------------------------------------------------------------
 
 def _stale(h: Home) -> list[Path]:
-    made = [h.scores / ".staging-run1", h.scores / ".chunks-abc", h.reports / ".v123.x8k2"]
+    made = [h.scores / ".staging-run1", h.scores / ".chunks-abc", h.reports / ".v123.x8k2",
+            h.root / ".warehouse.duckdb.scratch-k3j9"]      # a killed ingest's scratch catalog
     for p in made:
         p.mkdir(parents=True)
         (p / "part").write_text("x")

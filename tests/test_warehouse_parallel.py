@@ -4,6 +4,11 @@ hashed again beside the inserts. None of it may move a record to another line or
 from __future__ import annotations
 
 import csv
+import signal
+import subprocess
+import sys
+import textwrap
+import time
 
 import duckdb
 import pytest
@@ -11,7 +16,7 @@ import pytest
 from warehouse import db as warehouse_db
 from warehouse.errors import UserError
 from warehouse.ingest import ingest_files
-from warehouse_helpers import HEADER, neiss_row, query
+from warehouse_helpers import HEADER, neiss_row, query, write_rows
 
 FILLER = "PT WAS COOKING AT HOME AND CUT FINGER ON A KITCHEN KNIFE WHILE SLICING ONIONS, " * 3
 
@@ -94,18 +99,68 @@ def test_the_scratch_catalog_has_small_row_groups_and_leaves_no_trace(tmp_path):
     con = warehouse_db.connect(tmp_path / "warehouse.duckdb")
     try:
         search_path = con.execute("select current_setting('search_path')").fetchone()[0]
-        with warehouse_db.scratch(con, tmp_path):
+        with warehouse_db.scratch(con) as folder:
+            assert folder.parent == tmp_path and folder.name.startswith(".warehouse.duckdb.scratch-")
             con.execute("create table scratch.staged as select range as i from range(100000)")
             assert con.execute("select count(*) from staged").fetchone()[0] == 100_000   # found unqualified
             groups = con.execute("select count(distinct row_group_id) from pragma_storage_info('scratch.staged')")
             assert groups.fetchone()[0] == -(-100_000 // warehouse_db.SCRATCH_ROW_GROUP_SIZE)
             assert con.execute("select count(*) from reports").fetchone()[0] == 0          # the warehouse's tables too
         with pytest.raises(RuntimeError):
-            with warehouse_db.scratch(con, tmp_path):
+            with warehouse_db.scratch(con):
                 raise RuntimeError("a failure inside")
         assert con.execute("select current_setting('search_path')").fetchone()[0] == search_path
+        assert not folder.exists() and not list(tmp_path.glob(".warehouse.duckdb.scratch-*"))
         assert "scratch" not in {r[0] for r in con.execute("select database_name from duckdb_databases()").fetchall()}
         with pytest.raises(duckdb.CatalogException):
             con.execute("select * from staged")
     finally:
         con.close()
+
+
+SLOW_SCAN = textwrap.dedent("""
+    import sys, time, click
+    from flows import interrupts
+    from flows.cli.common import command_options
+    from warehouse import files, ingest
+
+    real = ingest.scan_records
+
+    def slow_scan(*args, stop=None, **kwargs):   # a scan of a very large file, chunk by chunk
+        print("scanning", flush=True)
+        for _ in range(300):
+            if stop is not None and stop.is_set():
+                raise files.Stopped()
+            time.sleep(0.05)
+        return real(*args, stop=stop, **kwargs)
+
+    ingest.scan_records = slow_scan
+
+    @click.command()
+    @command_options()
+    def load(home, as_json):
+        ingest.ingest_files(home.warehouse, [sys.argv[2]], "neiss")
+        print("finished", flush=True)
+
+    interrupts.install()
+    load(["--home", sys.argv[1]])
+""")
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_scan_runs_beside_the_read_leaves_nothing_behind(tmp_path, signum, code):
+    """The scan's thread stops at its next chunk, so the ingest unwinds within the grace time:
+    no scratch folder beside the warehouse, and no warehouse where there was none."""
+    home = tmp_path / "home"
+    home.mkdir()
+    path = write_rows(tmp_path / "small.csv", [neiss_row(str(i)) for i in range(1, 200)])
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_SCAN, str(home), str(path)], text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline().strip() == "scanning"
+    time.sleep(0.5)                                     # the read is done, the scan goes on
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == code and time.monotonic() - sent < 2.0
+    assert "finished" not in out and "Traceback" not in err
+    assert {p.name for p in home.iterdir()} <= {".in-use.lock", "warehouse.duckdb.lock"}

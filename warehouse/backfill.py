@@ -71,7 +71,7 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
         prepared = _prepare(path, prof, Path(tmp))
         header = _unique_header(prepared.header)
         cols = _resolve_columns(path, prof, header)
-        with scratch(con, tmp):
+        with scratch(con):
             try:
                 fields = _stage_and_classify(con, path, prof, prepared, header, cols)
                 con.execute(read_sql("backfill/keep_batch_records.sql"), {"batch_id": batch_id, "source": source})

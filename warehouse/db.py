@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
+import tempfile
 import weakref
 from contextlib import contextmanager
 from pathlib import Path
@@ -28,6 +30,7 @@ ROW_GROUP_SIZE = 32_768
 # thread per row group; a temp table keeps 122,880-row groups, so a batch of 100,000 reports staged
 # there is scanned by one thread, however many the machine has.
 SCRATCH_ROW_GROUP_SIZE = 16_384
+SCRATCH_SUFFIX = ".scratch-"           # a scratch folder: .<warehouse file name>.scratch-<random>
 _OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
 
 
@@ -103,21 +106,46 @@ def _attach(path: Path, config: dict) -> duckdb.DuckDBPyConnection:
     return con
 
 
+def attached_path(con: duckdb.DuckDBPyConnection) -> Path:
+    """The warehouse file of a read-write connection (:func:`connect`)."""
+    return Path(con.execute("select path from duckdb_databases() where database_name = 'warehouse'").fetchall()[0][0])
+
+
 @contextmanager
-def scratch(con: duckdb.DuckDBPyConnection, folder: str | os.PathLike) -> Iterator[None]:
-    """A scratch catalog ``scratch`` for one batch's staging tables: a file in ``folder`` (the
-    caller's temporary directory, which removes it) with :data:`SCRATCH_ROW_GROUP_SIZE` rows per
-    row group, searched after the warehouse, so that SQL names its tables unqualified. Detached
-    when the block ends, whatever happens in it."""
-    search_path = con.execute("select current_setting('search_path')").fetchone()[0]   # USE warehouse's
-    con.execute(f"ATTACH $path AS scratch (ROW_GROUP_SIZE {SCRATCH_ROW_GROUP_SIZE:d})",
-                {"path": str(Path(folder) / "scratch.duckdb")})
+def scratch(con: duckdb.DuckDBPyConnection) -> Iterator[Path]:
+    """A scratch catalog ``scratch`` for one batch's staging tables: a DuckDB file with
+    :data:`SCRATCH_ROW_GROUP_SIZE` rows per row group, in a folder beside the warehouse
+    (``.<name>.scratch-*``: the disk the warehouse and DuckDB's spill files are on, not ``$TMPDIR``;
+    one left by a killed ingest is removed by ``flows.hygiene``) of a read-write connection
+    (:func:`connect`), searched after the warehouse, so
+    that SQL names its tables unqualified. Yields the folder. When the block ends, whatever
+    happens in it, the search path is restored, the catalog detached and the folder removed; a
+    failure of those steps does not hide the block's own error."""
+    db_path = attached_path(con)
+    folder = Path(tempfile.mkdtemp(prefix=f".{db_path.name}{SCRATCH_SUFFIX}", dir=db_path.parent))
+    search_path = con.execute("select current_setting('search_path')").fetchall()[0][0]   # USE warehouse's
+    steps = [("SET search_path = $path", {"path": search_path}), ("DETACH scratch", None)]
     try:
+        con.execute(f"ATTACH $path AS scratch (ROW_GROUP_SIZE {SCRATCH_ROW_GROUP_SIZE:d})",
+                    {"path": str(folder / "scratch.duckdb")})
         con.execute("SET search_path = $path", {"path": f"{search_path},scratch.main"})
-        yield
+        yield folder
+    except BaseException:
+        _finish_scratch(con, folder, steps, quiet=True)
+        raise
+    _finish_scratch(con, folder, steps, quiet=False)
+
+
+def _finish_scratch(con: duckdb.DuckDBPyConnection, folder: Path, steps, quiet: bool) -> None:
+    try:
+        for statement, params in steps:
+            try:
+                con.execute(statement, params)
+            except duckdb.Error:
+                if not quiet:
+                    raise
     finally:
-        con.execute("SET search_path = $path", {"path": search_path})
-        con.execute("DETACH scratch")
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def open_error(path: Path, err: Exception) -> UserError:

@@ -13,6 +13,7 @@ import csv
 import datetime as dt
 import hashlib
 import io
+import threading
 from pathlib import Path
 from typing import Callable
 
@@ -24,10 +25,21 @@ CHUNK = 8 << 20
 NL, CR = 10, 13
 
 
-def sha256_file(path: Path) -> str:
+class Stopped(Exception):
+    """A pass over a file was stopped by its ``stop`` event (its caller is unwinding)."""
+
+
+def _check(stop: threading.Event | None) -> None:
+    if stop is not None and stop.is_set():
+        raise Stopped()
+
+
+def sha256_file(path: Path, stop: threading.Event | None = None) -> str:
+    """The file's sha256 (hex); ``stop`` (checked per 8 MiB chunk) ends it with :class:`Stopped`."""
     digest = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(CHUNK), b""):
+            _check(stop)
             digest.update(chunk)
     return digest.hexdigest()
 
@@ -128,11 +140,12 @@ def read_header(path: Path, delimiter: str, quote: str) -> list[str]:
 
 
 def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray], None],
-                 check_utf8: bool = False) -> int:
+                 check_utf8: bool = False, stop: threading.Event | None = None) -> int:
     """Call ``sink(byte_offsets, line_numbers)`` for the non-blank data records, chunk by chunk.
 
     The first record is the header. With ``check_utf8`` the same pass raises a UserError at the
-    first byte that is not UTF-8. Returns the number of data records.
+    first byte that is not UTF-8. ``stop`` (checked per chunk) ends it with :class:`Stopped`.
+    Returns the number of data records.
     """
     decoder = codecs.getincrementaldecoder("utf-8")("strict") if check_utf8 else None
     qbyte = quote.encode()[0] if quote else None
@@ -145,6 +158,7 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
     base = 0
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(CHUNK), b""):
+            _check(stop)
             if decoder is not None:
                 try:
                     decoder.decode(chunk)

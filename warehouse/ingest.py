@@ -9,19 +9,21 @@ from __future__ import annotations
 
 import codecs
 import os
+import threading
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager, nullcontext
 import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator
 
 import duckdb
 import numpy as np
 import pyarrow as pa
 
 from warehouse import faults
-from warehouse.db import connect, cursor, scratch, transaction, write_lock
+from warehouse.db import attached_path, connect, cursor, scratch, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
 from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
@@ -65,17 +67,14 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
     db_path = Path(db_path)
     with write_lock(db_path, lock_timeout):
         created = not db_path.exists()
-        hashing = ThreadPoolExecutor(1, thread_name_prefix="homerisk-hash")   # each file hashed ahead of its load
-        hashes = [hashing.submit(sha256_file, path) for path in paths]
-        try:
+        with _beside(sha256_file, paths[0]) as hashed:      # the first file is hashed while DuckDB opens
             con = connect(db_path, memory_limit=MEMORY_LIMIT)
-        except BaseException:
-            hashing.shutdown(cancel_futures=True)
-            raise
         try:
             _load_code_table(con, codes_path)
-            for path, sha in zip(paths, hashes):
-                results.append(_ingest_one(con, path, prof, sha.result()))
+            for i, path in enumerate(paths):
+                sha = hashed.result()
+                with _beside(sha256_file, paths[i + 1]) if i + 1 < len(paths) else nullcontext() as hashed:
+                    results.append(_ingest_one(con, path, prof, sha))     # the next file is hashed meanwhile
                 if progress:
                     progress(1)
         except BaseException:
@@ -84,10 +83,25 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
                 for leftover in (db_path, db_path.with_name(db_path.name + ".wal")):
                     leftover.unlink(missing_ok=True)
             raise
-        finally:
-            hashing.shutdown(cancel_futures=True)
         con.close()
     return results
+
+
+@contextmanager
+def _beside(func: Callable, *args) -> Iterator[Future]:
+    """Run ``func(*args, stop=event)`` in a thread of its own while the block runs (hashlib, file
+    reads, NumPy and DuckDB release the GIL); yields its Future. When the block raises (an error,
+    Ctrl-C), ``stop`` is set, so that ``func`` ends at its next chunk (``warehouse.files.Stopped``);
+    the thread is joined before the block is left either way."""
+    stop = threading.Event()
+    pool = ThreadPoolExecutor(1, thread_name_prefix="homerisk-ingest")
+    try:
+        yield pool.submit(func, *args, stop=stop)
+    except BaseException:
+        stop.set()
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
 def _check_readable(path: Path) -> None:
@@ -183,10 +197,10 @@ def _refuse_repeated_columns(path: Path, prof: Profile, header: list[str]) -> No
                                 f"which one profile '{_profile_label(prof)}' should read as {logical}; nothing was loaded.")
 
 
-def _unchanged(path: Path, summary: dict) -> bool:
+def _unchanged(path: Path, summary: dict, stop: threading.Event | None = None) -> bool:
     """Whether the file is still what was hashed before it was read."""
     try:
-        return path.stat().st_size == summary["bytes"] and sha256_file(path) == summary["sha256"]
+        return path.stat().st_size == summary["bytes"] and sha256_file(path, stop) == summary["sha256"]
     except OSError:
         return False
 
@@ -304,7 +318,7 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, sha: 
         _refuse_repeated_columns(path, prof, prepared.header)
         header = _unique_header(prepared.header)
         cols = _resolve_columns(path, prof, header)
-        with scratch(con, tmp):
+        with scratch(con):
             try:
                 counts = _load(con, path, prof, prepared, header, cols, summary)
             finally:
@@ -312,7 +326,7 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, sha: 
     return counts
 
 
-def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
+def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared, stop: threading.Event | None = None) -> int:
     """The record scan into ``record_lines`` (a scratch table), through a cursor of its own, so
     that it can run beside a statement of ``con``; returns the number of data records."""
     cur = cursor(con)
@@ -329,7 +343,7 @@ def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared) -> int:
             cur.unregister("record_chunk")
             seen[0] += n
 
-        return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8)
+        return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8, stop=stop)
     finally:
         cur.close()
 
@@ -344,8 +358,7 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
     fields = _fields(prof)
     _check_date_formats(con, prof)         # before the read: a bad format is the profile's fault, not the file's
     failure = None
-    with ThreadPoolExecutor(1, thread_name_prefix="homerisk-scan") as pool:
-        scanned = pool.submit(_scan, con, prepared)
+    with _beside(_scan, con, prepared) as scanned:
         scanned.add_done_callback(lambda done: done.exception() is not None and con.interrupt())
         try:
             con.execute(render("ingest/classify.sql", **_fragments(prof, cols, header),
@@ -361,6 +374,9 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
         except duckdb.Error as err:
             failure = err
         records = scanned.result()
+    if isinstance(failure, duckdb.IOException):   # reading the file, or writing the scratch catalog
+        raise UserError(f"File {path} could not be read and staged ({str(failure).splitlines()[0]}); check that it "
+                        f"is readable and that the disk of {attached_path(con).parent} has room.") from None
     if failure is not None:
         raise UserError(f"File {path} cannot be read as delimited text ({str(failure).splitlines()[0]}).") from None
     if records == 0:
@@ -406,8 +422,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
     # The last read is done: what is loaded must be what was hashed. The file is hashed again in a
     # thread of its own while the first inserts run (hashlib and DuckDB release the GIL; the insert
     # into reports compresses on one core), and checked before the commit.
-    with ThreadPoolExecutor(1, thread_name_prefix="homerisk-hash") as pool, transaction(con):
-        unchanged = pool.submit(_unchanged, path, summary)
+    with _beside(_unchanged, path, summary) as unchanged, transaction(con):
         batch_id = con.execute(read_sql("ingest/insert_batch.sql"), {
             "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
