@@ -48,11 +48,22 @@ def lock_timeout_s() -> float:
 
 def interrupt_all() -> None:
     """Interrupt the queries running on every open connection (from a signal watcher thread)."""
-    for con in list(_OPEN):
+    for con in _open_now():
         try:
             con.interrupt()
         except Exception:  # closed meanwhile
             pass
+
+
+def _open_now() -> list[duckdb.DuckDBPyConnection]:
+    """The open connections; another thread may open (an ingest's cursor) or drop one meanwhile,
+    which makes copying the set fail now and then: try again."""
+    for _ in range(100):
+        try:
+            return list(_OPEN)
+        except RuntimeError:   # the set changed size during the copy
+            continue
+    return []
 
 
 def connect(path: str | os.PathLike, read_only: bool = False, *,
