@@ -3,17 +3,18 @@
 Every data record is accounted for: ``rows_read = rows_loaded + rows_rejected + rows_duplicate``.
 DuckDB does the heavy lifting (read_csv into a staging table, checks, normalisation and the
 accident-type rules in ``sql/ingest/*.sql``); Python only hashes, transcodes and finds where
-records start, in bounded memory.
+records start, in bounded memory, the hashing and the record scan in threads beside DuckDB's
+statements.
 """
 from __future__ import annotations
 
 import codecs
 import os
+import re
+import tempfile
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager, nullcontext
-import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
