@@ -1,5 +1,5 @@
 """The build's inputs: a read-only warehouse connection, the selected batches and the temp tables
-(``selected_batches``, ``selected_reports``, ``vocabulary``, ``vocab_objects``, ``report_objects``)
+(``selected_batches``, ``vocabulary``, ``vocab_objects``, ``report_objects``; ``selected_reports`` a view)
 that the counting SQL reads."""
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def select_inputs(con: duckdb.DuckDBPyConnection, vocabulary: Vocabulary, *,
     con.execute("create or replace temp table vocab_objects as select * from vocab_objects_arrow")
     con.unregister("vocabulary_arrow")
     con.unregister("vocab_objects_arrow")
-    con.execute("create or replace temp table selected_reports as " + sql("selected_reports"))
+    con.execute("create or replace temp view selected_reports as " + sql("selected_reports"))
     terms = [r[0] for r in con.sql(sql("narrative_terms")).fetchall()]
     con.execute("create or replace temp table report_objects as " + sql("report_objects"),
                 {"narrative_any": any_term_pattern(terms)})
