@@ -308,19 +308,23 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         reports = con.execute("select count(*) from selected_reports").fetchall()[0][0]
         if reports == 0:
             raise UserError(f"The selected batches of {db_path} hold no loaded report.")
-        mapped = con.execute("select count(*) from (select distinct source, report_id from report_objects)").fetchall()[0][0]
         carried = dict(con.sql(sql("input_types")).fetchall())
-        warnings = coverage_warnings(int(reports), int(mapped)) + type_warnings(params["types"], carried)
+
+        def warnings(mapped: int) -> list[str]:
+            return coverage_warnings(int(reports), int(mapped)) + type_warnings(params["types"], carried)
+
         n_objects = len(vocab.objects)
         if manifest_path(Path(priors_dir), version).exists() and PriorStore(priors_dir).verify(version)["ok"]:
             mark_latest(priors_dir, version)       # `latest` = what this warehouse state gives
             tidy(priors_dir)
-            return _result(priors_dir, version, False, mapped, warnings)
+            mapped = con.execute("select count(*) from (select distinct source, report_id from report_objects)").fetchall()[0][0]
+            return _result(priors_dir, version, False, mapped, warnings(mapped))
         # a damaged version of these inputs is recomputed and republished whole by publish()
         object_risk, pair_risk, record = compute_tables(con, params, chosen)
         national = national_summary(con)
     finally:
         con.close()
+    mapped = national["populations"][ALL]["mapped_reports"]    # the reports that map to an object
     by_population = record.pop("populations")
     manifest = {
         "version": version,
@@ -344,7 +348,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
     }
     published = publish(priors_dir, manifest, {"object_risk": object_risk, "pair_risk": pair_risk}, vocab.content,
                         roles_bytes=role_table.content)
-    return _result(priors_dir, version, published, mapped, warnings)
+    return _result(priors_dir, version, published, mapped, warnings(mapped))
 
 
 def coverage_warnings(reports: int, mapped: int) -> list[str]:
