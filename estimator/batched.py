@@ -14,7 +14,6 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from estimator.graph import SceneGraph
 from estimator.propagation import (DAMPED_KAPPA, PAPER_EPSILON, PAPER_MAX_ITERATIONS,
                                    PAPER_TOLERANCE)
 
@@ -65,11 +64,6 @@ def pad(risks: Sequence[np.ndarray], weights: Sequence[np.ndarray], *, device=No
         valid[k, :m] = True
     as_t = lambda x: torch.as_tensor(x, dtype=dtype, device=device)  # noqa: E731
     return Batch(risk=as_t(risk), weights=as_t(w), valid=torch.as_tensor(valid, device=device), sizes=sizes)
-
-
-def pad_graphs(graphs: Sequence[SceneGraph], mode: str, *, device=None, dtype=torch.float64) -> Batch:
-    """Pad scene graphs with the edge weights of ``mode``."""
-    return pad([g.prior_risk for g in graphs], [g.weights(mode) for g in graphs], device=device, dtype=dtype)
 
 
 def _minmax(r: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:

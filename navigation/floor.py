@@ -35,7 +35,6 @@ LABEL_HYPOTHESES = 32               # RANSAC over labelled floor pixels (mostly 
 REFINE_ROUNDS = 3
 FIT_POINTS = 3_000                  # points a fit looks at (an even subsample of the frame's)
 SCORE_POINTS = 1_000                # points each RANSAC hypothesis is scored on
-SOURCES = ("floor-label", "ransac", "camera-height")
 
 
 @dataclass(frozen=True)

@@ -90,10 +90,6 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def table_path(priors_dir: Path, table: str, version: str) -> Path:
-    return Path(priors_dir) / table / f"version={version}" / DATA_FILE
-
-
 def manifest_path(priors_dir: Path, version: str) -> Path:
     return Path(priors_dir) / "manifests" / f"{version}.json"
 

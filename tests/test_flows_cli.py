@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("priors.build")
 CLI = str(Path(sys.executable).with_name("homerisk"))
 
 

@@ -8,8 +8,6 @@ import pandas as pd
 import pytest
 
 pytestmark = pytest.mark.prefect
-pytest.importorskip("estimator.scoring")
-pytest.importorskip("priors.build")
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import pytest
 
 from priors.build import build_priors
 from priors.store import PriorStore
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 
 VOCAB = [("towel", "product_code", "666"), ("stove", "product_code", "279"), ("knife", "product_code", "464"),

@@ -8,7 +8,7 @@ from priors.build import build_priors
 from priors.evaluate import by_support, calibration, evaluate_priors, log_loss, pair_incidence, scores
 from priors.smoothing import fit_strength
 from priors.store import PriorStore
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 
 TYPES = ("cut", "fire", "fall")

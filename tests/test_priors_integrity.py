@@ -12,7 +12,7 @@ import pytest
 from priors.build import build_priors
 from priors.store import PriorStore, publish
 from test_priors_store import VOCAB, reports
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.batches import drop_batch
 from warehouse.errors import UserError
 

@@ -7,7 +7,7 @@ from priors.build import build_priors
 from priors.evaluate import evaluate_priors
 from priors.store import PriorStore
 from conftest import shared_file
-from test_priors_support import load_real
+from warehouse.ingest import ingest_files
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +16,7 @@ def real_prior(tmp_path_factory):
     codes = shared_file("neiss", "neiss_fmt_codes.csv")
     root = tmp_path_factory.mktemp("real")
     db = root / "warehouse.duckdb"
-    assert load_real(db, sample, codes) == 10000
+    assert sum(b["rows_loaded"] for b in ingest_files(db, [sample], "neiss-decoded", codes=codes)) == 10000
     built = build_priors(db, root / "priors")
     return db, root / "priors", PriorStore(root / "priors").load(built["version"])
 

@@ -8,7 +8,7 @@ from priors.roles import DEFAULT_PATH, load_roles, manifest_surfaces
 from priors.store import PriorStore
 from priors.vocabulary import load_vocabulary
 from test_priors_store import reports, VOCAB
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 
 

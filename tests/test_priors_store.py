@@ -17,7 +17,7 @@ import pytest
 
 from priors.build import build_priors
 from priors.store import PriorStore, read_key_metadata
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 from priors.coverage import vocabulary_coverage
 from priors.vocabulary import DEFAULT_PATH, load_vocabulary
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 
 HAZARDS = ["knife", "scissor", "stove", "oven", "microwave", "toaster", "tea kettle", "clothing iron", "heater",

@@ -7,7 +7,6 @@ The kills use the ``HOMERISK_FAULT`` points of :mod:`warehouse.faults`, in a sub
 the core (the CLI adds only its Prefect flow around the same calls)."""
 from __future__ import annotations
 
-import errno
 import json
 import os
 import resource
@@ -24,7 +23,7 @@ from estimator.runs import read_run
 from priors.build import build_priors
 from priors.store import PriorStore
 from test_priors_store import VOCAB, reports
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from tests.warehouse_helpers import identity_holds, neiss_row, query, write_rows
 from warehouse.errors import UserError
 from warehouse.ingest import ingest_files
@@ -264,4 +263,5 @@ def test_a_damaged_warehouse_is_one_sentence_naming_the_file_and_the_way_back(tm
                  lambda: build_priors(db, tmp_path / "priors")):
         with pytest.raises(UserError, match=f"The warehouse {db} is damaged .*mv {db} {db}.broken.*homerisk ingest"):
             call()
-    assert errno.EFBIG                                             # (the write cap's errno, used above)
+    assert db.read_bytes() == bytes(data)                          # the damaged file is left as it was
+    assert not (tmp_path / "priors").exists() or not list((tmp_path / "priors").glob("manifests/*.json"))

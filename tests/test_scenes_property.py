@@ -12,7 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from estimator.runs import read_run, write_run
@@ -60,7 +60,8 @@ def scorer(tmp_path_factory):
     return Scorer(PriorStore(priors).load("latest"))
 
 
-def run_or_one_sentence(source, scorer: Scorer) -> None:
+def run_or_one_sentence(source, scorer: Scorer) -> str:
+    """``"run"`` (a complete run was written) or ``"sentence"`` (one refused in one sentence)."""
     scores = Path(tempfile.mkdtemp(prefix="homerisk-prop-"))
     try:
         with warnings.catch_warnings():
@@ -71,8 +72,10 @@ def run_or_one_sentence(source, scorer: Scorer) -> None:
         assert run.meta["scenes"] == len(run.meta["scene_ids"])
         for sid in run.meta["scene_ids"]:
             assert run.heatmaps(sid)
+        return "run"
     except UserError as err:
         assert str(err) and "\n" not in str(err), str(err)
+        return "sentence"
     finally:
         shutil.rmtree(scores, ignore_errors=True)
 
@@ -85,14 +88,24 @@ def _images(folder: Path) -> None:
     cv2.imwrite(str(folder / "m.png"), mask)
 
 
+#: Inputs that are plainly valid: each must give a run (a loader that refused everything would pass otherwise).
+VALID_SCENES = [{"scene_id": "s1", "width": 40, "height": 30, "depth_png": "d.png", "depth_scale_m": 0.001,
+                 "intrinsics": {"fx": 50, "fy": 50, "cx": 20, "cy": 15},
+                 "objects": [{"id": 1, "label": "stove", "bbox": [2, 2, 20, 20], "mask_png": "m.png"},
+                             {"id": 2, "label": "towel", "bbox": [22, 3, 30, 25], "centroid_m": [0.2, 0.0, 1.5]}]}]
+
+
 @SETTINGS
-@given(spec=st.one_of(st.lists(maybe(scenes), max_size=3), st.lists(scenes, min_size=1, max_size=3), junk))
-def test_any_scene_json_gives_a_run_or_one_sentence(tmp_path, scorer, spec):
+@given(spec=st.one_of(st.lists(maybe(scenes), max_size=3), st.lists(scenes, min_size=1, max_size=3), junk),
+       valid=st.just(False))
+@example(spec=VALID_SCENES, valid=True)
+def test_any_scene_json_gives_a_run_or_one_sentence(tmp_path, scorer, spec, valid):
     folder = Path(tempfile.mkdtemp(dir=tmp_path))
     _images(folder)
     path = folder / "scenes.json"
     path.write_text(json.dumps({"scenes": spec} if isinstance(spec, list) else spec))
-    run_or_one_sentence(path, scorer)
+    outcome = run_or_one_sentence(path, scorer)
+    assert outcome == "run" or not valid
 
 
 sidecars = st.fixed_dictionaries({}, optional={
@@ -105,8 +118,9 @@ sidecars = st.fixed_dictionaries({}, optional={
 
 @SETTINGS
 @given(labels=st.lists(st.integers(0, 45), min_size=1, max_size=6), size=st.sampled_from([(30, 40), (8, 8), (1, 1)]),
-       depth=st.sampled_from(["none", "mm", "zero"]), sidecar=st.one_of(st.none(), sidecars, junk))
-def test_any_frame_folder_gives_a_run_or_one_sentence(tmp_path, scorer, labels, size, depth, sidecar):
+       depth=st.sampled_from(["none", "mm", "zero"]), sidecar=st.one_of(st.none(), sidecars, junk), valid=st.just(False))
+@example(labels=[0, 11, 11, 21], size=(30, 40), depth="mm", sidecar=None, valid=True)   # plainly valid: must give a run
+def test_any_frame_folder_gives_a_run_or_one_sentence(tmp_path, scorer, labels, size, depth, sidecar, valid):
     folder = Path(tempfile.mkdtemp(dir=tmp_path))
     h, w = size
     image = np.array(labels, np.uint8)[np.arange(h * w) % len(labels)].reshape(h, w)
@@ -116,4 +130,5 @@ def test_any_frame_folder_gives_a_run_or_one_sentence(tmp_path, scorer, labels, 
                     np.full((h, w), 2000 if depth == "mm" else 0, np.uint16))
     if sidecar is not None:
         (folder / "frame.json").write_text(json.dumps(sidecar))
-    run_or_one_sentence(folder, scorer)
+    outcome = run_or_one_sentence(folder, scorer)
+    assert outcome == "run" or not valid

@@ -60,6 +60,7 @@ def _render(rows) -> tuple[str, dict]:
 @given(st.lists(row_strategy, min_size=1, max_size=25))
 # DuckDB placed this short row's reject at the blank line before it, and it was quarantined with line 2
 @example([("valid", 1, ""), ("blank", 1, ""), ("blank", 1, ""), ("short", 1, "")])
+@example([("blank", 1, ""), ("blank", 1, "")])                  # a header and blank lines: refused
 def test_every_malformed_row_is_accounted_for(rows):
     text, expected = _render(rows)
     with tempfile.TemporaryDirectory() as tmp:
@@ -71,6 +72,8 @@ def test_every_malformed_row_is_accounted_for(rows):
                 ingest_files(db, [path], "neiss")
             except UserError as err:
                 assert "no data rows" in str(err)
+            else:
+                raise AssertionError("a file without data rows must be refused")
             return
         if expected["rows_rejected"] == expected["rows_read"]:      # nothing fits: refused, nothing recorded
             try:

@@ -1,6 +1,6 @@
 """Download accident exports into the inbox: streamed, resumable, retried, checksummed (DESIGN §5).
 
-``fetch_all(["neiss:2023", "https://…/x.csv"], into)`` downloads each source to ``into``:
+``fetch_one("neiss:2023" or "https://…/x.csv", into)`` downloads a source to ``into``:
 
 - the body is streamed to ``.<name>.part`` beside the target, hashed as it arrives, and moved into
   place (``os.replace``) only when it is complete (its length matches ``Content-Length``);
@@ -24,7 +24,7 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable
 from urllib.parse import unquote, urlparse
 
 import requests
@@ -248,7 +248,3 @@ def _fetch_locked(download: "_Download", url: str, into: Path, target: Path, *, 
     return {"path": str(target), "sha256": sha, "bytes": target.stat().st_size, "url": url,
             "skipped": skipped, "attempts": attempt}
 
-
-def fetch_all(sources: Iterable[str], into: str | os.PathLike, **options) -> list[dict]:
-    """Fetch several sources in order (see :func:`fetch_one`); one dict per source."""
-    return [fetch_one(source, into, **options) for source in sources]
