@@ -27,7 +27,7 @@ test: $(STAMP)
 # 8 commands at once on one home, 12 rounds, signals and kill -9 thrown in (the suite runs 2 rounds)
 STRESS_ROUNDS ?= 12
 stress: $(STAMP)
-	$(BIN)/python -m flows.stress --processes 8 --rounds $(STRESS_ROUNDS)
+	$(BIN)/python -m bench.tools.stress --processes 8 --rounds $(STRESS_ROUNDS)
 
 screenshot: $(STAMP)   # the README's picture of the annotation app (needs chromium + chromedriver)
 	$(BIN)/python docs/images/screenshot_annotate.py

@@ -121,7 +121,7 @@ def test_calibrated_puts_each_threshold_at_one_half():
 
 
 def test_surface_findings_measure_map_mass_on_surfaces_and_the_hottest_objects():
-    from estimator.surface_findings import scene_figures
+    from bench.tools.surface_findings import scene_figures
 
     scene = room(("floor", "wall", "chair", "knife"))
     before = scene_figures(scene, Scorer(ROOM, surfaces="paint", threshold=0.5).score(scene))

@@ -1,7 +1,7 @@
 """8 commands at once on one home (ingest, priors build, score, report, evaluate, beside a running
 ``serve``), with SIGINT/SIGTERM and ``kill -9`` injected: no traceback, nothing lost, nothing left.
 
-Two rounds here (a few minutes on 2 busy cores); ``make stress`` runs twelve. See ``flows.stress``.
+Two rounds here (a few minutes on 2 busy cores); ``make stress`` runs twelve. See ``bench.tools.stress``.
 """
 import json
 import subprocess
@@ -13,8 +13,9 @@ import pytest
 @pytest.mark.stress
 @pytest.mark.prefect
 def test_eight_commands_at_once_on_one_home(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "flows.stress", "--processes", "8", "--rounds", "2",
-                           "--home", str(tmp_path / "home")], capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run([sys.executable, "-m", "bench.tools.stress", "--processes", "8", "--rounds", "2",
+                           "--home", str(tmp_path / "home")], cwd=Path(__file__).resolve().parent.parent, capture_output=True,
+                          text=True, timeout=1200)
     result = json.loads(proc.stdout)
     assert result["problems"] == [], result["problems"]
     assert proc.returncode == 0

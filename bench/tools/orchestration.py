@@ -1,8 +1,8 @@
 """Measurements of the orchestration, printed as JSON (figures in docs/orchestration.md).
 
-``python -m flows.measure runners --scenes 192``: scenes per second of ``score`` on each runner
+``python -m bench.tools.orchestration runners --scenes 192``: scenes per second of ``score`` on each runner
 (the demo's six synthetic NYU frames repeated into one labeled .mat; the same prior for all).
-``python -m flows.measure overhead``: what running through Prefect adds to a work command, in fresh
+``python -m bench.tools.orchestration overhead``: what running through Prefect adds to a work command, in fresh
 processes: the plain core call; the flow when the command is the first on its home (it starts the
 home's shared server); the flow while that server is up (a later command); the flow on Prefect's own
 temporary server; the flow while ``homerisk serve`` runs.
@@ -196,7 +196,7 @@ def _free_port() -> int:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m flows.measure")
+    parser = argparse.ArgumentParser(prog="python -m bench.tools.orchestration")
     sub = parser.add_subparsers(dest="what", required=True)
     r = sub.add_parser("runners")
     r.add_argument("--scenes", type=int, default=192)

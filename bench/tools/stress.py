@@ -1,6 +1,6 @@
 """Stress: many CLI commands at once on one data home, with signals and ``kill -9`` thrown in.
 
-``python -m flows.stress --processes 8 --rounds 3 [--home DIR] [--seed 0]`` prints one JSON object.
+``python -m bench.tools.stress --processes 8 --rounds 3 [--home DIR] [--seed 0]`` prints one JSON object.
 
 Set-up: ``homerisk demo`` (plain calls) gives the home a warehouse, a version, a run, the demo's
 labeled ``.mat`` and its annotation. Round 0 runs without a server (the commands race to start
@@ -276,7 +276,7 @@ class Stress:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m flows.stress")
+    parser = argparse.ArgumentParser(prog="python -m bench.tools.stress")
     parser.add_argument("--processes", type=int, default=8)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)

@@ -1,4 +1,4 @@
-"""``python -m navigation.measure [FRAME_DIR ...]``: the floor fit and coverage of real frames,
+"""``python -m bench.tools.floor_fit FRAME_DIR [...]``: the floor fit and coverage of real frames,
 and the CPU time of one costmap, as one JSON object (docs/navigation.md quotes it).
 
 Per frame: the plane (source, median residual, camera height and pitch), how many labelled floor
@@ -15,8 +15,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-DEFAULT = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "nyu" / "frames" / "0001"
 
 
 def measure(folder, repetitions: int = 30) -> dict:
@@ -88,10 +86,13 @@ def _other_planes(scene, floor) -> list[dict]:
 
 
 def main(argv: list[str]) -> int:
-    folders = [Path(a) for a in argv] or [DEFAULT]
+    if not argv:
+        print("usage: python -m bench.tools.floor_fit FRAME_DIR [...] (e.g. ../shared/data/nyu/frames/0001)", file=sys.stderr)
+        return 2
+    folders = [Path(a) for a in argv]
     missing = [f for f in folders if not f.is_dir()]
     if missing:
-        print(f"navigation.measure: {missing[0]} is not a frame folder.", file=sys.stderr)
+        print(f"floor_fit: {missing[0]} is not a frame folder.", file=sys.stderr)
         return 1
     print(json.dumps({"frames": [measure(f) for f in folders]}, indent=2))
     return 0

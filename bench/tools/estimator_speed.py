@@ -1,4 +1,4 @@
-"""Timing of the estimator's hot paths on one core: ``python -m estimator.speed [--quick]``.
+"""Timing of the estimator's hot paths on one core: ``python -m bench.tools.estimator_speed [--quick]``.
 
 Prints one JSON object: per-frame scoring (640×480, ~25 objects, 3 types) for a few Scorer
 configurations, and propagation of 1,000 scenes of 50 objects batched against per-scene loops.

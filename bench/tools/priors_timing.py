@@ -1,4 +1,4 @@
-"""Timing the priors on a large synthetic warehouse: ``python -m priors.benchmark --reports 1000000``.
+"""Timing the priors on a large synthetic warehouse: ``python -m bench.tools.priors_timing --reports 1000000``.
 
 Prints one JSON object: seconds (wall and CPU) to build, to evaluate, to load a version, and per
 ``phi_tensor`` / ``risk_matrix`` call for a 50-object scene.
@@ -16,12 +16,16 @@ import duckdb
 
 from priors.build import build_priors
 from priors.evaluate import evaluate_priors
-from priors.queries import sql
 from priors.store import PriorStore
 from priors.vocabulary import load_vocabulary
+from warehouse.sqlfiles import read_sql
 
-SCHEMA = Path(__file__).resolve().parent.parent / "warehouse" / "sql" / "schema.sql"
+SQL = Path(__file__).resolve().parent / "sql"
 TYPES = ["cut", "fire", "fall"]
+
+
+def _sql(name: str) -> str:
+    return (SQL / f"{name}.sql").read_text(encoding="utf-8")
 
 
 def write_synthetic_warehouse(path: Path, n_reports: int) -> None:
@@ -30,13 +34,13 @@ def write_synthetic_warehouse(path: Path, n_reports: int) -> None:
     codes = sorted({int(v) for _, m, v in vocab.rows if m == "product_code"}) + list(range(90000, 90100))
     con = duckdb.connect(str(path), config={"autoinstall_known_extensions": False})
     try:
-        con.execute(SCHEMA.read_text(encoding="utf-8"))
+        con.execute(read_sql("schema.sql"))
         con.execute("insert into batches (source, profile, file, sha256, bytes, rows_read, rows_loaded, rows_rejected, "
                     "rows_duplicate, loaded_at) values ('bench', 'bench', 'synthetic', ?, 0, ?, ?, 0, 0, now())",
                     [f"synthetic-{n_reports}", n_reports, n_reports])
-        con.execute(sql("bench_synthetic_reports"), [n_reports])
-        con.execute(sql("bench_synthetic_products"), [n_reports, codes])
-        con.execute(sql("bench_synthetic_types"), [TYPES])
+        con.execute(_sql("synthetic_reports"), [n_reports])
+        con.execute(_sql("synthetic_products"), [n_reports, codes])
+        con.execute(_sql("synthetic_types"), [TYPES])
     finally:
         con.close()
 

@@ -3,7 +3,7 @@ under the hottest pixels, before (surfaces painted, one threshold 0.5) and after
 surfaces as context, per-type thresholds from the prior). The figures of docs/estimator.md
 ("Surfaces") and of issue 15's note::
 
-    python -m estimator.surface_findings ../shared/data/nyu/frames --priors $HOME/priors [--prior V] [--json]
+    python -m bench.tools.surface_findings ../shared/data/nyu/frames --priors $HOME/priors [--prior V] [--json]
 
 For every scene, mode and type: ``surface_share`` = Σ map over the pixels of surface objects /
 Σ map; ``top`` = the five objects with the highest map value on their own pixels (label, role,

@@ -1,4 +1,4 @@
-"""What the two propagation modes do on small random scenes: ``python -m estimator.findings``.
+"""What the two propagation modes do on small random scenes: ``python -m bench.tools.propagation_findings``.
 
 Prints one JSON object (the figures quoted in docs/estimator.md): how often paper mode
 converges, how often a node loses risk, how little edge size matters to it, and the damped
