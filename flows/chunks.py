@@ -14,14 +14,17 @@ import functools
 import json
 import os
 import pickle
+import shutil
+import uuid
 from itertools import islice
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 PICKLE = pickle.HIGHEST_PROTOCOL
+DEFAULT_CHUNK = 64                  # scenes per chunk with --runner
 
 
 def stage_chunks(scenes: Iterable, staging: Path, chunk_size: int) -> Iterator[Path]:
@@ -78,19 +81,81 @@ def score_scenes(scorer, scenes: Iterable, batch: dict | None) -> list:
 
 
 def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: dict, batch: dict | None,
-                params: dict, source: str) -> str:
+                params: dict | None, source: str) -> str:
     """Score one staged chunk and write it as a partial run (maps compressed in the worker, in
-    parallel); drop the input; return the partial run's folder."""
+    parallel); drop the input; return the partial run's folder. ``params``: None for the scorer's."""
     from estimator.runs import write_run
 
     chunk_path = Path(chunk_path)
     with open(chunk_path, "rb") as handle:
         scenes = pickle.load(handle)
     results = score_scenes(scorer_for(priors_dir, version, options), scenes, batch)
-    part = write_run(chunk_path.parent / "parts", results, prior_version=version, params=params, source=source,
+    part = write_run(chunk_path.parent / "parts", results, prior_version=version, source=source,
+                     params=run_params(priors_dir, version, options, params),
                      run_id=chunk_path.name.replace(".in.pkl", ""))
     chunk_path.unlink()
     return str(part)
+
+
+def no_scene(source: str, frames) -> Exception:
+    from warehouse.errors import UserError
+
+    return UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
+
+
+def run_params(priors_dir, version: str, options: dict, params: dict | None) -> dict:
+    """The run's parameters: ``params`` as given, else the scorer's."""
+    return params if params is not None else scorer_for(priors_dir, version, options).params
+
+
+def score_all(source: str, frames, source_options: dict, priors_dir: str, version: str, options: dict,
+              batch: dict | None, scores_dir: str, params: dict | None, run_source: str,
+              advance: Callable[[int], Any] | None = None) -> Path:
+    """The default runner: load, score and write the run in order (streamed); the run folder."""
+    from estimator.runs import write_run
+    from estimator.sources import load_scenes
+
+    scenes = load_scenes(source, frames, **source_options)   # the source is checked before the prior is loaded
+    scorer = scorer_for(priors_dir, version, options)
+    advance = advance or (lambda n=1: None)
+
+    def results():
+        count = 0
+        for count, result in enumerate(iter_scores(scorer, scenes, batch), start=1):
+            advance(1)
+            yield result
+        if count == 0:  # refused before anything is published
+            raise no_scene(source, frames)
+
+    return write_run(scores_dir, results(), prior_version=version, source=run_source,
+                     params=run_params(priors_dir, version, options, params))
+
+
+def score_in_chunks(submit: Callable[..., Any], merge: Callable[[list[str], str], Any], source: str, frames,
+                    source_options: dict, priors_dir: str, version: str, options: dict, batch: dict | None,
+                    scores_dir: str, params: dict | None, run_source: str, chunk_size: int) -> tuple[Any, int]:
+    """Stream the scenes into chunk files and score each as it appears: ``submit(score_chunk, *args)``
+    returns a future (``.result()``: a thread or process pool's, a Dask client's, a Prefect task's);
+    ``merge(parts, scores_dir)`` writes the run. Returns what ``merge`` returned and the number of chunks.
+    A failed chunk fails the call only after the others have stopped; the staging folder goes either way."""
+    from estimator.sources import load_scenes
+
+    staging = Path(scores_dir) / f".chunks-{uuid.uuid4().hex[:12]}"
+    futures = []
+    try:
+        scenes = load_scenes(source, frames, **source_options)
+        for path in stage_chunks(scenes, staging, chunk_size):  # scoring starts as chunks appear
+            futures.append(submit(score_chunk, str(path), priors_dir, version, options, batch, params, run_source))
+        if not futures:
+            raise no_scene(source, frames)
+        return merge([f.result() for f in futures], scores_dir), len(futures)
+    finally:
+        for future in futures:
+            try:
+                future.result()
+            except BaseException:  # noqa: BLE001 — the first failure was raised above
+                pass
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def _concat(tables: list[pa.Table]) -> pa.Table:

@@ -18,8 +18,7 @@ import threading
 import time
 from pathlib import Path
 
-from warehouse.db import SCRATCH_SUFFIX
-from warehouse.home import Home
+from warehouse.home import SCRATCH_SUFFIX, Home
 
 IN_USE = ".in-use.lock"
 _held: dict[Path, int] = {}

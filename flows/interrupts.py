@@ -4,8 +4,8 @@
 raise :class:`Interrupted` in the main thread (except during an import), and a wake-up socket (``signal.set_wakeup_fd``)
 read by a watcher thread, which learns of the signal at once even while the main thread is inside
 C code. The watcher interrupts the open DuckDB queries (``con.interrupt()``), sends SIGTERM to the
-command's worker processes (its children in its own session; the data home's shared Prefect
-server has a session of its own and is left to serve the other commands), and gives the main
+command's worker processes (its children in its own session; ``serve``'s Prefect server has a
+session of its own and is stopped by ``serve``), and gives the main
 thread :data:`GRACE_S` to unwind (writers remove their staging folders on the way); then it prints
 the sentence and ends the process with :func:`finish`, whatever is still running (a thread pool,
 Prefect's API calls). Everything published is published by rename, so nothing is half-written;
@@ -126,7 +126,7 @@ def stop_work() -> None:
 
 
 def _worker_children() -> list[int]:
-    """Children of this process in its own session (not the shared server, which has its own)."""
+    """Children of this process in its own session (not ``serve``'s server, which has its own)."""
     me, session = os.getpid(), os.getsid(0)
     found = []
     try:

@@ -1,8 +1,12 @@
-"""``--runner threads|processes|dask[=ADDRESS]`` → a Prefect task runner (Prefect's or prefect-dask's)."""
+"""``--runner threads|processes|dask[=ADDRESS]``: a Prefect task runner for the score flow
+(:func:`task_runner`), or, for a command that runs without Prefect, a plain executor (:func:`executor`):
+a thread or process pool, or a Dask client; each ``submit(fn, *args)`` returns a future with ``.result()``."""
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Iterator
 
 from warehouse.errors import UserError
 
@@ -62,3 +66,35 @@ def task_runner(spec: RunnerSpec):
         return DaskTaskRunner(address=spec.address)
     return DaskTaskRunner(cluster_kwargs={"n_workers": workers, "threads_per_worker": 1, "processes": True,
                                           "dashboard_address": None})
+
+
+@contextmanager
+def executor(spec: RunnerSpec) -> Iterator:
+    """The executor of ``spec`` (not the default), shut down (its workers stopped) when the block ends."""
+    workers = spec.workers or default_workers()
+    if spec.kind == "dask":
+        from distributed import Client, LocalCluster
+
+        if spec.address:
+            with Client(spec.address) as client:
+                yield client
+            return
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            yield client
+        return
+    import concurrent.futures as cf
+
+    if spec.kind == "threads":
+        pool = cf.ThreadPoolExecutor(max_workers=workers)
+    else:
+        import multiprocessing
+
+        from flows.hygiene import die_with_parent
+
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                      initializer=die_with_parent)  # no orphans after kill -9
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

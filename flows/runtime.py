@@ -1,38 +1,26 @@
-"""Running flows offline and cheaply: Prefect's settings, its API server, its console.
+"""Prefect's settings, and running a flow for a CLI command when the user asked for Prefect.
 
-This is the one place that configures Prefect. :func:`configure` (called for every CLI command by
-``flows.cli.common``) sets the environment before Prefect is imported:
+:func:`configure` (called for every CLI command by ``flows.cli.common``; no I/O, nothing imported)
+sets the environment a later ``import prefect`` reads: ``PREFECT_HOME`` inside the data home,
+analytics off, ``DO_NOT_TRACK=1`` (DESIGN §8), and Prefect's console logging off for CLI commands
+(runs are still logged to the Prefect server), so that a failure reaches the user as the CLI's one
+sentence, never as a logged traceback. ``HOMERISK_PREFECT_LOGS=1`` shows them.
 
-- ``PREFECT_HOME`` inside the data home, analytics off, ``DO_NOT_TRACK=1`` (DESIGN §8);
-- Prefect's console logging off for CLI commands (runs are still logged to the Prefect database),
-  so that a failure reaches the user as the CLI's one sentence, never as a logged traceback.
-  ``HOMERISK_PREFECT_LOGS=1`` shows them.
-
-:func:`warm_up` (work commands) finds the data home's API server or starts it
-(:mod:`flows.home_server`: one server per home, shared by all commands on it, stopped when idle;
-``homerisk serve``'s when it runs), before Prefect is imported, so the command's own imports
-overlap the server's start; :func:`wait_ready` waits for it to answer. A ``PREFECT_API_URL`` you
-set is used as is, and checked up front.
+A work command runs as a flow only where :func:`api_url` names a Prefect server (the user's
+``PREFECT_API_URL``, docs/orchestration.md); :func:`run_flow` checks that it answers first.
 """
 from __future__ import annotations
 
 import functools
 import os
 import sys
-import threading
+import urllib.request
 from pathlib import Path
 from typing import Any, Callable
 
-from flows import home_server
 from warehouse.errors import UserError
 from warehouse.home import Home
 
-SERVER_RECORD = home_server.RECORD
-_warm: threading.Thread | None = None
-_warm_error: list[BaseException] = []
-_record: dict | None = None
-_prefect_home: Path | None = None
-_user_url: str | None = None
 #: The running CLI command's progress callback (``advance(n)``), for tasks that run in-process.
 progress_hook: Callable[[int], None] | None = None
 
@@ -48,8 +36,25 @@ def configure(home: Home, *, quiet: bool = True) -> None:
         os.environ["PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL"] = "CRITICAL"
 
 
-def startup_timeout() -> float:
-    return float(os.environ.get("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90"))
+def api_url() -> str | None:
+    """The Prefect server work commands run their flows on: ``PREFECT_API_URL`` in the environment, or,
+    once Prefect is imported (a test harness, a notebook), Prefect's own setting; None: call the core."""
+    if os.environ.get("PREFECT_API_URL"):
+        return os.environ["PREFECT_API_URL"]
+    if "prefect.settings" in sys.modules:
+        from prefect.settings import PREFECT_API_URL
+
+        return PREFECT_API_URL.value() or None
+    return None
+
+
+def healthy(url: str, timeout: float = 1.0) -> bool:
+    """Whether a Prefect API answers its health check."""
+    try:
+        with urllib.request.urlopen(f"{url}/health", timeout=timeout) as response:
+            return response.status == 200
+    except (OSError, ValueError):
+        return False
 
 
 def prefect_home(home: Home) -> Path:
@@ -63,89 +68,39 @@ def prefect_home(home: Home) -> Path:
     return path
 
 
-def served_api_url(home: Home) -> str | None:
-    """The API URL of the live server recorded for this home (``homerisk serve``'s or the shared one), or None."""
-    record = home_server.read_record(Path(os.environ.get("PREFECT_HOME", home.prefect)))
-    return record["api_url"] if record else None
+_prepared: set[Path] = set()
 
 
-def write_server_record(prefect_home: Path, api_url: str, pid: int, owner: str = "serve") -> Path:
-    return home_server.write_record(prefect_home, api_url, pid, owner)
-
-
-def warm_up(home: Home) -> None:
-    """Find or start this home's API server (no-op when one is configured); do not wait for it.
-
-    Before Prefect is imported (a CLI command) it uses the home's shared server (:mod:`flows.home_server`)
-    and points ``PREFECT_API_URL`` at it; once Prefect is imported (tests, notebooks) it starts
-    Prefect's ``SubprocessASGIServer`` in a thread instead.
-    """
-    global _warm, _record, _prefect_home, _user_url
+def prepare(home: Home) -> None:
+    """Before a flow module is imported: Prefect's environment and folder, and the user's server checked."""
+    if home.root in _prepared:
+        return
     configure(home)
-    if _warm is not None or _record is not None or _user_url is not None:
-        return
-    _prefect_home = prefect_home(home)
-    if os.environ.get("PREFECT_API_URL"):
-        _user_url = os.environ["PREFECT_API_URL"]
-        return
-    if "prefect" not in sys.modules:
-        _record = home_server.find_or_start(_prefect_home, startup_timeout())
-        os.environ["PREFECT_API_URL"] = _record["api_url"]
-        return
-
-    def start() -> None:
-        try:
-            from prefect.server.api.server import SubprocessASGIServer
-
-            SubprocessASGIServer().start()
-        except BaseException as err:  # reported by wait_ready, in the main thread
-            _warm_error.append(err)
-
-    _warm = threading.Thread(target=start, name="prefect-warm-up", daemon=True)
-    _warm.start()
-
-
-def wait_ready() -> None:
-    """Wait for :func:`warm_up`'s server (Prefect's client would otherwise race its start)."""
-    if _record is not None:
-        home_server.wait_healthy(_record, _prefect_home, startup_timeout())
-    if _user_url is not None:
-        if not home_server.healthy(_user_url, timeout=5):
-            raise UserError(f"PREFECT_API_URL={_user_url} does not answer (no Prefect API there); "
-                            f"unset it to use the data home's own server.")
-    if _warm is not None:
-        _warm.join()
-    if _warm_error:
-        raise _warm_error[0]
-    _share_api_url()
+    prefect_home(home)
+    url = os.environ.get("PREFECT_API_URL")
+    if url and not healthy(url, timeout=5):
+        raise UserError(f"PREFECT_API_URL={url} does not answer (no Prefect API there); "
+                        f"unset it to run commands without Prefect.")
+    _prepared.add(home.root)
 
 
 def _share_api_url() -> None:
-    """Export the API URL in use, so that worker processes (process pool, local Dask cluster) report
-    to the same server instead of each starting a temporary one of their own."""
-    if os.environ.get("PREFECT_API_URL"):
-        return
-    from prefect.settings import PREFECT_API_URL
-
-    url = PREFECT_API_URL.value()
-    if not url:
-        from prefect.server.api.server import SubprocessASGIServer
-
-        server = SubprocessASGIServer()
-        url = server.api_url if server.running and server.port else None
-    if url:
+    """Export the server's address when only Prefect's setting holds it (a test harness), so that worker
+    processes (process pool, local Dask cluster) report to it instead of each starting a server of their own."""
+    url = api_url()
+    if url and not os.environ.get("PREFECT_API_URL"):
         os.environ["PREFECT_API_URL"] = url
 
 
 def run_flow(home: Home, flow: Callable[..., Any], /, **parameters: Any) -> Any:
-    """Run a flow for a CLI command: configured, server ready, the flow's own exception re-raised.
+    """Run a flow on the server :func:`api_url` names: configured, checked, the flow's own exception re-raised.
 
     When the flow's body completed but Prefect failed to record the end of the run (its database
     could not grow, its server went away), the work is done and published: the result is returned
     with a warning on stderr instead of failing the command.
     """
-    warm_up(home)
-    wait_ready()
+    prepare(home)
+    _share_api_url()
     outcome: dict[str, Any] = {}
     body = flow.fn
 

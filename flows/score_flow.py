@@ -6,17 +6,12 @@ the flow streams the scenes once into chunk files, one task scores each chunk (s
 """
 from __future__ import annotations
 
-import shutil
-import uuid
-
 from prefect import flow, get_run_logger, task
-from prefect.futures import wait
 
 from flows import chunks, runtime
-from warehouse.errors import UserError
 from warehouse.home import Home
 
-DEFAULT_CHUNK = 64
+DEFAULT_CHUNK = chunks.DEFAULT_CHUNK
 
 
 @task(name="resolve-version")
@@ -26,43 +21,19 @@ def resolve_task(priors_dir: str, version: str) -> str:
     return PriorStore(priors_dir).resolve(version)
 
 
-def _params(priors_dir: str, version: str, options: dict, params: dict | None) -> dict:
-    return params if params is not None else chunks.scorer_for(priors_dir, version, options).params
-
-
-def _no_scene(source: str, frames) -> UserError:
-    return UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
-
-
 @task(name="score-scenes")
 def score_all_task(source: str, frames, source_options: dict, priors_dir: str, version: str, options: dict,
                    batch: dict | None, scores_dir: str, params: dict | None, run_source: str) -> str:
     """The default runner: load, score and write the run in one task (streamed); the run folder."""
-    from estimator.runs import write_run
-    from estimator.sources import load_scenes
-
-    scorer = chunks.scorer_for(priors_dir, version, options)
-    scenes = load_scenes(source, frames, **source_options)
-    advance = runtime.progress_hook or (lambda n=1: None)
-
-    def results():
-        count = 0
-        for count, result in enumerate(chunks.iter_scores(scorer, scenes, batch), start=1):
-            advance()
-            yield result
-        if count == 0:  # refused before anything is published
-            raise _no_scene(source, frames)
-
-    return str(write_run(scores_dir, results(), prior_version=version, source=run_source,
-                         params=_params(priors_dir, version, options, params)))
+    return str(chunks.score_all(source, frames, source_options, priors_dir, version, options, batch, scores_dir,
+                                params, run_source, runtime.progress_hook))
 
 
 @task(name="score-chunk")
 def score_chunk_task(chunk_path: str, priors_dir: str, version: str, options: dict, batch: dict | None,
                      params: dict | None, run_source: str) -> str:
     """Score one staged chunk of scenes into a partial run; its folder."""
-    return chunks.score_chunk(chunk_path, priors_dir, version, options, batch,
-                              _params(priors_dir, version, options, params), run_source)
+    return chunks.score_chunk(chunk_path, priors_dir, version, options, batch, params, run_source)
 
 
 @task(name="merge-run")
@@ -89,9 +60,6 @@ def score_flow(home: str, source: str, prior: str = "latest", frames=None, sourc
     score scene by scene, else ``iter_score_many`` keywords; ``params``: the run's (default: the scorer's);
     ``run_source``: the source as recorded in ``run.json`` (default: ``source``).
     """
-    from estimator.sources import load_scenes
-
-    logger = get_run_logger()
     h = Home.resolve(home)
     options, source_options = options or {}, source_options or {}
     version = resolve_task(str(h.priors), prior)
@@ -99,19 +67,10 @@ def score_flow(home: str, source: str, prior: str = "latest", frames=None, sourc
         run_dir = score_all_task(source, frames, source_options, str(h.priors), version, options, batch,
                                  str(h.scores), params, run_source or source)
     else:
-        staging = h.scores / f".chunks-{uuid.uuid4().hex[:12]}"
-        futures = []
-        try:
-            scenes = load_scenes(source, frames, **source_options)
-            for path in chunks.stage_chunks(scenes, staging, chunk_size):  # scoring starts as chunks appear
-                futures.append(score_chunk_task.submit(str(path), str(h.priors), version, options, batch,
-                                                       params, run_source or source))
-            logger.info("scoring %d chunk(s) of up to %d scenes with the %s runner", len(futures), chunk_size, runner)
-            if not futures:
-                raise _no_scene(source, frames)
-            run_dir = merge_run_task([f.result() for f in futures], str(h.scores))
-        finally:
-            wait(futures)  # a failed chunk fails the flow only after the others have stopped
-            shutil.rmtree(staging, ignore_errors=True)
+        run_dir, count = chunks.score_in_chunks(
+            lambda _, *args: score_chunk_task.submit(*args), lambda parts, scores: merge_run_task(parts, scores),
+            source, frames, source_options, str(h.priors), version, options, batch, str(h.scores), params,
+            run_source or source, chunk_size)
+        get_run_logger().info("scored %d chunk(s) of up to %d scenes with the %s runner", count, chunk_size, runner)
     run_artifacts_task(run_dir)
     return run_dir

@@ -14,7 +14,6 @@ os.environ.setdefault("DO_NOT_TRACK", "1")
 os.environ.pop("PREFECT_API_URL", None)
 os.environ.setdefault("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90")  # busy 2-core CI boxes
 os.environ.setdefault("PREFECT_API_BLOCKS_REGISTER_ON_START", "false")
-os.environ.setdefault("HOMERISK_PREFECT_IDLE_S", "10")  # a test home's shared Prefect server stops soon after its last command
 
 
 def shared_file(*parts: str) -> Path:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from conftest import SHARED_DATA
-from flows.cli.serve import healthy
+from flows.runtime import healthy
 
 pytestmark = [pytest.mark.slow, pytest.mark.prefect]
 CLI = str(Path(sys.executable).with_name("homerisk"))

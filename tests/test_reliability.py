@@ -1,7 +1,7 @@
 """Reliability at the CLI boundary: signals, process hygiene, bad settings, errors as one sentence.
 
-The fast tests here need no Prefect server; the ones that run work commands share a home's server
-(marked ``prefect``). The concurrent stress test is ``tests/test_reliability_stress.py``.
+The tests here start no Prefect server: a work command without PREFECT_API_URL runs the core in its
+own process. The concurrent stress test is ``tests/test_reliability_stress.py``.
 """
 from __future__ import annotations
 
@@ -81,20 +81,18 @@ def _write_home_with_data(root: Path) -> Home:
     return h
 
 
-@pytest.mark.prefect
-def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_server(tmp_path):
-    """SIGINT and SIGTERM to ``priors build`` (waiting for or talking to Prefect's server, or building);
-    ``kill -9`` of a command: the home's server stops by itself once idle, and nothing is left."""
+def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_process(tmp_path):
+    """SIGINT and SIGTERM to ``priors build`` while it works; ``kill -9`` of a command: no process of it
+    is left, and it started no server."""
     h = _write_home_with_data(tmp_path / "home")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
-    env["HOMERISK_PREFECT_IDLE_S"] = "2"
     timings = {}
     for signum, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGKILL, -9)):
         proc = subprocess.Popen([CLI, "priors", "build", "--home", str(h.root), "--json"], env=env, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         deadline = time.monotonic() + 120
-        while not _holds(proc.pid, h.prefect / "server.lease") and time.monotonic() < deadline:
-            time.sleep(0.05)  # until it has found or started the home's server
+        while not _holds(proc.pid, h.root / hygiene.IN_USE) and time.monotonic() < deadline:
+            time.sleep(0.05)  # until it holds the home (then it works on it)
         time.sleep(0.5)
         sent = time.monotonic()
         proc.send_signal(signum)
@@ -107,12 +105,22 @@ def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_serve
         if signum != signal.SIGKILL:
             assert err.strip() == MESSAGE
             assert timings[signum] < 2.0, timings
-    from flows.home_server import read_record
+    assert _processes_naming(h.root) == [], "a process of a command outlived it"
+    assert not (h.prefect / "prefect.db").exists()             # no Prefect server ran for the home
 
-    deadline = time.monotonic() + 30
-    while read_record(h.prefect) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert read_record(h.prefect) is None, "the home's Prefect server outlived its idle time"
+
+def _processes_naming(text) -> list[str]:
+    """Command lines of live processes (not this one) that name ``text``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if str(text) in cmd:
+                found.append(cmd)
+    return found
 
 
 def _holds(pid: int, path: Path) -> bool:
@@ -191,7 +199,7 @@ def test_process_pool_workers_die_with_their_parent(tmp_path):
     ({"HOMERISK_LOCK_TIMEOUT": "-5"}, "HOMERISK_LOCK_TIMEOUT='-5'"),
     ({"HOMERISK_DUCKDB_MEMORY": "1KB"}, "HOMERISK_DUCKDB_MEMORY='1KB'"),
     ({"HOMERISK_DUCKDB_MEMORY": "lots"}, "HOMERISK_DUCKDB_MEMORY='lots'"),
-    ({"HOMERISK_PREFECT_IDLE_S": "soon"}, "HOMERISK_PREFECT_IDLE_S='soon'"),
+    ({"PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "soon"}, "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS='soon'"),
     ({"PREFECT_API_URL": "localhost:4200"}, "PREFECT_API_URL='localhost:4200'"),
 ])
 def test_bad_environment_is_refused_up_front(home, env, needle):

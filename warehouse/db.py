@@ -14,6 +14,7 @@ import duckdb
 from filelock import FileLock, Timeout
 
 from warehouse.errors import UserError
+from warehouse.home import SCRATCH_SUFFIX
 from warehouse.sqlfiles import read_sql
 
 CONFIG = {"autoinstall_known_extensions": False}
@@ -30,7 +31,6 @@ ROW_GROUP_SIZE = 32_768
 # thread per row group; a temp table keeps 122,880-row groups, so a batch of 100,000 reports staged
 # there is scanned by one thread, however many the machine has.
 SCRATCH_ROW_GROUP_SIZE = 16_384
-SCRATCH_SUFFIX = ".scratch-"           # a scratch folder: .<warehouse file name>.scratch-<random>
 _OPEN: "weakref.WeakSet[duckdb.DuckDBPyConnection]" = weakref.WeakSet()
 
 

@@ -5,6 +5,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+SCRATCH_SUFFIX = ".scratch-"    # an ingest's scratch folder: .<warehouse file name>.scratch-<random> (warehouse.db)
+
 
 @dataclass(frozen=True)
 class Home:

@@ -2,10 +2,10 @@
 
 ``python -m bench.tools.orchestration runners --scenes 192``: scenes per second of ``score`` on each runner
 (the demo's six synthetic NYU frames repeated into one labeled .mat; the same prior for all).
-``python -m bench.tools.orchestration overhead``: what running through Prefect adds to a work command, in fresh
-processes: the plain core call; the flow when the command is the first on its home (it starts the
-home's shared server); the flow while that server is up (a later command); the flow on Prefect's own
-temporary server; the flow while ``homerisk serve`` runs.
+``python -m bench.tools.orchestration overhead``: what running as a flow on a Prefect server
+(``PREFECT_API_URL`` set) adds to a work command, in fresh processes: the command without Prefect
+(the default: the core in its own process) against the same command recorded on a running server.
+``python -m bench.tools.orchestration race``: commands started at once on a fresh home.
 """
 from __future__ import annotations
 
@@ -47,17 +47,15 @@ def runners(scenes: int, chunk: int, workers: int, which: list[str]) -> dict:
     from warehouse.ingest import ingest_files
     from demo_data.neiss import write_neiss_export
 
-    from flows import commands, runtime
+    from flows import commands
 
     root = Path(tempfile.mkdtemp(prefix="measure-runners-"))
     h = Home.resolve(root / "home")
-    runtime.warm_up(h)
     h.inbox.mkdir(parents=True)
     export = write_neiss_export(h.inbox / "synthetic.csv", 3000, 0, style="yearly")
     ingest_files(h.warehouse, [export], "neiss")
     version = build_priors(h.warehouse, h.priors)["version"]
     mat = _big_mat(h.inbox / f"demo{scenes}.mat", scenes)
-    runtime.wait_ready()
     out = {"scenes": scenes, "chunk_size": chunk, "workers": workers, "cpus": os.cpu_count(), "runners": {}}
     for runner in which:
         started = time.perf_counter()
@@ -68,99 +66,49 @@ def runners(scenes: int, chunk: int, workers: int, which: list[str]) -> dict:
     return out
 
 
-_SNIPPET = """
-import sys
-from warehouse.home import Home
-h = Home.resolve(sys.argv[1])
-mode = sys.argv[2]
-if mode == "plain":
-    from priors.build import build_priors
-    build_priors(h.warehouse, h.priors)
-else:
-    if mode == "prefect-server":  # Prefect imported first: its own temporary server (SubprocessASGIServer)
-        import prefect
-    from flows import commands
-    commands.build_priors(h)
-"""
-
-
 def overhead(repeats: int) -> dict:
-    """Wall time of a process running ``priors build`` with nothing new (the cheapest work command):
-    plainly, through the flow on a temporary server, through the flow on a running server."""
+    """Wall time of a whole ``homerisk priors build`` process with nothing new (the cheapest work command):
+    without Prefect, and as a flow on a running Prefect server (``PREFECT_API_URL``)."""
     from priors.build import build_priors
     from warehouse.home import Home
     from warehouse.ingest import ingest_files
     from demo_data.neiss import write_neiss_export
 
-    from flows.cli.serve import start_server, stop_server
-    from flows.runtime import write_server_record
+    from flows import prefect_server
 
+    cli = str(Path(sys.executable).with_name("homerisk"))
     root = Path(tempfile.mkdtemp(prefix="measure-overhead-"))
     h = Home.resolve(root / "home")
     h.inbox.mkdir(parents=True)
     ingest_files(h.warehouse, [write_neiss_export(h.inbox / "s.csv", 3000, 0, style="yearly")], "neiss")
     build_priors(h.warehouse, h.priors)
-    env = dict(os.environ, PREFECT_HOME=str(h.prefect), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
-    env.pop("PREFECT_API_URL", None)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
 
-    def timed(mode: str, extra_env: dict | None = None, warm: bool = False) -> list[float]:
+    def timed(extra_env: dict | None = None) -> float:
         runs = []
-        for i in range(repeats + (1 if warm else 0)):  # the whole process, interpreter start and exit included
+        for _ in range(repeats):  # the whole process, interpreter start and exit included
             started = time.perf_counter()
-            subprocess.run([sys.executable, "-c", _SNIPPET, str(h.root), mode], capture_output=True, text=True,
+            subprocess.run([cli, "priors", "build", "--home", str(h.root), "--json"], capture_output=True, text=True,
                            env=dict(env, **(extra_env or {})), check=True)
-            if not (warm and i == 0):  # the first of a warm series starts the home's server
-                runs.append(time.perf_counter() - started)
-            if not warm:
-                _wait_no_server(h)
-        return runs
+            runs.append(time.perf_counter() - started)
+        return round(statistics.median(runs), 2)
 
     result = {"command": "priors build (nothing new)", "repeats": repeats, "load_average_start": os.getloadavg()[0]}
-    result["plain_s"] = timed("plain")
-    # the first command on a home starts its server (it stops at once here: idle 0 s)
-    result["flow_first_command_s"] = timed("flow", {"HOMERISK_PREFECT_IDLE_S": "0"})
-    # later commands while the home's server is up (within HOMERISK_PREFECT_IDLE_S of the last one)
-    result["flow_shared_server_s"] = timed("flow", {"HOMERISK_PREFECT_IDLE_S": "30"}, warm=True)
-    _wait_no_server(h, 60)
-    result["flow_prefects_own_temporary_server_s"] = timed("prefect-server")
-    server, api_url = start_server(h.prefect, _free_port())
+    result["without_prefect_s"] = timed()
+    server, api_url = prefect_server.start(h.prefect, _free_port())
     try:
-        write_server_record(h.prefect, api_url, server.pid)
-        result["flow_served_s"] = timed("flow", warm=True)
+        timed({"PREFECT_API_URL": api_url})  # the server's first flow run registers the flow
+        result["flow_on_a_running_server_s"] = timed({"PREFECT_API_URL": api_url})
     finally:
-        stop_server(server)
-    keys = ("plain_s", "flow_first_command_s", "flow_shared_server_s", "flow_prefects_own_temporary_server_s",
-            "flow_served_s")
-    for key in keys:
-        result[key] = round(statistics.median(result[key]), 2)
-    for key in keys[1:]:
-        result["added_" + key.removeprefix("flow_")] = round(result[key] - result["plain_s"], 2)
+        prefect_server.stop(server, h.prefect)
+    result["added_by_the_flow_s"] = round(result["flow_on_a_running_server_s"] - result["without_prefect_s"], 2)
     result["load_average_end"] = os.getloadavg()[0]
     return result
 
 
-def _wait_no_server(h, timeout: float = 30.0) -> None:
-    """Wait until the home's shared server process has exited (idle), so the next command starts its own."""
-    marker = str(h.prefect).encode()
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        alive = False
-        for entry in os.listdir("/proc"):
-            try:
-                if entry.isdigit() and b"flows.home_server" in (cmd := Path(f"/proc/{entry}/cmdline").read_bytes()) \
-                        and marker in cmd:
-                    alive = True
-                    break
-            except OSError:
-                continue
-        if not alive:
-            return
-        time.sleep(0.2)
-
-
 def race(trials: int, processes: int) -> dict:
     """``processes`` CLI ``priors build`` started at once on a fresh home (no ``prefect/`` yet), ``trials``
-    times: how many failed, how many printed a traceback, how many Prefect servers the home had."""
+    times: how many failed and how many printed a traceback."""
     from warehouse.home import Home
     from warehouse.ingest import ingest_files
     from demo_data.neiss import write_neiss_export
@@ -180,9 +128,7 @@ def race(trials: int, processes: int) -> dict:
             out, err = p.communicate()
             failed += p.returncode != 0
             tracebacks += "Traceback" in err or "Traceback" in out
-        log = h.prefect / "server.log"
-        print(json.dumps({"trial": trial, "wall_s": round(time.perf_counter() - started, 1),
-                          "server_log_bytes": log.stat().st_size if log.exists() else None}), file=sys.stderr)
+        print(json.dumps({"trial": trial, "wall_s": round(time.perf_counter() - started, 1)}), file=sys.stderr)
     return {"trials": trials, "processes_per_trial": processes, "commands": trials * processes,
             "failed": failed, "tracebacks": tracebacks}
 

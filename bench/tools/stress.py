@@ -3,9 +3,9 @@
 ``python -m bench.tools.stress --processes 8 --rounds 3 [--home DIR] [--seed 0]`` prints one JSON object.
 
 Set-up: ``homerisk demo`` (plain calls) gives the home a warehouse, a version, a run, the demo's
-labeled ``.mat`` and its annotation. Round 0 runs without a server (the commands race to start
-the home's shared Prefect server); then ``homerisk serve`` starts and the other rounds run beside
-it. Each round starts ``--processes`` commands at once, drawn in turn from ``ingest`` (a new
+labeled ``.mat`` and its annotation. Round 0 runs without a server (each command runs the core in
+its own process); then ``homerisk serve`` starts its own Prefect server and the other rounds run
+beside it. Each round starts ``--processes`` commands at once, drawn in turn from ``ingest`` (a new
 synthetic export each time), ``priors build``, ``score`` (two frames), ``report`` and
 ``evaluate``; one of them gets SIGINT or SIGTERM after a random delay and, every other round,
 another gets ``kill -9``. At the end ``serve`` gets SIGTERM, and the checks run:
@@ -16,8 +16,8 @@ another gets ``kill -9``. At the end ``serve`` gets SIGTERM, and the checks run:
   it says it loaded; every ingest that exited 0 has its batch with the rows it printed (else: data lost);
 - every version passes ``homerisk priors verify``; every run folder is complete (``run.json``,
   its tables readable, as many scenes as it says);
-- after one more command on the quiet home, no staging folder is left, and the home's server has
-  stopped within its idle time (no process left behind).
+- after one more command on the quiet home, no staging folder is left, ``serve``'s server has
+  stopped, and no process that names the home is left.
 """
 from __future__ import annotations
 
@@ -41,9 +41,9 @@ def _cli() -> str:
     return str(Path(sys.executable).with_name("homerisk"))
 
 
-def _env(idle_s: float) -> dict:
+def _env() -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_") and k != "HOMERISK_HOME"}
-    env.update(HOMERISK_PREFECT_IDLE_S=str(idle_s), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
+    env.update(PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
     return env
 
 
@@ -54,10 +54,10 @@ def _free_port() -> int:
 
 
 class Stress:
-    def __init__(self, home: Path, processes: int, rounds: int, seed: int, idle_s: float):
-        self.home, self.processes, self.rounds, self.idle_s = home, processes, rounds, idle_s
+    def __init__(self, home: Path, processes: int, rounds: int, seed: int):
+        self.home, self.processes, self.rounds = home, processes, rounds
         self.rng = random.Random(seed)
-        self.env = _env(idle_s)
+        self.env = _env()
         self.commands: list[dict] = []
         self.exports = 0
         self.faults = {"SIGINT": 0, "SIGTERM": 0, "SIGKILL": 0}
@@ -153,7 +153,7 @@ class Stress:
 
     def _serve_recorded(self) -> bool:
         try:
-            return json.loads((self.home / "prefect" / "server.json").read_text()).get("owner") == "serve"
+            return "api_url" in json.loads((self.home / "prefect" / "server.json").read_text())
         except (OSError, ValueError):
             return False
 
@@ -251,9 +251,9 @@ class Stress:
         return len(runs)
 
     def check_quiet(self, problems: list[str]) -> dict:
-        """One more command on the quiet home cleans stale staging; the home's server stops when idle."""
-        from flows.home_server import read_record
+        """One more command on the quiet home cleans stale staging; serve's server has stopped; no process is left."""
         from flows.hygiene import stale_staging
+        from flows.prefect_server import read_record
         from warehouse.home import Home
 
         h = Home.resolve(self.home)
@@ -265,14 +265,30 @@ class Stress:
         after = [p.name for p in stale_staging(h)]
         if after:
             problems.append(f"staging left after a command on the quiet home: {after}")
-        deadline = time.monotonic() + self.idle_s + 20
-        while read_record(h.prefect) and time.monotonic() < deadline:
+        deadline = time.monotonic() + 20
+        while (read_record(h.prefect) or _processes_naming(self.home)) and time.monotonic() < deadline:
             time.sleep(0.5)
-        record = read_record(h.prefect)
+        record, left = read_record(h.prefect), _processes_naming(self.home)
         if record:
-            problems.append(f"the home's Prefect server (pid {record['pid']}) still runs {self.idle_s + 20:.0f} s "
-                            f"after the last command")
-        return {"stale_staging_cleaned": len(before), "staging_left": len(after), "server_left": bool(record)}
+            problems.append(f"serve's Prefect server (pid {record['pid']}) still runs 20 s after serve stopped")
+        if left:
+            problems.append(f"{len(left)} process(es) of the commands still run: {left[0][:200]}")
+        return {"stale_staging_cleaned": len(before), "staging_left": len(after), "server_left": bool(record),
+                "processes_left": len(left)}
+
+
+def _processes_naming(home: Path) -> list[str]:
+    """Command lines of live processes (not this one) that name the stress home."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if str(home) in cmd:
+                found.append(cmd)
+    return found
 
 
 def main(argv=None) -> None:
@@ -280,11 +296,10 @@ def main(argv=None) -> None:
     parser.add_argument("--processes", type=int, default=8)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--idle", type=float, default=5.0, help="HOMERISK_PREFECT_IDLE_S for the commands")
     parser.add_argument("--home", type=Path, default=None)
     args = parser.parse_args(argv)
     home = args.home or Path(tempfile.mkdtemp(prefix="homerisk-stress-")) / "home"
-    result = Stress(home.resolve(), args.processes, args.rounds, args.seed, args.idle).run()
+    result = Stress(home.resolve(), args.processes, args.rounds, args.seed).run()
     result["home"] = str(home)
     print(json.dumps(result, indent=None))
     sys.exit(0 if result["ok"] else 1)

@@ -25,7 +25,7 @@ def check_environment() -> None:
     memory = os.environ.get("HOMERISK_DUCKDB_MEMORY")
     if memory is not None and _bytes(memory) < MIN_DUCKDB_MEMORY:
         raise UserError(f"HOMERISK_DUCKDB_MEMORY={memory!r} is not a memory size of at least 64MB (e.g. 512MB, 2GB).")
-    for name, minimum in (("HOMERISK_PREFECT_IDLE_S", 0.0), ("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", 1.0)):
+    for name, minimum in (("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", 1.0),):
         text = os.environ.get(name)
         if text is None:
             continue
@@ -37,7 +37,7 @@ def check_environment() -> None:
             raise UserError(f"{name}={text!r} is not a number of seconds (at least {minimum:g}).")
     url = os.environ.get("PREFECT_API_URL")
     if url and not re.match(r"^https?://[^/\s]+", url):
-        raise UserError(f"PREFECT_API_URL={url!r} is not an http(s) address; unset it to use the data home's own server.")
+        raise UserError(f"PREFECT_API_URL={url!r} is not an http(s) address; unset it to run commands without Prefect.")
 
 
 MIN_DUCKDB_MEMORY = 64 * 2**20

@@ -18,10 +18,14 @@ def _human(payload: dict) -> str:
 @command_options()
 def fetch(sources, into, home, as_json):
     """Download exports (a URL, or neiss:YEAR for the CPSC yearly file): resumable and checksummed."""
+    from flows import commands, runtime
     from flows.settings import load_settings
     from warehouse.fetch import fetch_one
 
     settings = load_settings(home)
+    if runtime.api_url():  # the user's Prefect server: the fetch flow, recorded there
+        emit({"files": commands.fetch(home, sources, into)}, as_json, _human)
+        return
     target = into or home.inbox
     files = []
     for source in sources:

@@ -64,10 +64,9 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
     import os
     import warnings
 
-    from estimator.runs import read_run
-    from estimator.sources import parse_frames
-    from priors.store import PriorStore
+    from estimator.sources import parse_frames, source_kind
 
+    source_kind(source)  # a missing or unknown source is refused before anything loads
     modes = parse_modes(mode)
     wanted = parse_frames(frames)
     if threshold is not None and not 0.0 <= threshold <= 1.0:
@@ -75,6 +74,9 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
     if threshold is not None and thresholds_file:
         raise UserError("Give --threshold or --thresholds, not both.")
     level = threshold if threshold is not None else (str(Path(thresholds_file).resolve()) if thresholds_file else "prior")
+    from estimator.runs import read_run
+    from priors.store import PriorStore
+
     store = PriorStore(home.priors)
     version = store.resolve(prior)
     params = {"frames": frames, "depth": depth, "classes": str(Path(classes).resolve()) if classes else None}
