@@ -2,7 +2,9 @@
 
 Painting is one table lookup over the instance map (``lut[instance_map]``), never a loop over
 pixels or masked objects; an object without a mask is painted as its bounding box. Maps are
-smoothed with OpenCV's Gaussian (σ = 3 px, kernel size from σ) and normalised per map, either by
+smoothed with OpenCV's own Gaussian (``cv2.sepFilter2D`` with ``cv2.getGaussianKernel``, σ = 3 px,
+kernel size from σ: the filter ``cv2.GaussianBlur`` applies, on every platform OpenCV runs on) and
+normalised per map, either by
 their maximum (``"max"``: the paper's relative maps) or only clipped to [0, 1] (``"none"``:
 absolute maps, so one threshold means the same in every scene).
 """
@@ -13,8 +15,6 @@ from typing import Sequence
 
 import cv2
 import numpy as np
-
-from estimator import kernels
 
 SIGMA = 3.0
 NORMALISATIONS = ("max", "none")
@@ -42,7 +42,6 @@ class Canvas:
         self._small = instance_map.astype(np.uint8, copy=False) if instance_map is not None and objects < 256 else None
         self._lut = np.zeros(256 if self._small is not None else objects + 1, dtype=np.float32)
         self._buffer: np.ndarray | None = None   # the painted image, reused by every map of this canvas
-        self._plan = BlurPlan(self._small) if self._small is not None else None   # shared by its maps
 
     def paint(self, values, out: np.ndarray | None = None) -> np.ndarray:
         """``values[k]`` (one per object) on the pixels of object ``k``; background and NaN give 0.
@@ -76,18 +75,14 @@ class Canvas:
 
     def heatmap_peak(self, values, how: str = "none", sigma: float = SIGMA) -> tuple[np.ndarray, float]:
         """:meth:`heatmap` and its maximum (one pass over the map finds both)."""
-        if self._small is not None and not self.boxes:   # the usual frame: paint and blur in one pass
-            own = self._lut[1:self.objects + 1]
-            own[:] = values
-            own[np.isnan(own)] = 0.0
-            heat = painted_blur(self._small, self._lut, sigma, plan=self._plan)
-            if heat.size and own.min(initial=0.0) >= 0.0 and own.max(initial=0.0) < np.inf:
-                # positive weights keep a blur of finite values >= 0 at >= 0, exactly: only the max is needed
-                return normalise_peak(heat, how, (0.0, float(heat.max())))
-            return normalise_peak(heat, how)
         if self._buffer is None:
             self._buffer = np.empty(self.shape, dtype=np.float32)
-        return normalise_peak(smooth(self.paint(values, out=self._buffer), sigma), how)
+        heat = smooth(self.paint(values, out=self._buffer), sigma)
+        own = self._lut[1:self.objects + 1]
+        if heat.size and own.min(initial=0.0) >= 0.0 and own.max(initial=0.0) < np.inf:
+            # positive weights keep a blur of finite values >= 0 at >= 0, exactly: only the max is needed
+            return normalise_peak(heat, how, (0.0, float(heat.max())))
+        return normalise_peak(heat, how)
 
 
 def paint(instance_map: np.ndarray | None, values, *, shape: tuple[int, int] | None = None,
@@ -104,47 +99,12 @@ def _gaussian_kernel(sigma: float, depth: int) -> np.ndarray:
     return cv2.getGaussianKernel(size, sigma, max(depth, cv2.CV_32F))
 
 
-class BlurPlan:
-    """The runs of one instance map that :func:`painted_blur` reads, made on first use and kept
-    for every map painted over the same ids (``estimator.painted_blur.blur_plan``)."""
-
-    def __init__(self, instance_map: np.ndarray):
-        self.instance_map = instance_map
-        self._plan = None
-
-    def get(self):
-        if self._plan is None:
-            from estimator.painted_blur import blur_plan
-
-            self._plan = blur_plan(self.instance_map)
-        return self._plan
-
-
-def painted_blur(instance_map: np.ndarray, lut: np.ndarray, sigma: float = SIGMA, *,
-                 plan: BlurPlan | None = None) -> np.ndarray:
-    """``smooth(lut[instance_map], sigma)`` without storing the painted image, bit for bit
-    (``estimator.painted_blur``: only pixels near an id boundary take the 25-tap sums;
-    docs/estimator.md, Speed). ``lut``: float32, one value per id; ``plan``: the instance map's
-    :class:`BlurPlan`, to share it between maps; another σ is painted, then ``smooth``ed."""
-    kernel = _gaussian_kernel(float(sigma), cv2.CV_32F)
-    if kernel.size != kernels.BLUR_TAPS or min(instance_map.shape, default=0) < 2:   # paint, then OpenCV
-        return smooth(cv2.LUT(instance_map, lut) if instance_map.dtype == np.uint8 else lut[instance_map], sigma)
-    from estimator import painted_blur as compiled
-
-    plan = (plan or BlurPlan(instance_map)).get()
-    return compiled.painted_blur(plan, lut, kernel.ravel(), np.empty(instance_map.shape, dtype=np.float32))
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the painted blur for 8-bit instance maps now."""
-    painted_blur(np.ones((2, 2), np.uint8), np.ones(256, np.float32))   # 1-pixel axes go to OpenCV
-
-
 def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = None) -> np.ndarray:
     """OpenCV Gaussian blur, σ in pixels, into a new array (or ``dst``).
 
-    The same separable filter as ``cv2.GaussianBlur(image, (0, 0), σ)`` (bit for bit in the tests)
-    through ``cv2.sepFilter2D`` with the kernel computed once per σ; one channel at a time
+    The separable filter ``cv2.GaussianBlur(image, (0, 0), σ)`` applies, through ``cv2.sepFilter2D``
+    with the kernel computed once per σ (borders reflected, ``BORDER_REFLECT_101``); within a stated
+    tolerance of a float64 reference in the tests, on any platform; one channel at a time
     (blurring three types as one 3-channel image and splitting it was measured slower). Along an
     axis one pixel long the kernel is left out, as ``GaussianBlur`` does.
     """

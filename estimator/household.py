@@ -45,6 +45,7 @@ from typing import Iterator, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from estimator.scoring import Scorer
 from priors.populations import ALL, Population
 from priors.store import UNKNOWN_REASON
 from warehouse.errors import UserError
@@ -394,8 +395,6 @@ def baseline_scorer(scorer):
     the household's maps). Built once and kept on the household scorer."""
     cached = getattr(scorer, "_baseline_scorer", None)
     if cached is None:
-        from estimator.scoring import Scorer
-
         cached = Scorer(scorer.prior, modes=scorer.modes[:1], threshold=dict(scorer.threshold),
                         surfaces=scorer.surfaces, maps="none" if scorer.maps == "none" else "final",
                         epsilon=scorer.paper_params["epsilon"], tolerance=scorer.paper_params["tolerance"],

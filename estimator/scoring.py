@@ -13,7 +13,7 @@ from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from estimator import kernels
+from estimator import geometry, kernels
 from estimator.decisions import THRESHOLD_QUANTILE, highest_activation, map_mean, prior_thresholds, read_thresholds
 from estimator.graph import Prior, SceneGraph, build_graph
 from estimator.heatmaps import Canvas
@@ -192,7 +192,7 @@ class LabelTables:
         self._excluded: dict[str, tuple[bool, str | None]] = {}
         surfaces = getattr(prior, "surfaces", None)
         if surfaces is None:   # a prior without roles: the shipped table's surfaces
-            from priors.roles import load_roles
+            from priors.roles import load_roles   # only for such priors: the roles table is read once there
 
             surfaces = load_roles().surfaces
         self.surfaces = frozenset(surfaces)
@@ -270,15 +270,17 @@ class Scorer:
     which heatmaps to make (``"all"``: before and after propagation, ``"final"``, ``"none"``);
     ``surfaces``: ``"context"`` (surfaces raise others but receive nothing, are not painted and
     never decide a scene) or ``"paint"`` (surfaces are objects like any other).
-    ``household``: score for the people who live there (``estimator.household``: a ``Household``,
-    its dict or a TOML path; read once, here) — each object's initial risk is the highest over the
-    residents' population priors, and ``SceneResult.whose`` says whose.
+    ``prior``: anything that answers the estimator's prior protocol (``estimator.graph.Prior``): a
+    ``priors.store.PriorVersion``, or, to score for the people who live there, an
+    ``estimator.household.HouseholdPrior`` (it also has ``base``, the version, and ``whose``): each
+    object's initial risk is then the highest over the residents' population priors, and
+    ``SceneResult.whose`` says whose.
     """
 
     def __init__(self, prior: Prior, modes: Sequence[str] = DEFAULT_MODES, threshold="prior", *,
                  maps: str = "all", epsilon: float = PAPER_EPSILON, tolerance: float = PAPER_TOLERANCE,
                  max_iterations: int = PAPER_MAX_ITERATIONS, kappa: float = DAMPED_KAPPA,
-                 surfaces: str = "context", household=None):
+                 surfaces: str = "context"):
         modes = tuple(dict.fromkeys(modes))
         unknown = [m for m in modes if m not in MODES]
         if not modes or unknown:
@@ -289,13 +291,9 @@ class Scorer:
             raise UserError(f"Unknown heatmap choice {maps!r}; choose from {', '.join(MAP_CHOICES)}.")
         if kappa <= 0:
             raise UserError(f"The damping kappa must be positive, not {kappa}.")
-        self.prior = prior
-        self.household = None
-        if household is not None:
-            from estimator.household import HouseholdPrior, as_household
-
-            self.household = HouseholdPrior(prior, as_household(household))
-        self.tables = LabelTables(self.household or prior)
+        self.household = prior if callable(getattr(prior, "whose", None)) else None   # a HouseholdPrior
+        self.prior = prior.base if self.household is not None else prior     # the version (thresholds, baseline)
+        self.tables = LabelTables(prior)
         self.types = self.tables.types
         self.modes = modes
         self.surfaces = surfaces
@@ -306,11 +304,7 @@ class Scorer:
         self._params = self.params
         if "paper" in modes:   # compile (or load from numba's cache) now, not on the first frame
             kernels.paper_kernel(np.zeros((1, 2)), np.zeros((1, 2, 2)), 1e-8, 1e-4, 1)
-        from estimator import geometry, heatmaps   # the centroid and blur kernels, likewise
-
-        geometry.warm_up()
-        if maps != "none":
-            heatmaps.warm_up()
+        geometry.warm_up()   # the centroid kernel, likewise
 
     @property
     def params(self) -> dict:
@@ -378,7 +372,7 @@ class Scorer:
             yield from self._score_chunk(chunk, backend, device)
 
     def _score_chunk(self, chunk: list[_Prepared], backend: str, device) -> Iterator[SceneResult]:
-        import torch
+        import torch   # torch (~1 s to import) only where a batch is scored
 
         from estimator import batched
 
@@ -518,9 +512,7 @@ def _centroids(scene: Scene) -> np.ndarray:
         else:
             missing.append(k)
     if missing and scene.instance_map is not None and scene.depth_m is not None and scene.intrinsics is not None:
-        from estimator.geometry import object_centroids
-
-        computed, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n)
+        computed, _ = geometry.object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, n)
         out[missing] = computed[missing]
     return out
 

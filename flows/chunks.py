@@ -45,10 +45,18 @@ def stage_chunks(scenes: Iterable, staging: Path, chunk_size: int) -> Iterator[P
 
 @functools.lru_cache(maxsize=4)
 def _scorer(priors_dir: str, version: str, options: str):
+    """``options``: Scorer keywords, and ``household`` (a household's dict) to score for its residents."""
     from estimator.scoring import Scorer
     from priors.store import PriorStore
 
-    return Scorer(PriorStore(priors_dir).load(version), **json.loads(options))
+    options = json.loads(options)
+    prior = PriorStore(priors_dir).load(version)
+    household = options.pop("household", None)
+    if household is not None:
+        from estimator.household import HouseholdPrior, as_household
+
+        prior = HouseholdPrior(prior, as_household(household))
+    return Scorer(prior, **options)
 
 
 def freeze(options: dict) -> str:

@@ -129,12 +129,12 @@ def _score_household(home: Home, prior, scenes, version: str, source: str, synth
     """The same scenes scored for the demo's household (a toddler and an older adult), with the
     ``all`` baseline beside it: the run the report's household section reads."""
     from demo_data.household import write_demo_household
-    from estimator.household import read_household, with_baselines
+    from estimator.household import HouseholdPrior, read_household, with_baselines
     from estimator.runs import write_run
     from estimator.scoring import Scorer
 
     household = read_household(write_demo_household(home.inbox / "demo_household.toml"))
-    scorer = Scorer(prior, household=household)
+    scorer = Scorer(HouseholdPrior(prior, household))
     results = with_baselines(scorer, scenes, lambda items: (scorer.score(scene) for scene in items))
     return Path(write_run(home.scores, results, prior_version=version, source=source,
                           params={"types": list(prior.types), "demo": True, "synthetic": synthetic}))

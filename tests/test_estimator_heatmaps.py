@@ -82,28 +82,46 @@ def test_canvas_lookup_paths_agree():
     assert img[small == 3][-1] == np.float32(values[2])
 
 
+#: How far a float32 map may be from the float64 reference: OpenCV sums 25 float32 taps per axis
+#: (its SIMD and scalar paths, any platform), each rounding within 2**-24 of the running sum.
+TOLERANCE = 1e-5
+
+
+def _reference_blur(image: np.ndarray, sigma: float = 3.0) -> np.ndarray:
+    """The heatmaps' blur in float64: the sampled Gaussian of ``round(8σ + 1) | 1`` taps, normalised to
+    sum 1, along each axis longer than one pixel, borders reflected about the edge pixel (scipy's
+    ``mirror`` is OpenCV's ``BORDER_REFLECT_101``)."""
+    from scipy.ndimage import correlate1d
+
+    size = int(round(sigma * 8 + 1)) | 1
+    x = np.arange(size, dtype=np.float64) - size // 2
+    taps = np.exp(-x * x / (2 * sigma * sigma))
+    taps /= taps.sum()
+    out = np.asarray(image, dtype=np.float64)
+    for axis in (0, 1):
+        if out.shape[axis] > 1:
+            out = correlate1d(out, taps, axis=axis, mode="mirror")
+    return out
+
+
+def _close(got: np.ndarray, reference: np.ndarray) -> bool:
+    scale = max(float(np.abs(reference).max(initial=0.0)), 1e-30)
+    return bool(np.abs(got.astype(np.float64) - reference).max(initial=0.0) <= TOLERANCE * scale)
+
+
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-@pytest.mark.parametrize("shape", [(48, 64), (1, 40), (30, 1), (1, 1)])
-def test_smooth_is_opencv_gaussian_blur_bit_for_bit(dtype, shape):
+@pytest.mark.parametrize("shape", [(48, 64), (1, 40), (30, 1), (1, 1), (2, 3), (480, 640)])
+def test_smooth_is_the_gaussian_within_tolerance_of_a_float64_reference(dtype, shape):
     import cv2
 
     from estimator.heatmaps import smooth
 
     image = np.random.default_rng(5).random(shape).astype(dtype)
-    expected = cv2.GaussianBlur(image, (0, 0), sigmaX=3.0, sigmaY=3.0, borderType=cv2.BORDER_REFLECT_101)
     got = smooth(image)
-    assert got.dtype == dtype and got is not image
-    np.testing.assert_array_equal(got, expected)
-
-
-def _opencv_painted(inst, lut):
-    import cv2
-
-    return cv2.GaussianBlur(cv2.LUT(inst, lut), (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101)
-
-
-def _same_bits(a, b):
-    return a.shape == b.shape and a.dtype == b.dtype == np.float32 and np.array_equal(a.view(np.uint32), b.view(np.uint32))
+    assert got.dtype == dtype and got is not image and got.shape == image.shape
+    assert _close(got, _reference_blur(image))
+    # and it is OpenCV's own Gaussian (the filter cv2.GaussianBlur applies), within the same tolerance
+    assert _close(got, cv2.GaussianBlur(image, (0, 0), 3.0, borderType=cv2.BORDER_REFLECT_101).astype(np.float64))
 
 
 def _bench_like_ids(rng, h, w, objects):
@@ -120,103 +138,33 @@ def _bench_like_ids(rng, h, w, objects):
     return inst
 
 
-@pytest.mark.parametrize("shape", [(480, 640), (425, 560), (48, 64), (37, 51), (3, 2), (1, 1), (1, 30), (30, 1)])
-def test_painted_blur_is_opencv_on_the_painted_image(shape):
-    """Bit for bit at every size (OpenCV's vector path and its tails); the canvas takes this path
-    for masks without boxes."""
-    from estimator.heatmaps import Canvas, painted_blur
-
-    rng = np.random.default_rng(7)
-    for inst in (rng.integers(0, 9, shape).astype(np.uint8), _bench_like_ids(rng, *shape, 8) if min(shape) > 30 else
-                 np.full(shape, 3, np.uint8)):
-        lut = np.zeros(256, np.float32)
-        lut[1:9] = rng.random(8)
-        want = _opencv_painted(inst, lut)
-        assert _same_bits(painted_blur(inst, lut), want)
-        heat, peak = Canvas(inst.astype(np.int32), 8).heatmap_peak(lut[1:9], "none")
-        assert _same_bits(heat, np.clip(want, 0, 1)) and peak == float(want.max())
-
-
-def test_the_bench_frame_takes_every_shortcut_and_stays_exact():
-    """A 640×480 frame of boxes and ellipses: rows repeated, level rows, columns copied and
-    level columns all occur (so the test above checks them), and the result is OpenCV's."""
-    from estimator import painted_blur as compiled
-    from estimator.heatmaps import painted_blur
-
-    rng = np.random.default_rng(3)
-    inst = _bench_like_ids(rng, 480, 640, 24)
-    inst[200:300, 100:400] = 30   # a wide box: its top and bottom edges are level
-    starts, run_ids, row_runs, present, segments, _ = compiled.blur_plan(inst)
-    assert (np.diff(row_runs) == 0).any()
-    assert {compiled.SUM, compiled.COPY, compiled.LEVEL} <= set(segments[:, 2].tolist())
-    assert set(present.tolist()) == set(np.unique(inst).tolist())
-    lut = rng.random(256).astype(np.float32)
-    assert _same_bits(painted_blur(inst, lut), _opencv_painted(inst, lut))
-
-
-def _id_maps():
-    from hypothesis import strategies as st
-
-    @st.composite
-    def ids(draw):
-        h, w = draw(st.integers(1, 80)), draw(st.integers(1, 80))
-        seed = draw(st.integers(0, 2 ** 32 - 1))
-        rng = np.random.default_rng(seed)
-        kind = draw(st.sampled_from(["runs", "noise", "mixed", "one"]))
-        if kind == "one":
-            inst = np.full((h, w), rng.integers(0, 256), np.uint8)
-        else:
-            inst = _bench_like_ids(rng, h, w, int(rng.integers(1, 8))) if min(h, w) >= 16 else \
-                np.repeat(rng.integers(0, 6, (h, 1)), w, axis=1).astype(np.uint8)
-            if kind != "runs":   # speckle: isolated ids inside runs
-                speckle = rng.random((h, w)) < (0.5 if kind == "noise" else 0.02)
-                inst[speckle] = rng.integers(0, 256, int(speckle.sum()))
-        lut = (rng.standard_normal(256) * draw(st.sampled_from([1e-3, 1.0, 1e3]))).astype(np.float32)
-        if draw(st.booleans()):
-            lut[0] = 0.0
-        return inst, lut
-
-    return ids()
-
-
-def test_painted_blur_is_opencv_bit_for_bit_on_any_id_map():
-    """Property: runs, speckle and one-id maps from 1×1 to 80×80, any float32 values (either sign)."""
-    from hypothesis import given, settings
-
-    from estimator.heatmaps import painted_blur
-
-    @settings(max_examples=300, deadline=None)
-    @given(_id_maps())
-    def check(case):
-        inst, lut = case
-        assert _same_bits(painted_blur(inst, lut), _opencv_painted(inst, lut))
-
-    check()
-
-
-def test_a_canvas_blurs_every_map_with_one_plan_of_its_ids():
-    """Several maps over one instance map share its plan; each equals OpenCV's on its own paint."""
+@pytest.mark.parametrize("shape", [(480, 640), (425, 560), (37, 51), (3, 2), (1, 1), (1, 30), (30, 1)])
+def test_a_canvas_map_is_the_reference_blur_of_its_paint(shape):
+    """Every map of a canvas (8-bit lookup, wide lookup, boxes) is the float64 reference blur of the
+    per-object values painted by the loop, clipped to [0, 1], and its peak is the map's maximum."""
     from estimator.heatmaps import Canvas
 
-    rng = np.random.default_rng(11)
-    inst = _bench_like_ids(rng, 120, 160, 12)
-    canvas = Canvas(inst, 12)
-    values = rng.random((3, 12))
-    for v in values:
-        heat, _ = canvas.heatmap_peak(v, "none")
-        lut = np.zeros(256, np.float32)
-        lut[1:13] = v
-        assert _same_bits(heat, np.clip(_opencv_painted(inst, lut), 0, 1))
-    assert canvas._plan._plan is not None
+    rng = np.random.default_rng(7)
+    inst = _bench_like_ids(rng, *shape, 8) if min(shape) > 30 else rng.integers(0, 9, shape).astype(np.uint8)
+    for values in rng.random((3, 8)):
+        painted = np.zeros(shape)
+        for k, v in enumerate(values):
+            painted[inst == k + 1] = v
+        reference = np.clip(_reference_blur(painted), 0.0, 1.0)
+        for canvas in (Canvas(inst, 8), Canvas(inst.astype(np.int32), 8)):
+            heat, peak = canvas.heatmap_peak(values, "none")
+            assert heat.dtype == np.float32 and _close(heat, reference) and peak == float(heat.max())
 
 
-def test_the_generated_blur_module_is_current():
-    from pathlib import Path
+def test_a_wide_lookup_and_negative_values_follow_the_reference_too():
+    from estimator.heatmaps import Canvas
 
-    from estimator import kernels
-
-    generated = Path(kernels.__file__).with_name("blur_taps.py")
-    assert generated.read_text() == kernels.blur_taps_source(), "run python -m estimator.kernels"
+    rng = np.random.default_rng(9)
+    inst = rng.integers(0, 300, (60, 80)).astype(np.int32)
+    values = rng.standard_normal(299) * 2
+    painted = np.where(inst > 0, values[np.maximum(inst - 1, 0)], 0.0)
+    heat, peak = Canvas(inst, 299).heatmap_peak(values, "none")
+    assert _close(heat, np.clip(_reference_blur(painted), 0.0, 1.0)) and peak == float(heat.max())
 
 
 def test_normalise_peak_returns_the_maximum_and_clips_only_outside_the_unit_interval():

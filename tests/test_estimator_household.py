@@ -153,7 +153,7 @@ def test_an_object_every_resident_excludes_stays_excluded():
 
 def test_scorer_with_a_household_propagates_the_household_prior_as_today():
     scene = kitchen_scene()
-    result = Scorer(POPULATED, household=FAMILY).score(scene)
+    result = Scorer(HouseholdPrior(POPULATED, FAMILY)).score(scene)
     # the same scores as a plain prior holding the household's risks: propagation runs as today
     labels = ["knife", "stove", "towel", "cutting board", "chair", "lamp"]
     merged = HouseholdPrior(POPULATED, FAMILY)
@@ -185,7 +185,7 @@ def test_without_a_household_nothing_changes():
 def test_batched_scoring_with_a_household_matches_per_frame():
     rng = np.random.default_rng(4)
     scenes = [random_scene(rng, ["knife", "stove", "towel", "chair", "lamp", "unicorn"], scene_id=f"s{i}") for i in range(5)]
-    scorer = Scorer(POPULATED, household=FAMILY)
+    scorer = Scorer(HouseholdPrior(POPULATED, FAMILY))
     one = [scorer.score(s) for s in scenes]
     many = scorer.score_many(scenes, backend="torch")
     for a, b in zip(one, many):
@@ -196,7 +196,7 @@ def test_batched_scoring_with_a_household_matches_per_frame():
 def test_a_household_run_records_the_mapping_and_the_all_baseline(tmp_path):
     rng = np.random.default_rng(5)
     scenes = [random_scene(rng, ["knife", "stove", "towel", "chair"], scene_id=f"s{i}") for i in range(3)]
-    scorer = Scorer(POPULATED, household=FAMILY)
+    scorer = Scorer(HouseholdPrior(POPULATED, FAMILY))
     results = list(with_baselines(scorer, scenes, lambda items: (scorer.score(s) for s in items)))
     run_dir = write_run(tmp_path, results, prior_version="v-test", params=None, source="test")
     run = read_run(run_dir)
@@ -222,3 +222,13 @@ def test_a_run_without_household_has_a_null_resident_column(tmp_path):
     assert run.objects["resident"].isna().all() and run.objects["population"].isna().all()
     assert "household" not in run.meta and "baseline" not in run.meta
     assert not (run.path / "baseline").exists()
+
+
+def test_the_scorer_does_not_import_the_household_module():
+    """No circle: a household is a prior the caller passes in; ``estimator.scoring`` knows only the protocol."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", "import sys, estimator.scoring; print(sorted(m for m in sys.modules "
+                           "if m.startswith('estimator.')))"], capture_output=True, text=True, check=True)
+    assert "estimator.scoring" in done.stdout and "estimator.household" not in done.stdout, done.stdout

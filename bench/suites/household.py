@@ -64,7 +64,9 @@ def prepare(size) -> Workload:
     frames = scenes.frames(size.frames, labels=project_prior.scene_labels(prior), n_objects=size.objects_per_frame)
     plain_frames, household_frames = copy.deepcopy(frames), copy.deepcopy(frames)
     plain = Scorer(prior, modes=(MODE,), maps=MAPS)
-    for_them = Scorer(prior, modes=(MODE,), maps=MAPS, household=household())
+    from estimator.household import HouseholdPrior
+
+    for_them = Scorer(HouseholdPrior(prior, household()), modes=(MODE,), maps=MAPS)
     sides = {
         REFERENCE: lambda: [project_score(plain, f) for f in plain_frames],
         PROJECT: lambda: [project_score(for_them, f) for f in household_frames],
