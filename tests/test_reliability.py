@@ -247,12 +247,12 @@ def test_unreachable_prefect_api_url_is_one_sentence(tmp_path):
     (ValueError("could not convert string to float: 'x'"), "Invalid value: could not convert"),
 ])
 def test_core_errors_become_one_sentence_naming_the_file(home, monkeypatch, error, needle):
-    import priors.store
+    import priors.manifests
 
     def broken(self):
         raise error
 
-    monkeypatch.setattr(priors.store.PriorStore, "list", broken)
+    monkeypatch.setattr(priors.manifests.Manifests, "list", broken)
     result = CliRunner().invoke(cli, ["priors", "list", "--home", str(home)])
     assert result.exit_code == 1
     assert needle in one_sentence(result.output)

@@ -97,9 +97,9 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, pop
 @command_options()
 def list_(home, as_json):
     """Versions, newest first."""
-    from priors.store import PriorStore
+    from priors.manifests import Manifests   # manifests only: no pandas or Arrow to import
 
-    versions = PriorStore(home.priors).list()
+    versions = Manifests(home.priors).list()
     for damaged in (v for v in versions if v.get("problem")):
         click.echo(f"warning: {damaged['problem']}", err=True)
     emit({"versions": versions}, as_json, lambda o: _table(
