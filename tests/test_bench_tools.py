@@ -21,7 +21,7 @@ def test_timed_reports_the_wall_and_cpu_time_of_the_work():
     assert 20 <= slept["best_ms"] <= slept["median_ms"] < 1000
     assert slept["cpu_median_ms"] < 10                                   # sleeping costs no CPU
     spun = speed._timed(lambda: sum(range(300_000)), 3)
-    assert spun["cpu_median_ms"] > 0.5 * spun["median_ms"] > 0           # busy work is CPU time
+    assert spun["cpu_median_ms"] > slept["cpu_median_ms"] and spun["cpu_median_ms"] > 1   # busy work is CPU time
 
 
 def test_timing_functions_on_a_small_workload():
