@@ -31,24 +31,32 @@ SIDECAR_KEYS = {"scene_id", "frame", "rgb", "depth", "raw_depth", "labels", "lab
                 "intrinsics", "crop_offset", "min_area", "scene_type"}
 
 
-def is_frame_folder(path: Path) -> bool:
-    """A folder with a sidecar or a label PNG is a frame."""
+def _is_rgb(name: str) -> bool:
+    return "rgb" in name or name in ("image.png", "color.png")
+
+
+def is_frame_folder(path: Path, labels: str = "required") -> bool:
+    """A folder with a sidecar or a label PNG is a frame; with ``labels="optional"`` (a detector
+    makes the objects) so is one with an RGB PNG."""
     if (path / SIDECAR).is_file():
         return True
-    return any((path / name).is_file() for name, _ in LABEL_FILES)
+    if any((path / name).is_file() for name, _ in LABEL_FILES):
+        return True
+    return labels == "optional" and any(_is_rgb(p.name.lower()) for p in path.glob("*.png"))
 
 
-def frame_folders(root: str | Path) -> list[Path]:
+def frame_folders(root: str | Path, labels: str = "required") -> list[Path]:
     """``root`` itself if it is a frame folder, else its frame sub-folders in name order."""
     root = Path(root)
     if not root.is_dir():
         raise UserError(f"Frame folder {root} does not exist.")
-    if is_frame_folder(root):
+    if is_frame_folder(root, labels):
         return [root]
-    subs = sorted(p for p in root.iterdir() if p.is_dir() and is_frame_folder(p))
+    subs = sorted(p for p in root.iterdir() if p.is_dir() and is_frame_folder(p, labels))
     if not subs:
-        raise UserError(f"{root} holds no frame: expected a label PNG (label40.png, label13.png, labels.png) "
-                        f"or a {SIDECAR} in it or in its sub-folders.")
+        expected = "a label PNG (label40.png, label13.png, labels.png)" + (
+            ", an RGB PNG (*rgb*.png)" if labels == "optional" else "")
+        raise UserError(f"{root} holds no frame: expected {expected} or a {SIDECAR} in it or in its sub-folders.")
     return subs
 
 
@@ -65,7 +73,7 @@ def frame_number(folder: Path, sidecar: dict) -> int | None:
 def iter_frame_folders(root: str | Path, frames: list[int] | None = None, **options) -> Iterator[Scene]:
     """Scenes of every frame folder under ``root``; ``frames`` keeps only those NYU frame numbers."""
     wanted = set(frames) if frames else None
-    folders = [f for f in frame_folders(root)
+    folders = [f for f in frame_folders(root, options.get("labels", "required"))
                if wanted is None or frame_number(f, read_sidecar(f)) in wanted]
     if wanted is not None and not folders:
         raise UserError(f"None of the frames {sorted(wanted)} is under {root}.")
@@ -181,24 +189,33 @@ def _sidecar_offset(folder: Path, spec) -> tuple[int, int]:
 
 
 def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled",
-                      min_area: int | None = None) -> Scene:
+                      min_area: int | None = None, labels: str = "required") -> Scene:
     """One frame folder → Scene with objects, instance map, metric depth and (cropped) intrinsics.
 
     ``depth``: ``filled`` (the in-painted depth) or ``raw`` (0 = missing); ``classes``: names for
-    894-class label PNGs (a path, ``nyu40``/``nyu13``, or a :class:`ClassTable`).
+    894-class label PNGs (a path, ``nyu40``/``nyu13``, or a :class:`ClassTable`); ``labels``:
+    ``required``, or ``optional`` (a robot's frame: RGB + depth, objects to come from a detector).
     """
     folder = Path(folder)
     if depth not in ("filled", "raw"):
         raise UserError(f"depth must be 'filled' or 'raw', not {depth!r}.")
+    if labels not in ("required", "optional"):
+        raise UserError(f"labels must be 'required' or 'optional', not {labels!r}.")
     side = read_sidecar(folder)
-    rgb_path = _find(folder, side, "rgb", lambda n: "rgb" in n or n in ("image.png", "color.png"))
+    rgb_path = _find(folder, side, "rgb", _is_rgb)
     raw_path = _find(folder, side, "raw_depth", lambda n: "depth" in n and "raw" in n)
     depth_path = raw_path if depth == "raw" else _find(folder, side, "depth", lambda n: "depth" in n and "raw" not in n)
     if depth == "raw" and raw_path is None:
         raise UserError(f"{folder} has no raw depth PNG (*rawdepth*.png or raw_depth in {SIDECAR}).")
     if depth_path is None and raw_path is not None:
         depth, depth_path = "raw", raw_path    # only the raw depth is there: use it, holes and all
-    label_path, table = _label_file(folder, side, classes)
+    has_labels = "labels" in side or any((folder / n).is_file() for n, _ in LABEL_FILES)
+    if labels == "optional" and not has_labels:
+        if rgb_path is None:
+            raise UserError(f"{folder} has no RGB PNG (*rgb*.png) for the detector and no label PNG.")
+        label_path, table = None, None
+    else:
+        label_path, table = _label_file(folder, side, classes)
 
     rgb = read_png(rgb_path, color=True) if rgb_path else None
     depth_m = None
@@ -207,12 +224,13 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
         if raw.ndim != 2:
             raise UserError(f"{depth_path} must be a single-channel depth PNG.")
         depth_m = raw.astype(np.float32) * np.float32(depth_scale(depth_path, side))
-    labels = read_label_png(label_path)
+    rgb_size = rgb.shape[:2] if rgb is not None else None
+    ids = read_label_png(label_path) if label_path else np.zeros(rgb_size, dtype=np.uint8)
 
     shapes = {p.name: a.shape[:2] for p, a in ((rgb_path, rgb), (depth_path, depth_m)) if a is not None}
     if len(set(shapes.values())) > 1:
         raise UserError(f"{folder}: image sizes differ ({', '.join(f'{k} {v[1]}x{v[0]}' for k, v in shapes.items())}).")
-    h, w = next(iter(shapes.values())) if shapes else labels.shape
+    h, w = next(iter(shapes.values())) if shapes else ids.shape
 
     intr = _sidecar_intrinsics(folder, side["intrinsics"]) if "intrinsics" in side else NYU_RGB
     if "crop_offset" in side:
@@ -222,18 +240,19 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
     else:
         x0, y0 = 0, 0
     intr = cropped(intr, x0, y0)
-    if labels.shape != (h, w):
-        if labels.shape[0] >= y0 + h and labels.shape[1] >= x0 + w and (x0 or y0):
-            labels = labels[y0:y0 + h, x0:x0 + w]
+    if ids.shape != (h, w):
+        if ids.shape[0] >= y0 + h and ids.shape[1] >= x0 + w and (x0 or y0):
+            ids = ids[y0:y0 + h, x0:x0 + w]
         else:
-            raise UserError(f"{label_path} is {labels.shape[1]}x{labels.shape[0]} but the images are {w}x{h} "
+            raise UserError(f"{label_path} is {ids.shape[1]}x{ids.shape[0]} but the images are {w}x{h} "
                             f"(give crop_offset in {SIDECAR} if they are a crop).")
-    table.check_ids(labels, str(label_path))
+    if table is not None:
+        table.check_ids(ids, str(label_path))
 
     area = min_area if min_area is not None else side.get("min_area", DEFAULT_MIN_AREA)
     if isinstance(area, bool) or not isinstance(area, int) or area < 0:
         raise UserError(f"{folder}: min_area must be a non-negative whole number of pixels, not {area!r}.")
-    instance_map, class_ids, bboxes, areas = components_per_class(labels, area)
+    instance_map, class_ids, bboxes, areas = components_per_class(ids, area)
     if len(class_ids) > MAX_OBJECTS:
         raise UserError(f"{label_path} gives {len(class_ids):,} objects (connected components of at least {area} px), "
                         f"more than the {MAX_OBJECTS:,} a scene may have; raise min_area in {SIDECAR}.")
@@ -243,7 +262,7 @@ def load_frame_folder(folder: str | Path, *, classes=None, depth: str = "filled"
     scene = Scene(
         scene_id=str(side.get("scene_id", folder.name)), width=w, height=h, objects=objects,
         instance_map=instance_map, rgb=rgb, depth_m=depth_m, intrinsics=intr,
-        meta={"source": "frames", "path": str(folder), "frame": number, "label_set": table.set_name,
+        meta={"source": "frames", "path": str(folder), "frame": number, "label_set": table.set_name if table else None,
               "crop_offset": [x0, y0], "depth": depth if depth_path else None,
               "class_ids": [int(c) for c in class_ids], "min_area": area,
               **({"scene_type": side["scene_type"]} if "scene_type" in side else {})},

@@ -183,6 +183,8 @@ def write_run(scores_dir, results: Iterable[SceneResult], *, prior_version: str,
         household = meta["params"].get("household")
         if household:
             meta["household"] = household["residents"]
+        if meta["params"].get("detector"):     # DESIGN §6: the detector's lineage (perception)
+            meta["detector"] = meta["params"]["detector"]
         if baseline_mode is not None:
             pq.write_table(_table(baseline.objects, OBJECT_COLUMNS, id_type), staging / BASELINE / "objects.parquet")
             pq.write_table(_table(baseline.scenes, SCENE_COLUMNS, id_type), staging / BASELINE / "scenes.parquet")

@@ -71,10 +71,12 @@ def source_kind(source) -> str:
 def load_scenes(source, frames=None, **options) -> Iterator[Scene]:
     """Scenes of ``source``, lazily. ``frames`` (``"1-20,25"`` or numbers) selects NYU frame numbers
     (for a scene JSON: 1-based positions in the file). Options: ``depth="filled"|"raw"``
-    (.mat and folders), ``classes=`` (names for 894-class label PNGs), ``min_area=`` (folders)."""
+    (.mat and folders), ``classes=`` (names for 894-class label PNGs), ``min_area=`` (folders),
+    ``labels="optional"`` (folders: RGB + depth without a label PNG, for a detector)."""
     wanted = parse_frames(frames)
     kind = source_kind(source)
-    allowed = {"nyu_mat": {"depth"}, "frames": {"depth", "classes", "min_area"}, "scene_json": set(), "scenes": set()}[kind]
+    allowed = {"nyu_mat": {"depth"}, "frames": {"depth", "classes", "min_area", "labels"}, "scene_json": set(),
+               "scenes": set()}[kind]
     unknown = {k for k, v in options.items() if v is not None} - allowed
     if unknown:
         raise UserError(f"Option(s) {', '.join(sorted(unknown))} do not apply to a {kind.replace('_', ' ')} source.")

@@ -43,5 +43,15 @@ class Home:
         return self.root / "annotations"
 
     @property
+    def models(self) -> Path:
+        """Detector models converted here from installed packages (perception.models)."""
+        return self.root / "models"
+
+    @property
+    def detections(self) -> Path:
+        """Scene JSON written by ``score --detector`` (perception), one folder per detection run."""
+        return self.root / "detections"
+
+    @property
     def prefect(self) -> Path:
         return self.root / "prefect"

@@ -16,6 +16,7 @@ COMMANDS = {
     "ingest": "flows.cli.ingest:ingest",
     "priors": "flows.cli.priors:priors",
     "score": "flows.cli.score:score",
+    "detect": "flows.cli.detect:detect",
     "annotate": "flows.cli.annotate:annotate",
     "evaluate": "flows.cli.evaluate:evaluate",
     "export": "flows.cli.export:export",

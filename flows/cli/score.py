@@ -6,6 +6,7 @@ from pathlib import Path
 import click
 
 from flows.cli.common import command_options, emit, progress
+from flows.cli.detect import detector_options
 from warehouse.errors import UserError
 
 
@@ -57,9 +58,15 @@ def _human(out: dict) -> str:
               help="Score in chunks on a Prefect task runner (recorded as a flow run).")
 @click.option("--workers", type=int, default=None, help="Workers for --runner.")
 @click.option("--chunk-size", type=int, default=None, help="Scenes per task with --runner (default 64).")
+@click.option("--detector", default=None, metavar="NAME|PATH",
+              help="Detect objects first (`default`: the shipped offline model; or an ONNX file); "
+                   "frame folders then need no label PNG (docs/perception.md).")
+@click.option("--detector-classes", type=click.Path(dir_okay=False), default=None,
+              help="The detector's class names, one a line (default: from the model's metadata).")
+@detector_options("--detector-threshold")
 @command_options()
 def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, classes, depth, household, runner,
-          workers, chunk_size, home, as_json):
+          workers, chunk_size, detector, detector_classes, det_threshold, input_size, class_map, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
     import os
     import warnings
@@ -88,10 +95,28 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
         note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
         notes += [note] if note else []
         options["household"] = residents.to_dict()
+    elif detector_classes or det_threshold is not None or input_size or class_map:
+        raise UserError("--detector-classes, --detector-threshold, --input-size and --class-map need --detector.")
     from flows import commands
 
     from estimator.scene import NoDepthWarning
 
+    detected = None
+    if detector:   # detect first (checked before any frame is read), then score the scene JSON it wrote
+        from estimator.sources import source_kind
+        from perception.detect import detect_source, make_detector, new_detection_id
+
+        source_kind(source)
+        model = make_detector(detector, home.models, classes=detector_classes, threshold=det_threshold,
+                              input_size=input_size)
+        scenes_json = home.detections / new_detection_id() / "scenes.json"
+        with progress(as_json, "detect", total=len(wanted) if wanted else None) as advance:
+            detected = detect_source(source, model, scenes_json, frames=frames, class_map=class_map,
+                                     source_options=source_options, progress=advance)
+        params.update(frames=None, depth=None, classes=None, detector={
+            **detected["model"], "scenes_json": detected["path"], "source": os.path.realpath(source),
+            "frames": frames, "unmapped": detected["unmapped"], "fates": detected["fates"]})
+        source, frames, source_options = detected["path"], None, {}
     with progress(as_json, "score", total=len(wanted) if wanted else None) as advance, \
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", NoDepthWarning)
@@ -112,4 +137,6 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
            "warnings": notes + depth_warnings}
     if household:
         out.update(household=run.meta.get("household"))
+    if detected:
+        out.update(detector=run.meta.get("detector"), detections=detected["detections"], unmapped=detected["unmapped"])
     emit(out, as_json, _human)
