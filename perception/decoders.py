@@ -47,8 +47,10 @@ def guess_layout(outputs: list[tuple[str, tuple]], n_classes: int | None) -> str
             elif isinstance(a, int) and isinstance(b, int):
                 return "yolov8" if a < b else "yolov5"
     described = ", ".join(f"{n} {list(s)}" for n, s in outputs)
+    counted = f" with C = {n_classes} class names" if n_classes is not None else ""
     raise UserError(f"No decoder knows this model's outputs ({described}); homerisk decodes YOLOv5 [1, N, 5+C], "
-                    f"YOLOv8/11 [1, 4+C, N] and SSD (boxes, scores, classes) exports.")
+                    f"YOLOv8/11 [1, 4+C, N] and SSD (boxes, scores, classes) exports{counted} "
+                    "(check --classes, or name the layout).")
 
 
 def _ssd_roles(names: list[str]) -> dict[str, int] | None:
@@ -63,24 +65,24 @@ def _ssd_roles(names: list[str]) -> dict[str, int] | None:
 
 
 def decode(layout: str, outputs: list[np.ndarray], names: list[str], input_size: tuple[int, int],
-           *, threshold: float, class_offset: int = 1) -> Candidates:
+           *, threshold: float, n_classes: int, class_offset: int = 1) -> Candidates:
     """Raw outputs → the candidates above ``threshold``."""
     if layout == "yolov5":
-        return _yolo(outputs[0], objectness=True, threshold=threshold)
+        return _yolo(outputs[0], objectness=True, threshold=threshold, n_classes=n_classes)
     if layout == "yolov8":
-        return _yolo(outputs[0], objectness=False, threshold=threshold)
+        return _yolo(outputs[0], objectness=False, threshold=threshold, n_classes=n_classes)
     if layout == "ssd":
         return _ssd(outputs, names, input_size, threshold=threshold, class_offset=class_offset)
     raise UserError(f"Unknown detector output layout {layout!r}; use one of {', '.join(LAYOUTS)}.")
 
 
-def _yolo(raw: np.ndarray, *, objectness: bool, threshold: float) -> Candidates:
+def _yolo(raw: np.ndarray, *, objectness: bool, threshold: float, n_classes: int) -> Candidates:
     pred = np.asarray(raw, dtype=np.float32)
     if pred.ndim == 3:
         pred = pred[0]
     if pred.ndim != 2:
         raise UserError(f"A YOLO output must be [1, N, K] or [1, K, N], not {list(np.shape(raw))}.")
-    if not objectness and pred.shape[0] < pred.shape[1]:
+    if not objectness and pred.shape[1] != 4 + n_classes and pred.shape[0] == 4 + n_classes:
         pred = pred.T                                   # [4 + C, N] → [N, 4 + C]
     first = 5 if objectness else 4
     if pred.shape[1] <= first:

@@ -6,8 +6,9 @@ objects already in the scene:
 
 - over an object of the same prior label it is a duplicate: ``merged`` into that object, which
   keeps its (dataset) pixels — likewise over an earlier detection of the same label;
-- it takes the pixels of *coarse* label regions it covers (``cabinet``, ``counter``, …, or a label
-  the prior vocabulary lacks, such as NYU-40 ``otherprop``) and unlabelled pixels: an oven over
+- it takes the pixels of *coarse* label regions inside its box (``cabinet``, ``counter``, …, or a
+  label the prior vocabulary lacks, such as NYU-40 ``otherprop``: the labels say where the thing
+  is, the detector says what it is) and the unlabelled pixels of its depth mask: an oven over
   "cabinet" becomes its own object;
 - it leaves the pixels of other specific objects (a chair's mask does not eat the table or the
   floor); if under ``min_area`` pixels remain it is ``covered``.
@@ -40,7 +41,7 @@ def fuse(scene: Scene, detections: list[Detection], class_map: ClassMap, *, min_
     h, w = scene.height, scene.width
     inst = (scene.instance_map.copy() if scene.instance_map is not None else np.zeros((h, w), dtype=np.int32))
     objects = [replace(o) for o in scene.objects]
-    coarse = np.array([False] + [_is_coarse(o.label, class_map) for o in objects], dtype=bool)
+    coarse = np.array([True] + [_is_coarse(o.label, class_map) for o in objects], dtype=bool)  # 0: unlabelled
     records: list[dict] = []
     next_id = 1 + max((o.id for o in objects if isinstance(o.id, int)), default=0)
     for det in detections:
@@ -60,7 +61,7 @@ def fuse(scene: Scene, detections: list[Detection], class_map: ClassMap, *, min_
         if same is not None:
             record.update(fate="merged", object_id=objects[same].id)
             continue
-        take = mask & coarse[window]                     # unlabelled (0) and coarse pixels
+        take = (mask & (window == 0)) | (coarse[window] & (window > 0))   # unlabelled at its depth, coarse in its box
         if int(take.sum()) < min_area or len(objects) >= MAX_OBJECTS:
             record["fate"] = "covered"
             continue

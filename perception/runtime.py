@@ -78,12 +78,13 @@ class Detector:
     def _check_class_count(self) -> None:
         if self.layout == "ssd":
             return
+        extra = 5 if self.layout == "yolov5" else 4
         shape = self._outputs[0][1]
-        k = shape[-1] if self.layout == "yolov5" else min(s for s in shape[1:] if isinstance(s, int))
-        expected = len(self.classes) + (5 if self.layout == "yolov5" else 4)
-        if isinstance(k, int) and k != expected:
-            raise UserError(f"{self.model.path} scores {k - (5 if self.layout == 'yolov5' else 4)} classes but "
-                            f"{len(self.classes)} class names were given; the class file must list one name per class.")
+        sizes = [s for s in (shape[-1:] if self.layout == "yolov5" else shape[1:3]) if isinstance(s, int)]
+        if sizes and len(self.classes) + extra not in sizes:
+            scored = sizes[0] if self.layout == "yolov5" else min(sizes)
+            raise UserError(f"{self.model.path} scores {scored - extra} classes but {len(self.classes)} class names "
+                            "were given; the class file must list one name per class.")
 
     def lineage(self) -> dict:
         """What ``run.json`` records of the detector (DESIGN §6)."""
@@ -105,7 +106,7 @@ class Detector:
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise UserError(f"{self.model.path} cannot take {where}'s image ({first[:160]}).") from None
         cand = decode(self.layout, raw, [n for n, _ in self._outputs], self.input_size,
-                      threshold=self.threshold, class_offset=self.class_offset)
+                      threshold=self.threshold, n_classes=len(self.classes), class_offset=self.class_offset)
         if len(cand.scores) == 0:
             return []
         bad = (cand.classes < 0) | (cand.classes >= len(self.classes))

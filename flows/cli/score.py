@@ -77,6 +77,8 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
 
     modes = parse_modes(mode)
     wanted = parse_frames(frames)
+    if not detector and (detector_classes or det_threshold is not None or input_size or class_map):
+        raise UserError("--detector-classes, --detector-threshold, --input-size and --class-map need --detector.")
     if threshold is not None and not 0.0 <= threshold <= 1.0:
         raise UserError(f"--threshold {threshold} is outside [0, 1].")
     if threshold is not None and thresholds_file:
@@ -95,8 +97,6 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
         note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
         notes += [note] if note else []
         options["household"] = residents.to_dict()
-    elif detector_classes or det_threshold is not None or input_size or class_map:
-        raise UserError("--detector-classes, --detector-threshold, --input-size and --class-map need --detector.")
     from flows import commands
 
     from estimator.scene import NoDepthWarning
