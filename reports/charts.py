@@ -139,6 +139,21 @@ def _labels(image: np.ndarray, boxes, scale: tuple[float, float]) -> np.ndarray:
     return out
 
 
+def _detection_boxes(image: np.ndarray, detections, scale: tuple[float, float]) -> np.ndarray:
+    """A detector's boxes, each with its class and score above its top-left corner (green: it became or
+    joined an object; grey: unmapped or covered)."""
+    out = image.copy()
+    for label, fate, (x0, y0, x1, y1) in detections:
+        colour = (40, 200, 40) if fate in ("object", "merged") else (150, 150, 150)
+        p0, p1 = (int(x0 * scale[0]), int(y0 * scale[1])), (int(x1 * scale[0]) - 1, int(y1 * scale[1]) - 1)
+        cv2.rectangle(out, p0, p1, colour, 1)
+        (tw, th), _ = cv2.getTextSize(label, FONT, 0.34, 1)
+        ty = max(th + 2, p0[1] - 2)
+        cv2.rectangle(out, (p0[0], ty - th - 2), (p0[0] + tw + 2, ty + 2), colour, -1)
+        cv2.putText(out, label, (p0[0] + 1, ty), FONT, 0.34, (0, 0, 0), 1, cv2.LINE_AA)
+    return out
+
+
 def _legend(width: int) -> np.ndarray:
     bar = np.full((30, width, 3), 255, np.uint8)
     ramp = _jet(np.tile(np.linspace(0, 1, 200, dtype=np.float32), (10, 1)))
@@ -163,8 +178,9 @@ def _letterbox(image: np.ndarray) -> np.ndarray:
 def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarray] | None,
                afters: dict[str, dict[str, np.ndarray] | None], types: Sequence[str],
                human: np.ndarray | None = None, human_title: str = "", boxes: Sequence[tuple] = (),
-               topdown: dict[str, np.ndarray] | None = None) -> bytes:
-    """A JPEG. Left column: the RGB (with object labels) over the human map; then per type a column with
+               topdown: dict[str, np.ndarray] | None = None, detections: Sequence[tuple] | None = None) -> bytes:
+    """A JPEG. Left column: the RGB (with object labels, or ``detections`` as boxes: ``(label, fate, box)``)
+    over the human map; then per type a column with
     the map before propagation on top and, below it, the map after propagation in each mode (and,
     with ``topdown``, the primary map seen from above on the floor: ``navigation.preview.topdown``).
 
@@ -175,7 +191,8 @@ def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarr
     small = None if base is None else cv2.resize(base, PANEL, interpolation=cv2.INTER_AREA)
     scale = (PANEL[0] / shape[1], PANEL[1] / shape[0])
     if small is not None:
-        first = _panel(_labels(small, boxes, scale), f"{scene_id}: RGB")
+        marked = _detection_boxes(small, detections, scale) if detections is not None else _labels(small, boxes, scale)
+        first = _panel(marked, f"{scene_id}: RGB" + (" and detections" if detections is not None else ""))
     else:
         first = _panel(None, f"{scene_id}", "no RGB available")
     second = (_panel(overlay(small, cv2.resize(human, PANEL, interpolation=cv2.INTER_AREA)), human_title or "human map")

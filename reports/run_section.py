@@ -149,6 +149,21 @@ def _read(path: Path, columns=None) -> pd.DataFrame:
 # run.json params the run table already shows in its own rows (or the household section does)
 _SHOWN_ABOVE = {"modes", "threshold", "thresholds", "threshold_rule", "surfaces", "surface_classes", "household"}
 
+def run_detections(run: dict) -> dict[str, list[dict]]:
+    """Per scene, what the run's detector saw (``detections`` of the scene JSON it wrote; perception)."""
+    detector = run.get("detector") or {}
+    path = detector.get("scenes_json")
+    if not path or not Path(path).is_file():
+        return {}
+    import json
+
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+        return {str(s["scene_id"]): list(s.get("detections") or []) for s in doc["scenes"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
 def run_content(run_dir: Path, annotations=None, household_run: Path | None = None) -> tuple[dict, list[Picture]]:
     """The run part of a report (primary mode's maps, every mode's metrics) and its pictures;
     the human maps from ``annotations`` (a file), else from the file the evaluation used. For a
@@ -171,6 +186,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
     loaded: dict = {}
     images, image_note = scene_pictures_source(run, run_dir, shown, scenes=loaded)
     threshold = run_thresholds(run.get("params") or {}, types)
+    detections = run_detections(run)
 
     other_objects = {m: _read(_mode_dir(run_dir, m, primary) / "objects.parquet") for m in modes[1:]}
     other_scenes = {m: _read(_mode_dir(run_dir, m, primary) / "scenes.parquet") for m in modes[1:]}
@@ -184,12 +200,15 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
         dropped = set(o.loc[o["excluded"].astype(bool), "label"])
         rgb, boxes = images.get(sid, (None, []))
         boxes = [(label, box) for label, box in boxes if label not in dropped]   # name the kept objects only
+        seen = detections.get(sid)    # a detector run: its boxes, classes and scores on the RGB
+        drawn = None if seen is None else [(f"{d['detector_class']} {d['score']:.2f}", d["fate"], d["bbox"]) for d in seen]
         ref = refs.get(sid)
         human_title = (f"human: {ref.type} ({ref.risk_votes}/{ref.annotators} saw a risk)" if ref else "")
         name = f"scene_{_slug(sid)}"
         top = topdown_maps(loaded.get(sid), afters[primary], types, threshold)
         pictures.append(Picture(name, charts.scene_grid(sid, rgb, before, afters, types,
-                                                        ref.heatmap if ref else None, human_title, boxes, topdown=top),
+                                                        ref.heatmap if ref else None, human_title, boxes, topdown=top,
+                                                        detections=drawn),
                                 f"Scene {sid}: heatmaps before and after propagation", kind="jpeg"))
         e = edges[edges["scene_id"] == sid]
         others = {}
@@ -207,6 +226,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
             "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
                       if ref else None),
             "household": None,
+            "detections": seen,
         })
         if household:   # the household's maps beside population all's, and who drives each change
             scenes[-1]["household"], picture = household.scene(sid, types, rgb, boxes, _names(o))
@@ -219,6 +239,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
         "decision": _decision_content(run.get("params") or {}),
+        "detector": run.get("detector"),
     }
     if evaluation:
         content["evaluation"], more = _evaluation_content(evaluation)

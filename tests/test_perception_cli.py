@@ -67,6 +67,13 @@ def test_score_with_a_detector_records_its_lineage_in_the_run(robot, home):
     assert meta["source"] == lineage["scenes_json"]          # reports and costmaps re-read the detected scenes
     objects = pq.read_table(home / "scores" / out["run"] / "objects.parquet").to_pandas()
     assert sorted(objects["label"].unique()) == ["stove", "towel"]
+    # the report shows each scene's detections beside its maps
+    from reports.build import write_report
+
+    index = write_report(home / "priors", "v-kitchen", home / "reports", run_dir=home / "scores" / out["run"])
+    html, md = index.read_text(), index.with_name("index.md").read_text()
+    assert "Detections</b> by my.onnx" in html and "<td>person</td><td>—</td>" in html
+    assert "| oven | stove | 0.81 | 8, 10, 30, 40 | object |" in md
 
 
 def test_detector_mistakes_are_one_sentence(robot, home, tmp_path):
