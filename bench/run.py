@@ -12,7 +12,7 @@ from bench import machine
 from bench.sizes import Size
 from bench.suites import PROJECT, REFERENCE, memory_of
 
-SUITES = ("score", "batched", "priors", "costmap", "household")
+SUITES = ("score", "batched", "priors", "costmap", "household", "detect")
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 # headline key -> (suite, how to read it from the suite's figures, target)
 HEADLINES = {
@@ -27,6 +27,8 @@ HEADLINES = {
     "costmap_ms_per_frame": ("costmap", lambda r: r["ms_per_frame"]["costmap"], 20.0),
     # the same against scoring that frame: 20 ms over the 10 ms a frame that ≥ 100 frames/s allows
     "costmap_to_scoring": ("costmap", lambda r: r["costmap_to_scoring"], 2.0),
+    # perception: detect + fuse + score per second on both cores (a robot's risk layer needs 10)
+    "detect_score_fps": ("detect", lambda r: r["detect_score_fps"], 10.0),
 }
 LOWER_IS_BETTER = {"costmap_ms_per_frame", "costmap_to_scoring"}
 # lower is better; None where the run does not measure them (the 1,000,000-report rebuild: full mode)
@@ -35,6 +37,9 @@ LIMITS = {
     "rebuild_peak_rss_mb": ("priors", lambda r: _rebuild_peak(r), 1024.0),
 }
 BESIDE = {  # figures shown next to a limit (no target of their own)
+    "detect_ms_per_frame": ("detect", lambda r: r["detect_ms_per_frame"]["both_cores"]["wall_ms"]),
+    "detect_cpu_ms_per_frame": ("detect", lambda r: r["detect_ms_per_frame"]["both_cores"]["cpu_ms"]),
+    "detect_ms_per_frame_one_core": ("detect", lambda r: r["detect_ms_per_frame"]["one_core"]["wall_ms"]),
     "rebuild_seconds_1m_pandas": ("priors", lambda r: (r.get("rebuild") or {}).get("pandas_median_s")),
 }
 
