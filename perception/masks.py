@@ -1,9 +1,10 @@
-"""A detection's mask from the depth inside its box: the pixels at the object's own depth.
+"""A detection's mask from the depth inside its box: the pixels nearer than what lies behind it.
 
-A box also holds what lies behind and around the object (the wall behind a chair, the floor under
-it). The object's depth is the median valid depth of the box's central half; its mask is the valid
-pixels within a band around that depth (``max(BAND_M, BAND_REL × depth)``) that are connected to
-the central half. Without enough valid depth the mask is the box itself.
+A box also holds what is behind and around the object (the wall behind a chair, the floor under
+it). Inside the box, the valid depths split in two by Otsu's threshold: the nearer cluster is the
+object, kept where it connects to the box's central half. When the two clusters lie less than
+``SEPARATION_M`` apart (the box is all object, or all background) or too little depth is valid,
+the mask is the box itself. ``bench.perception_quality`` measures it against NYU's label masks.
 """
 from __future__ import annotations
 
@@ -12,8 +13,7 @@ import math
 import cv2
 import numpy as np
 
-BAND_M = 0.15        # metres either side of the object's depth …
-BAND_REL = 0.10      # … or this share of it, whichever is larger
+SEPARATION_M = 0.15  # the object's depth and its background's must differ by this much
 MIN_VALID = 0.05     # below this share of valid depth in the box, the mask is the box
 
 
@@ -34,19 +34,21 @@ def depth_mask(depth_m: np.ndarray | None, box: tuple[int, int, int, int]) -> tu
         return whole, False
     d = depth_m[y0:y1, x0:x1]
     valid = np.isfinite(d) & (d > 0)
-    if valid.sum() < max(16, MIN_VALID * h * w):
+    values = d[valid]
+    if values.size < max(16, MIN_VALID * h * w):
         return whole, False
-    cy0, cy1, cx0, cx1 = h // 4, h - h // 4, w // 4, w - w // 4
+    lo, hi = np.percentile(values, (2, 98))
+    if hi - lo < SEPARATION_M:
+        return whole, False
+    levels = np.clip((d - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
+    cut, _ = cv2.threshold(levels[valid].reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    near = valid & (levels <= cut)
+    far = valid & ~near
+    if not near.any() or not far.any() or np.median(d[far]) - np.median(d[near]) < SEPARATION_M:
+        return whole, False
     centre = np.zeros_like(valid)
-    centre[cy0:max(cy1, cy0 + 1), cx0:max(cx1, cx0 + 1)] = True
-    core = d[valid & centre]
-    depth = float(np.median(core if core.size else d[valid]))
-    band = max(BAND_M, BAND_REL * depth)
-    near = valid & (np.abs(d - depth) <= band)
+    centre[h // 4:max(h - h // 4, h // 4 + 1), w // 4:max(w - w // 4, w // 4 + 1)] = True
     n, labels = cv2.connectedComponents(near.view(np.uint8), connectivity=8)
-    if n > 1:
-        touching = np.unique(labels[near & centre])
-        touching = touching[touching > 0]
-        if touching.size:
-            near = np.isin(labels, touching)
-    return (near if near.any() else whole), bool(near.any())
+    touching = np.unique(labels[near & centre])
+    touching = touching[touching > 0]
+    return (np.isin(labels, touching) if touching.size else near), True
