@@ -40,6 +40,19 @@ def load_frames(source, frames=None, **options) -> Iterator[Scene]:
     return load_scenes(source, frames, **options)
 
 
+def robot_frame(rgb: np.ndarray, depth_m: np.ndarray | None, intrinsics=None, scene_id: str = "frame") -> Scene:
+    """One RGB-D frame as a Scene with no objects yet (on board: the detector brings them)."""
+    from estimator.geometry import NYU_RGB
+
+    rgb = np.asarray(rgb)
+    h, w = rgb.shape[:2]
+    if depth_m is not None and np.shape(depth_m) != (h, w):
+        raise UserError(f"Frame {scene_id}: depth is {np.shape(depth_m)} but the RGB is {(h, w)}; the sizes must match.")
+    depth = None if depth_m is None else np.asarray(depth_m, dtype=np.float32)
+    return Scene(scene_id=scene_id, width=w, height=h, objects=[], instance_map=np.zeros((h, w), np.int32),
+                 rgb=rgb, depth_m=depth, intrinsics=intrinsics or NYU_RGB, meta={"source": "arrays"})
+
+
 def detect_scenes(scenes: Iterable[Scene], detector: Detector, class_map: ClassMap, *,
                   min_area: int = MIN_AREA) -> Iterator[Scene]:
     """Each scene with the detector's objects fused in (perception.fusion)."""

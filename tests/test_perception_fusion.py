@@ -16,7 +16,7 @@ from perception.classes import load_class_map, normal
 from perception.fusion import fuse
 from perception.masks import depth_mask
 from perception.runtime import Detection
-from perception.scenes import load_frames, write_scene_json
+from perception.scenes import load_frames, robot_frame, write_scene_json
 from warehouse.errors import UserError
 
 VOCAB = frozenset({"stove", "towel", "chair", "cabinet", "table", "microwave"})
@@ -107,6 +107,10 @@ def test_a_robot_frame_without_labels_gets_its_objects_from_the_detector(tmp_pat
     assert scene.objects == [] and scene.rgb is not None
     fused = fuse(scene, [Detection("oven", 0.8, (8, 12, 38, 48))], class_map(tmp_path))
     assert [o.label for o in fused.objects] == ["stove"] and fused.objects[0].pixels == 30 * 25
+    on_board = fuse(robot_frame(scene.rgb, scene.depth_m), [Detection("oven", 0.8, (8, 12, 38, 48))],
+                    class_map(tmp_path))                 # the same frame from arrays, no disk
+    np.testing.assert_array_equal(on_board.instance_map, fused.instance_map)
+    assert on_board.objects[0].centroid_m == pytest.approx(fused.objects[0].centroid_m)
 
 
 def test_scene_json_from_fusion_scores_exactly_like_the_scene_in_memory(tmp_path):
