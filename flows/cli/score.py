@@ -32,6 +32,10 @@ def _human(out: dict) -> str:
             f"{risky or 'none'}\n  written: {out['path']}"
             + ("\n  household: " + "; ".join(f"{title(r)} → {r['population']}" for r in out["household"])
                if out.get("household") else "")
+            + (f"\n  detector: {out['detector']['name']} (threshold {out['detector']['threshold']}): "
+               f"{out['detections']} detections, {', '.join(f'{n} {k}' for k, n in out['detector']['fates'].items())}"
+               + (f"; unmapped {', '.join(f'{k} ×{n}' for k, n in out['unmapped'].items())}" if out["unmapped"] else "")
+               if out.get("detector") else "")
             + "".join(f"\nnote: {w}" for w in out.get("warnings", [])))
 
 
