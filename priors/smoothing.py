@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pyarrow as pa
-from scipy.optimize import minimize_scalar
-from scipy.special import betaln
 
 OBJECT_MODES = ("laplace", "empirical-bayes")
 PAIR_MODES = ("laplace", "shrunk")
@@ -40,6 +38,10 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
     c, n, q = count[keep], total[keep], prior[keep]
     if c.size == 0:
         return float(STRENGTH_BOUNDS[1])
+    # imported here: scipy.optimize and scipy.special cost ~1.5 s of every `priors build` otherwise,
+    # and only an empirical-Bayes or shrunk fit needs them
+    from scipy.optimize import minimize_scalar
+    from scipy.special import betaln
 
     def neg_loglik(log_m: float) -> float:
         m = np.exp(log_m)
