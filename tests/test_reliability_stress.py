@@ -6,6 +6,7 @@ Two rounds here (a few minutes on 2 busy cores); ``make stress`` runs twelve. Se
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
