@@ -28,17 +28,29 @@ class Workload:
             shutil.rmtree(self.scratch, ignore_errors=True)
 
 
+class Disagreement(AssertionError):
+    """The sides of a suite give different results beyond its tolerance: nothing is timed."""
+
+
+def require(agreement: dict) -> dict:
+    """``agreement`` when its ``problems`` list is empty; else :class:`Disagreement` naming them."""
+    problems = agreement.get("problems") or []
+    if problems:
+        raise Disagreement("the sides disagree beyond the tolerance: " + "; ".join(problems[:3]))
+    return agreement
+
+
 def scratch_dir(prefix: str) -> Path:
     return Path(tempfile.mkdtemp(prefix=f"homerisk-bench-{prefix}-"))
 
 
-def timed(workload: Workload, repetitions: int, warmup: int = 0) -> dict:
-    """Interleaved timing of the reference and the project side (reference first).
+def timed(workload: Workload, repetitions: int, warmup: int = 0, sides: tuple[str, ...] = (REFERENCE, PROJECT)) -> dict:
+    """Interleaved timing of ``sides`` (the reference first, the project last).
 
     No warm-up call by default: every suite runs both sides once for its agreement check first,
     which compiles, caches and imports whatever a first call would.
     """
-    comparison = interleave((REFERENCE, workload.sides[REFERENCE]), (PROJECT, workload.sides[PROJECT]),
+    comparison = interleave(*((name, workload.sides[name]) for name in sides),
                             repetitions=repetitions, warmup=warmup, after=workload.after)
     return comparison.summary()
 
