@@ -2,17 +2,21 @@
 products, their free text and the accident types the profile's rules assign.
 
 The same declarative profile (``warehouse/profiles/*.toml``) drives the project's DuckDB
-ingest; here every step is a plain pandas operation, so that the two can be compared.
+ingest; here every step is a pandas operation as a competent user writes it today: strings are
+Arrow-backed (``string[pyarrow]``, so ``str`` methods run in pyarrow.compute), the CSV is read
+by pyarrow's reader, and the rules' regular expressions run in RE2 through
+``pyarrow.compute.match_substring_regex`` rather than Python's ``re``.
 """
 from __future__ import annotations
 
 import csv
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
 
 TEXT_JOIN = " | "
 
@@ -34,6 +38,16 @@ def _dates_ok(values: pd.Series, formats: tuple[str, ...]) -> np.ndarray:
     return ok
 
 
+def _read(path: Path, profile) -> pd.DataFrame:
+    """Every column as Arrow-backed strings, empty fields as ""; pyarrow's multi-threaded CSV
+    reader where the dialect is plain (double quotes, UTF-8), else pandas' C reader."""
+    delimiter, quote = profile.dialect(path)
+    if quote == '"' and profile.encoding.replace("-", "").lower() in ("utf8", "utf8sig"):
+        return pd.read_csv(path, engine="pyarrow", dtype="string[pyarrow]", keep_default_na=False, sep=delimiter)
+    return pd.read_csv(path, dtype="string[pyarrow]", keep_default_na=False, sep=delimiter, encoding=profile.encoding,
+                       quoting=csv.QUOTE_NONE if quote == "" else csv.QUOTE_MINIMAL, quotechar=quote or '"')
+
+
 def read_export(path, profile, codes: dict[str, int] | None = None) -> dict[str, pd.DataFrame]:
     """``reports`` (report_id, narrative), ``products`` (report_id, position, product_code,
     product_name) and ``types`` (report_id, accident_type) of one export.
@@ -41,9 +55,7 @@ def read_export(path, profile, codes: dict[str, int] | None = None) -> dict[str,
     Rows without an id or with an unparseable date are dropped, and a repeated id is kept once
     (the first), as the warehouse does. ``codes`` maps upper-cased product labels to codes.
     """
-    delimiter, quote = profile.dialect(Path(path))
-    frame = pd.read_csv(path, dtype=str, keep_default_na=False, sep=delimiter, encoding=profile.encoding,
-                        quoting=csv.QUOTE_NONE if quote == "" else csv.QUOTE_MINIMAL, quotechar=quote or '"')
+    frame = _read(Path(path), profile)
     ids = _column(frame, profile, profile.id_column).str.strip()
     keep = (ids != "").to_numpy().copy()
     if profile.date_column:
@@ -100,16 +112,14 @@ def _types(frame, ids, narrative, profile) -> pd.DataFrame:
                 for word in rule.values:
                     hit |= text.str.contains(word, regex=False).to_numpy()
             else:
-                # plain pattern strings, the pandas idiom: pandas runs them with Arrow's RE2 (the
-                # engine DuckDB uses) where that is safe, else with Python's re — which it does
-                # for the NEISS fall rules, since they use \s; "(?i)" means the same in both
+                # RE2 through pyarrow.compute on the column's Arrow strings: the engine DuckDB runs
+                # too (pandas' own ``str.contains`` falls back to Python's re for these patterns)
                 inline = "" if rule.case_sensitive else "(?i)"
-                text = values
+                text = pa.array(values)
                 if rule.unless:
-                    text = text.str.replace(inline + rule.unless, " ", regex=True)
-                with warnings.catch_warnings():  # the profiles' patterns have groups; only a match counts
-                    warnings.simplefilter("ignore", UserWarning)
-                    hit = text.str.contains(inline + rule.pattern, regex=True).to_numpy(dtype=bool)
+                    text = pc.replace_substring_regex(text, pattern=inline + rule.unless, replacement=" ")
+                hit = pc.match_substring_regex(text, pattern=inline + rule.pattern)
+                hit = hit.fill_null(False).to_numpy(zero_copy_only=False)
             fired[rule.type] |= hit
     rows = [pd.DataFrame({"report_id": ids.to_numpy()[hit], "accident_type": t}) for t, hit in fired.items()]
     return pd.concat(rows, ignore_index=True)
@@ -135,15 +145,18 @@ def report_objects(export: dict[str, pd.DataFrame], vocabulary_rows) -> pd.DataF
 
 def _by_name(products: pd.DataFrame, vocab: pd.DataFrame) -> pd.DataFrame:
     """(report, object) pairs from product-name keywords, the most specific keyword winning."""
-    names = pd.Series(products["product_name"].dropna().unique())
-    lowered = names.str.lower()
+    names = pa.array(products["product_name"].dropna().unique())
+    lowered = pc.utf8_lower(names)
     terms = vocab.loc[vocab["match"] == "product_keyword", ["object", "value"]].drop_duplicates()
-    hits = []
-    for obj, term in terms.itertuples(index=False):
-        term = term.lower()
-        matched = names[lowered.str.contains(term, regex=False).to_numpy()]
-        hits.append(pd.DataFrame({"product_name": matched.to_numpy(), "object": obj, "term": term}))
-    found = pd.concat(hits, ignore_index=True).drop_duplicates()
+    picks, objects, words = [], [], []
+    for obj, term in terms.itertuples(index=False):   # one pyarrow scan per keyword, one frame at the end
+        at = np.flatnonzero(pc.match_substring(lowered, term.lower()).to_numpy(zero_copy_only=False))
+        picks.append(at)
+        objects += [obj] * at.size
+        words += [term.lower()] * at.size
+    at = np.concatenate(picks) if picks else np.zeros(0, dtype=np.int64)
+    found = pd.DataFrame({"product_name": pd.array(names.take(pa.array(at)), dtype="string[pyarrow]"),
+                          "object": objects, "term": words}).drop_duplicates()
     pairs = found.merge(found[["product_name", "term"]], on="product_name", suffixes=("", "_other"))
     dominated = [len(other) > len(term) and term in other for term, other in zip(pairs["term"], pairs["term_other"])]
     beaten = pairs.loc[dominated, ["product_name", "object", "term"]].drop_duplicates()

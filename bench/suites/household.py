@@ -12,10 +12,11 @@ import copy
 import numpy as np
 
 from bench import project_prior, single_core
-from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
+from bench.suites import PROJECT, REFERENCE, Workload, require, scratch_dir, timed
 from bench.suites.score import MAPS, MODE, project_score
 from bench.workloads import scenes
 
+PRIOR_TOLERANCE = 1e-12   # the household's priors against the pandas computation
 RESIDENTS = ({"name": "toddler", "age": 2}, {"name": "parent", "age": 38}, {"name": "grandparent", "age": 81})
 
 
@@ -99,7 +100,8 @@ def agreement(workload, frames: int = 2) -> dict:
         both = ~np.isnan(got.prior) & ~np.isnan(base.prior)
         differ += int((np.abs(got.prior - base.prior)[both] > 1e-12).sum())
         cells += int(both.sum())
-    return {"max_abs_prior_difference": worst, "priors_changed_by_household": differ, "prior_cells": cells}
+    return {"max_abs_prior_difference": worst, "priors_changed_by_household": differ, "prior_cells": cells,
+            "problems": [f"max_abs_prior_difference {worst:.3g} > {PRIOR_TOLERANCE:g}"] if worst > PRIOR_TOLERANCE else []}
 
 
 def cpu_times(workload, repetitions: int) -> dict:
@@ -122,7 +124,7 @@ def run(size) -> dict:
     before = single_core.pin_libraries()
     workload = prepare(size)
     try:
-        agree = agreement(workload)
+        agree = require(agreement(workload))
         timing = timed(workload, size.score_repetitions)
         cpu = cpu_times(workload, size.score_repetitions)
     finally:
