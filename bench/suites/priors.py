@@ -1,7 +1,11 @@
 """Ingest + build priors on resampled NEISS reports: the project's DuckDB path
-(``warehouse.ingest.ingest_files`` then ``priors.build.build_priors``) against pandas doing the
-same reading, rules, vocabulary matching, counts, share filter and smoothing
-(``bench.references``), checked to give identical tables."""
+(``warehouse.ingest.ingest_files`` then ``priors.build.build_priors``) against two peers doing
+the same reading, rules, vocabulary matching, counts, share filter and smoothing: pandas done
+well (``bench.references.profile_pandas`` + ``priors_pandas``) and polars
+(``bench.references.priors_polars``). Both peers must give tables identical to the project's, or
+nothing is timed. The headline ratios are CPU time (every thread of the process): DuckDB and
+polars use both cores, pandas mostly one; wall times, threads and a one-core run (the whole
+process pinned to one CPU) stand beside them."""
 from __future__ import annotations
 
 import inspect
@@ -10,12 +14,15 @@ import shutil
 import statistics
 from pathlib import Path
 
-from bench.references import priors_pandas, profile_pandas
-from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
+from bench import one_cpu
+from bench.references import priors_pandas, priors_polars, profile_pandas
+from bench.suites import PROJECT, REFERENCE, Workload, require, scratch_dir, timed
 from bench.timing import time_once
 from bench.workloads import neiss
 
 K, MIN_SHARE = 1.0, 0.005
+POLARS = "polars"
+SIDES = (REFERENCE, POLARS, PROJECT)     # pandas first, the project last
 # The nightly rebuild (``rebuild_seconds_1m``, full mode): the project's side again, with the
 # populations a nightly build publishes, where ``build_priors`` takes them (issue 9); the pandas
 # side computes the one population the ratio compares, so the ratio stays like with like.
@@ -76,7 +83,9 @@ def prepare(size) -> Workload:
         while written:
             shutil.rmtree(written.pop(), ignore_errors=True)
 
-    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes), PROJECT: project,
+    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes),
+             POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE),
+             PROJECT: project,
              REBUILD: lambda: project(REBUILD_POPULATIONS)}
     facts = {"reports": size.reports, "seed": source.origin, "profile": source.profile,
              "csv_mb": round(csv.stat().st_size / 2**20, 1), "k": K, "min_share": MIN_SHARE}
@@ -87,36 +96,45 @@ def prepare(size) -> Workload:
 
 
 def agreement(workload) -> dict:
-    """Build both ways once and compare every column of both tables."""
+    """Build every way once and compare every column of both tables, each peer against the project."""
     from priors.store import PriorStore
 
     priors_dir, version = project_build(workload.csv, workload.source, workload.scratch / "check")
     loaded = PriorStore(priors_dir).load(version)
-    singles, pairs = pandas_build(workload.csv, workload.profile, workload.vocabulary, workload.codes)
-    problems = (priors_pandas.compare(singles, loaded.object_risk, ["object", "accident_type"])
-                + priors_pandas.compare(pairs, loaded.pair_risk, ["object_a", "object_b", "accident_type"]))
+    problems, rows = [], {}
+    for side in (REFERENCE, POLARS):
+        singles, pairs = workload.sides[side]()
+        problems += [f"{side}: {p}" for p in
+                     priors_pandas.compare(singles, loaded.object_risk, ["object", "accident_type"])
+                     + priors_pandas.compare(pairs, loaded.pair_risk, ["object_a", "object_b", "accident_type"])]
+        rows[side] = (len(singles), len(pairs))
     shutil.rmtree(workload.scratch / "check", ignore_errors=True)
     return {"identical": not problems, "problems": problems[:10],
-            "object_rows": len(singles), "pair_rows": len(pairs)}
+            "object_rows": rows[REFERENCE][0], "pair_rows": rows[REFERENCE][1]}
 
 
 def run(size) -> dict:
     workload = prepare(size)
     try:
-        agree = agreement(workload)
-        if not agree["identical"]:
-            raise AssertionError("pandas and DuckDB priors differ: " + "; ".join(agree["problems"][:3]))
-        timing = timed(workload, size.priors_repetitions)
+        agree = require(agreement(workload))
+        timing = timed(workload, size.priors_repetitions, sides=SIDES)
+        with one_cpu.pinned():
+            one_core = timed(workload, size.priors_repetitions, sides=SIDES)
         rebuild = rebuild_timing(workload, timing, size) if size.reports == REBUILD_REPORTS else None
         if rebuild is not None and size.memory:
             rebuild["memory"] = rebuild_memory(workload)
     finally:
         workload.close()
     reports = size.reports
+    cpu = timing["median_cpu_s"]
     return {"facts": workload.facts, "agreement": agree, "timing": timing, "rebuild": rebuild,
-            "reports_per_second": {s: reports / timing["median_s"][s] for s in (REFERENCE, PROJECT)},
-            "minutes_per_million_reports": {s: timing["median_s"][s] / reports * 1e6 / 60
-                                            for s in (REFERENCE, PROJECT)}}
+            "one_core": {"how": one_cpu.HOW, "timing": one_core,
+                         "ratio_vs": {side: one_core["median_s"][side] / one_core["median_s"][PROJECT]
+                                      for side in (REFERENCE, POLARS)}},
+            "cpu_ratio_vs": {side: cpu[side] / cpu[PROJECT] for side in (REFERENCE, POLARS)},
+            "wall_ratio_vs": {side: timing["median_s"][side] / timing["median_s"][PROJECT] for side in (REFERENCE, POLARS)},
+            "reports_per_second": {s: reports / timing["median_s"][s] for s in SIDES},
+            "minutes_per_million_reports": {s: timing["median_s"][s] / reports * 1e6 / 60 for s in SIDES}}
 
 
 def rebuild_timing(workload, timing: dict, size) -> dict:
