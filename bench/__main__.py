@@ -23,14 +23,20 @@ def _human(results: dict) -> str:
     for key, target in results["targets"].items():
         value = results[key]
         shown = "n/a" if value is None else f"{value:,.1f}"
-        verdict = "" if value is None else ("  (target met)" if target["met"] else "  (TARGET MISSED)")
+        if target["target"] is None:
+            lines.append(f"  {key:<36} {shown:>10}   (no target: measured as it is)")
+            continue
+        verdict = "" if target["met"] is None else ("  (target met)" if target["met"] else "  (TARGET MISSED)")
         sign = "≤" if target.get("at_most") else "≥"
-        lines.append(f"  {key:<30} {shown:>10}   target {sign} {target['target']:g}{verdict}")
+        lines.append(f"  {key:<36} {shown:>10}   target {sign} {target['target']:g}{verdict}")
     for suite, medians in results["medians_s"].items():
-        cpu = results["suites"].get(suite, {}).get("timing", {}).get("median_cpu_s") or {}
-        shown = {side: f"{medians[side]:.4f}" + (f" (CPU {cpu[side]:.4f})" if side in cpu else "")
-                 for side in ("reference", "project")}
-        lines.append(f"  {suite:<10} median s: reference {shown['reference']}, project {shown['project']}")
+        timing = results["suites"].get(suite, {}).get("timing", {})
+        cpu, threads = timing.get("median_cpu_s") or {}, timing.get("threads") or {}
+        shown = ", ".join(f"{side} {medians[side]:.4f}" + (f" (CPU {cpu[side]:.4f}, {threads.get(side)} threads)"
+                                                         if side in cpu else "") for side in medians)
+        lines.append(f"  {suite:<10} median s: {shown}")
+    if results.get("frames_per_second_one_core") is None and results.get("frames_per_second_one_core_source"):
+        lines.append(f"  real frames: {results['frames_per_second_one_core_source']}")
     for suite, error in results["errors"].items():
         lines.append(f"  {suite}: failed: {error}")
     if results.get("data_source"):

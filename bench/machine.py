@@ -7,7 +7,8 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-PACKAGES = ("numpy", "scipy", "pandas", "pyarrow", "duckdb", "torch", "opencv-python-headless")
+PACKAGES = ("numpy", "scipy", "pandas", "pyarrow", "polars", "duckdb", "numba", "torch", "opencv-python-headless")
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def cpu_model() -> str:
@@ -43,6 +44,14 @@ def code_version(root: Path) -> str | None:
         return None
 
 
+def load_average() -> float | None:
+    """The 1-minute load average (how busy the machine was around a measurement)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def describe() -> dict:
     """Machine and software facts that go into every results file."""
     versions = {"python": platform.python_version()}
@@ -62,5 +71,6 @@ def describe() -> dict:
         "memory_gib": memory_gib(),
         "platform": platform.platform(),
         "versions": versions,
-        "code_version": code_version(Path(__file__).resolve().parent.parent),
+        "code_version": code_version(ROOT),
+        "load_average": load_average(),
     }

@@ -14,12 +14,18 @@ from bench.suites import PROJECT, REFERENCE, memory_of
 
 SUITES = ("score", "batched", "priors", "costmap", "household")
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
-# headline key -> (suite, how to read it from the suite's figures, target)
+# headline key -> (suite, how to read it from the suite's figures, target; None: measured as it is)
 HEADLINES = {
-    "score_speedup_vs_reference": ("score", lambda r: r["timing"]["ratio"], 10.0),
-    "frames_per_second_one_core": ("score", lambda r: r["frames_per_second"][PROJECT], 200.0),
-    "batched_propagation_speedup": ("batched", lambda r: r["timing"]["ratio"], 20.0),
-    "priors_speedup_vs_pandas": ("priors", lambda r: r["timing"]["ratio"], 3.0),
+    # competent numpy + OpenCV reference, NYU-size synthetic frames, one core, wall time
+    "score_speedup_vs_reference": ("score", lambda r: r["timing"]["ratio"], 3.0),
+    # the real NYU frames (None, with the reason in the suite's facts, when ../shared/data is absent)
+    "frames_per_second_one_core": ("score", lambda r: (r.get("real") or {}).get("frames_per_second", {}).get(PROJECT),
+                                   250.0),
+    # batched torch on CPU against the production per-scene numba loop: reported as it is
+    "batched_speedup_vs_numba_loop": ("batched", lambda r: r["timing"]["ratio"], None),
+    # CPU time (all threads) of the peer over the project's, ingest + build
+    "priors_speedup_vs_pandas": ("priors", lambda r: r["cpu_ratio_vs"][REFERENCE], 3.0),
+    "priors_speedup_vs_polars": ("priors", lambda r: r["cpu_ratio_vs"]["polars"], 1.0),
     # scoring for nobody / for a three-resident household: ≥ 0.9 means the household costs under 10 %
     "household_scoring_ratio": ("household", lambda r: r["timing"]["ratio"], 0.9),
     # navigation: ms of one core per 640×480 frame (lower is better); the suite gives it as a
@@ -31,11 +37,20 @@ HEADLINES = {
 LOWER_IS_BETTER = {"costmap_ms_per_frame", "costmap_to_scoring"}
 # lower is better; None where the run does not measure them (the 1,000,000-report rebuild: full mode)
 LIMITS = {
-    "rebuild_seconds_1m": ("priors", lambda r: (r.get("rebuild") or {}).get("median_s"), 10.0),
+    "rebuild_seconds_1m": ("priors", lambda r: (r.get("rebuild") or {}).get("median_s"), 5.0),
     "rebuild_peak_rss_mb": ("priors", lambda r: _rebuild_peak(r), 1024.0),
 }
-BESIDE = {  # figures shown next to a limit (no target of their own)
-    "rebuild_seconds_1m_pandas": ("priors", lambda r: (r.get("rebuild") or {}).get("pandas_median_s")),
+BESIDE = {  # figures shown next to a headline (no target of their own)
+    "frames_per_second_one_core_synthetic": ("score", lambda r: r["frames_per_second"][PROJECT]),
+    "frames_per_second_one_core_source": ("score", lambda r: r["facts"].get("real_frames")),
+    "score_speedup_vs_reference_real_frames": ("score", lambda r: (r.get("real") or {}).get("timing", {}).get("ratio")),
+    "priors_wall_speedup_vs_pandas": ("priors", lambda r: r["wall_ratio_vs"][REFERENCE]),
+    "priors_wall_speedup_vs_polars": ("priors", lambda r: r["wall_ratio_vs"]["polars"]),
+    "priors_one_core_speedup_vs_pandas": ("priors", lambda r: r["one_core"]["ratio_vs"][REFERENCE]),
+    "priors_one_core_speedup_vs_polars": ("priors", lambda r: r["one_core"]["ratio_vs"]["polars"]),
+    "batched_cpu_speedup_vs_numba_loop": ("batched", lambda r: r["timing"]["ratio_cpu"]),
+    "rebuild_cpu_seconds_1m": ("priors", lambda r: (r.get("rebuild") or {}).get("median_cpu_s")),
+    "rebuild_seconds_1m_one_population": ("priors", lambda r: (r.get("rebuild") or {}).get("one_population_median_s")),
 }
 
 
@@ -66,6 +81,7 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
                      "machine": machine.describe(), "suites": {}, "errors": {}}
     for name in only:
         _say(f"{name}: running ({size.name})")
+        suite_started = datetime.now(timezone.utc).isoformat(timespec="seconds")
         try:
             suite = importlib.import_module(f"bench.suites.{name}")
             figures = suite.run(size)
@@ -73,8 +89,12 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
                 _say(f"{name}: peak memory of each side")
                 sides = suite.memory_sides(size) if hasattr(suite, "memory_sides") else (REFERENCE, PROJECT)
                 figures["memory"] = memory_of(name, size.name, sides)
+            # each suite's own provenance: when it ran and on which commit (a tree edited while a
+            # long run goes on shows up as another commit or ``+dirty`` on the later suites)
+            figures["started_at"] = suite_started
             figures["measured_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-            figures["code_version"] = results["machine"]["code_version"]
+            figures["code_version"] = machine.code_version(machine.ROOT)
+            figures["load_average"] = machine.load_average()
             results["suites"][name] = figures
             _say(f"{name}: ratio {figures['timing']['ratio']:.2f}")
         except Exception as err:  # one suite's failure must not hide the others' figures
@@ -94,7 +114,7 @@ def headlines(results: dict) -> dict:
         figures = results["suites"].get(suite)
         value = read(figures) if figures else None
         out[key] = value
-        met = None if value is None else (value <= target if key in LOWER_IS_BETTER else value >= target)
+        met = None if value is None or target is None else (value <= target if key in LOWER_IS_BETTER else value >= target)
         out["targets"][key] = {"target": target, "met": met, **({"at_most": True} if key in LOWER_IS_BETTER else {})}
     for key, (suite, read, limit) in LIMITS.items():
         figures = results["suites"].get(suite)
@@ -103,7 +123,10 @@ def headlines(results: dict) -> dict:
         out["targets"][key] = {"target": limit, "at_most": True, "met": None if value is None else value <= limit}
     for key, (suite, read) in BESIDE.items():
         figures = results["suites"].get(suite)
-        out[key] = read(figures) if figures else None
+        try:
+            out[key] = read(figures) if figures else None
+        except KeyError:          # a results file written before the figure existed
+            out[key] = None
     for suite, figures in results["suites"].items():
         out["medians_s"][suite] = figures["timing"]["median_s"]
         memory = figures.get("memory")

@@ -1,26 +1,33 @@
-"""Which threads of this process did work: per-thread CPU clock ticks from ``/proc/self/task``.
+"""Which threads of this process did work during a call: per-thread CPU clock ticks from
+``/proc/self/task``, sampled by a watcher thread while the call runs.
 
-A thread counts as used by a call when its user + system ticks grew during it (one tick is
-``1 / SC_CLK_TCK`` s, 10 ms on Linux), so a thread that ran for less than a tick may be missed;
-threads that started and ended inside the call are not seen. Where ``/proc`` is absent every
-count is 0.
+A thread counts as used when its user + system ticks grew while it was seen (one tick is
+``1 / SC_CLK_TCK`` s, 10 ms on Linux); threads that a call starts and ends (DuckDB's pool lives
+as long as its connection) are seen by the watcher, which looks every :data:`PERIOD` seconds,
+so a thread that lived and worked less than that may be missed. The watcher itself is not
+counted; its own CPU (a directory listing per period) is in the process's CPU time. Where
+``/proc`` is absent every count is 0.
 """
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 
 TASKS = Path("/proc/self/task")
+PERIOD = 0.02
 
 
-def snapshot() -> dict[int, int]:
-    """``{thread id: user + system ticks}`` of every live thread of this process."""
+def snapshot(skip: int | None = None) -> dict[int, int]:
+    """``{thread id: user + system ticks}`` of every live thread of this process (but ``skip``)."""
     out: dict[int, int] = {}
     try:
         tids = os.listdir(TASKS)
     except OSError:
         return out
     for tid in tids:
+        if int(tid) == skip:
+            continue
         try:
             stat = (TASKS / tid / "stat").read_text()
         except OSError:           # the thread ended meanwhile
@@ -30,6 +37,41 @@ def snapshot() -> dict[int, int]:
     return out
 
 
-def busy(before: dict[int, int], after: dict[int, int]) -> int:
-    """How many threads gained CPU ticks between two snapshots (new threads with any ticks count)."""
-    return sum(1 for tid, ticks in after.items() if ticks > before.get(tid, 0))
+class Watcher:
+    """``with Watcher() as w: call()`` then ``w.busy``: the threads that gained ticks meanwhile."""
+
+    def __init__(self, period: float = PERIOD):
+        self.period = period
+        self._first: dict[int, int] = {}
+        self._last: dict[int, int] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._own: int | None = None
+
+    def _look(self) -> None:
+        now = snapshot(self._own)
+        for tid, ticks in now.items():
+            self._first.setdefault(tid, 0 if self._started else ticks)   # born during the call: from 0
+            self._last[tid] = ticks
+
+    def _watch(self) -> None:
+        self._own = threading.get_native_id()
+        while not self._stop.wait(self.period):
+            self._look()
+
+    def __enter__(self) -> "Watcher":
+        self._started = False
+        self._own = None
+        self._look()                   # the threads alive before the call, at their ticks then
+        self._started = True
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._look()
+
+    @property
+    def busy(self) -> int:
+        return sum(1 for tid, ticks in self._last.items() if tid != self._own and ticks > self._first.get(tid, 0))

@@ -2,7 +2,8 @@
 
 Every call records its wall time, its CPU time (all threads of this process plus any child
 process it waited for: ``resource.getrusage`` of ``RUSAGE_SELF`` and ``RUSAGE_CHILDREN``) and
-the threads that did work during it (:mod:`bench.threads`).
+the threads that did work during it (:mod:`bench.threads`, whose watcher thread wakes every
+20 ms: its own CPU is in the figure, measured at well under 1 %).
 """
 from __future__ import annotations
 
@@ -75,13 +76,13 @@ def time_once(func: Callable[[], object], after: Callable[[], object] | None = N
     enabled = gc.isenabled()
     gc.disable()
     try:
-        ticks = threads.snapshot()
-        start, start_cpu = time.perf_counter(), cpu_seconds()
-        func()
-        wall = time.perf_counter() - start
+        with threads.Watcher() as watcher:
+            start, start_cpu = time.perf_counter(), cpu_seconds()
+            func()
+            wall = time.perf_counter() - start
+            cpu = cpu_seconds() - start_cpu
         if record is not None:
-            record["cpu_s"] = cpu_seconds() - start_cpu
-            record["threads"] = threads.busy(ticks, threads.snapshot())
+            record["cpu_s"], record["threads"] = cpu, watcher.busy
         return wall
     finally:
         if enabled:

@@ -24,8 +24,10 @@ K, MIN_SHARE = 1.0, 0.005
 POLARS = "polars"
 SIDES = (REFERENCE, POLARS, PROJECT)     # pandas first, the project last
 # The nightly rebuild (``rebuild_seconds_1m``, full mode): the project's side again, with the
-# populations a nightly build publishes, where ``build_priors`` takes them (issue 9); the pandas
-# side computes the one population the ratio compares, so the ratio stays like with like.
+# populations a nightly build publishes, where ``build_priors`` takes them (issue 9). The peers
+# compute one population (``all``), so they are compared with the project's one-population build
+# only (the ratios); beside the rebuild stands that one-population build of the same run, never a
+# peer's figure.
 REBUILD = "rebuild"
 REBUILD_REPORTS = 1_000_000
 REBUILD_POPULATIONS = ("all", "home", "under-5", "65-plus")
@@ -139,17 +141,21 @@ def run(size) -> dict:
 
 def rebuild_timing(workload, timing: dict, size) -> dict:
     """The nightly rebuild: ingest + build with :data:`REBUILD_POPULATIONS`, timed alone after the
-    interleaved pair (the project's own samples where the build takes no populations yet), with
-    the pandas median of the same run beside it."""
+    interleaved sides (the project's own samples where the build takes no populations yet), with
+    the project's one-population median of the same run beside it."""
     populations = build_keywords(REBUILD_POPULATIONS).get("populations")
+    samples, cpu = [], []
     if populations:
-        samples = [time_once(workload.sides[REBUILD], workload.after[REBUILD])
-                   for _ in range(size.priors_repetitions)]
+        for _ in range(size.priors_repetitions):
+            record: dict = {}
+            samples.append(time_once(workload.sides[REBUILD], workload.after[REBUILD], record))
+            cpu.append(record["cpu_s"])
     else:
-        samples = list(timing["samples_s"][PROJECT])
+        samples, cpu = list(timing["samples_s"][PROJECT]), list(timing["cpu_samples_s"][PROJECT])
     return {"reports": size.reports, "populations": populations.split(",") if populations else ["all"],
             "samples_s": samples, "median_s": statistics.median(samples),
-            "pandas_median_s": timing["median_s"][REFERENCE]}
+            "cpu_samples_s": cpu, "median_cpu_s": statistics.median(cpu),
+            "one_population_median_s": timing["median_s"][PROJECT]}
 
 
 def rebuild_memory(workload) -> dict:
