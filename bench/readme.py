@@ -14,28 +14,10 @@ from bench.run import RESULTS_DIR, latest
 
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
-ROWS = (  # headline key, suite, what the row measures, unit of the medians
-    ("score_speedup_vs_reference", "score", "Scoring one NYU-size frame (640×480, ~25 objects, 3 types: "
-     "centroids, graph, propagation, 3 heatmaps), one core", "ms per frame"),
-    ("batched_propagation_speedup", "batched", "Propagation of 50-object scene graphs, 3 types, batched torch vs "
-     "a per-scene loop, one core", "s per batch"),
-    ("priors_speedup_vs_pandas", "priors", "Ingest + build priors (single and pair counts, share filter, "
-     "smoothing) on resampled NEISS reports", "s per build"),
-)
 
 
 def _fmt(value: float | None, digits: int = 1) -> str:
     return "n/a" if value is None else f"{value:,.{digits}f}"
-
-
-def _medians(results: dict, suite: str) -> tuple[float | None, float | None]:
-    figures = results["suites"].get(suite)
-    if not figures:
-        return None, None
-    med = figures["timing"]["median_s"]
-    if suite == "score":
-        return figures["ms_per_frame"]["reference"], figures["ms_per_frame"]["project"]
-    return med["reference"], med["project"]
 
 
 def _mark(results: dict, key: str) -> str:
@@ -67,65 +49,118 @@ def _frame_rows(results: dict) -> list[str]:
     return rows
 
 
-def section(results: dict, source: str) -> str:
-    """The Markdown between the markers."""
-    m = results["machine"]
-    lines = [
-        f"Measured by `python -m bench` ({results['mode']} mode) on {m['cpu_model']}, {m['cores']} cores, "
-        f"{results['started_at'][:10]}, code {m.get('code_version') or 'unknown'}; every ratio is two "
-        "implementations timed interleaved in the same run (medians of "
-        "several repetitions). Generated from "
-        f"`{source}` by `python -m bench.readme`; do not edit by hand.",
-        "",
-        *([f"Suites re-measured later (`python -m bench --only SUITE --update`): " + "; ".join(
-            f"{name} at {fig.get('measured_at') or 'the first full run'}, code {fig.get('code_version') or 'unknown'}"
-            for name, fig in results["suites"].items()) + ".", ""] if results.get("updated_at") else []),
-        "| workload | reference | homerisk | speed-up | target |",
-        "|---|---:|---:|---:|---:|",
-    ]
-    for key, suite, what, unit in ROWS:
-        ref, ours = _medians(results, suite)
-        target = results["targets"][key]
-        mark = "" if results[key] is None else (" ✓" if target["met"] else " ✗ missed")
-        digits = 1 if suite == "score" else 2
-        lines.append(f"| {what} | {_fmt(ref, digits)} {unit} | {_fmt(ours, digits)} {unit} | "
-                     f"**{_fmt(results[key])}×** | ≥ {target['target']:g}×{mark} |")
+def _target(results: dict, key: str, unit: str = "×") -> str:
+    target = results["targets"][key]
+    if target["target"] is None:
+        return "none: measured as it is"
+    sign = "≤" if target.get("at_most") else "≥"
+    return f"{sign} {target['target']:g}{unit}{_mark(results, key)}"
+
+
+def _provenance(results: dict) -> str:
+    """Which suite ran when, on which commit, at which load (each suite records its own)."""
+    parts = []
+    for name, fig in results["suites"].items():
+        load = fig.get("load_average")
+        parts.append(f"{name} at {fig.get('measured_at') or results.get('started_at')}, code "
+                     f"{fig.get('code_version') or results['machine'].get('code_version') or 'unknown'}"
+                     + ("" if load is None else f", load {load:g}"))
+    return "; ".join(parts)
+
+
+def _score_rows(results: dict) -> list[str]:
+    score = results["suites"].get("score")
+    if not score:
+        return []
+    ms, cpu = score["ms_per_frame"], score.get("cpu_ms_per_frame", {})
+    facts = score["facts"]
+    rows = [f"| Scoring one NYU-size synthetic frame ({facts['frame_size']}, ~{facts['objects_per_frame']:.0f} objects, "
+            f"3 types: centroids, graph, propagation, 3 heatmaps), one core; reference: numpy + OpenCV, "
+            f"`bench/references/scoring_numpy.py` | {_fmt(ms['reference'])} ms per frame "
+            f"(CPU {_fmt(cpu.get('reference'))}) | {_fmt(ms['project'])} ms per frame (CPU {_fmt(cpu.get('project'))}) | "
+            f"**{_fmt(results['score_speedup_vs_reference'])}×** | {_target(results, 'score_speedup_vs_reference')} |"]
+    real = score.get("real")
+    if real:
+        rows.append(f"| The same on the real NYU frames (`../shared/data/nyu/frames`), one core | "
+                    f"{_fmt(real['ms_per_frame']['reference'])} ms per frame | {_fmt(real['ms_per_frame']['project'])} "
+                    f"ms per frame | **{_fmt(real['timing']['ratio'])}×** | |")
     fps = results.get("frames_per_second_one_core")
-    fps_target = results["targets"]["frames_per_second_one_core"]["target"]
-    lines.append(f"| Frames per second, one core (homerisk scoring path) | | **{_fmt(fps)}** | | ≥ {fps_target:g} |")
-    lines += _frame_rows(results)
+    shown = _fmt(fps) if fps is not None else "not measured: " + str(results.get("frames_per_second_one_core_source"))
+    rows.append(f"| Frames per second, one core, real NYU frames (synthetic frames: "
+                f"{_fmt(results.get('frames_per_second_one_core_synthetic'))}) | | **{shown}** | | "
+                f"{_target(results, 'frames_per_second_one_core', '')} |")
+    return rows
+
+
+def _batched_rows(results: dict) -> list[str]:
+    batched = results["suites"].get("batched")
+    if not batched:
+        return []
+    med, facts = batched["timing"]["median_s"], batched["facts"]
+    return [f"| Propagation of {facts['scenes']:,} scene graphs of {facts['objects_per_scene']} objects, 3 types: "
+            f"batched torch on CPU against the production per-scene numba loop, one core | "
+            f"{_fmt(med['reference'], 2)} s per batch | {_fmt(med['project'], 2)} s per batch | "
+            f"**{_fmt(results['batched_speedup_vs_numba_loop'], 2)}×** | {_target(results, 'batched_speedup_vs_numba_loop')} |"]
+
+
+def _priors_rows(results: dict) -> list[str]:
+    priors = results["suites"].get("priors")
+    if not priors or "cpu_ratio_vs" not in priors:
+        return []
+    cpu, wall, threads = priors["timing"]["median_cpu_s"], priors["timing"]["median_s"], priors["timing"]["threads"]
+    reports = priors["facts"]["reports"]
+    rows = []
+    for key, side, what in (("priors_speedup_vs_pandas", "reference", "pandas (Arrow strings, pyarrow RE2)"),
+                            ("priors_speedup_vs_polars", "polars", "polars")):
+        rows.append(f"| Ingest + build priors of {reports:,} resampled NEISS reports, CPU time: {what} | "
+                    f"{_fmt(cpu[side], 2)} s CPU ({_fmt(wall[side], 2)} s wall, {threads[side]} threads) | "
+                    f"{_fmt(cpu['project'], 2)} s CPU ({_fmt(wall['project'], 2)} s wall, {threads['project']} threads) | "
+                    f"**{_fmt(results[key], 2)}×** | {_target(results, key)} |")
+    return rows
+
+
+def _rebuild_rows(results: dict) -> list[str]:
+    rows = []
     rebuild = (results["suites"].get("priors") or {}).get("rebuild")
     if results.get("rebuild_seconds_1m") is not None and rebuild:
-        limit = results["targets"]["rebuild_seconds_1m"]
-        lines.append(f"| Nightly rebuild: ingest + build of {rebuild['reports']:,} reports "
-                     f"(populations: {', '.join(rebuild['populations'])}) | "
-                     f"{_fmt(results.get('rebuild_seconds_1m_pandas'), 2)} s (pandas) | "
-                     f"**{_fmt(results['rebuild_seconds_1m'], 2)} s** | | ≤ {limit['target']:g} s"
-                     f"{' ✓' if limit['met'] else ' ✗ missed'} |")
+        one = results.get("rebuild_seconds_1m_one_population")
+        rows.append(f"| Nightly rebuild: ingest + build of {rebuild['reports']:,} reports "
+                    f"(populations: {', '.join(rebuild['populations'])}), 2 cores | "
+                    + (f"{_fmt(one, 2)} s (homerisk, population all only) | " if one is not None else "| ")
+                    + f"**{_fmt(results['rebuild_seconds_1m'], 2)} s** | | {_target(results, 'rebuild_seconds_1m', ' s')} |")
     if results.get("rebuild_peak_rss_mb") is not None:
-        limit = results["targets"]["rebuild_peak_rss_mb"]
-        lines.append(f"| Nightly rebuild, peak resident memory | | **{_fmt(results['rebuild_peak_rss_mb'], 0)} MB** | "
-                     f"| ≤ {limit['target']:g} MB{' ✓' if limit['met'] else ' ✗ missed'} |")
-    lines += ["", "What the figures mean:", ""]
+        rows.append(f"| Nightly rebuild, peak resident memory | | **{_fmt(results['rebuild_peak_rss_mb'], 0)} MB** | "
+                    f"| {_target(results, 'rebuild_peak_rss_mb', ' MB')} |")
+    return rows
+
+
+def _meaning(results: dict) -> list[str]:
+    lines = []
     score = results["suites"].get("score")
+    fps = results.get("frames_per_second_one_core")
     if score:
         ms = score["ms_per_frame"]["project"]
-        lines.append(f"- **A robot**: one frame costs {ms:.1f} ms of one core, {fps:,.0f} frames per second; at a "
-                     f"30 Hz camera that is {100 * 30 * ms / 1000:.0f} % of one core "
-                     f"(the straightforward reference manages {score['frames_per_second']['reference']:.1f} "
-                     "frames per second).")
+        lines.append(f"- **A robot**: one synthetic frame costs {ms:.1f} ms of one core; "
+                     + (f"the real NYU frames run at {fps:,.0f} frames per second, " if fps else "")
+                     + f"the competent numpy + OpenCV reference at {score['frames_per_second']['reference']:.1f} "
+                     "frames per second on the synthetic frames.")
     batched = results["suites"].get("batched")
     if batched:
-        lines.append(f"- **Offline scoring**: propagation runs at {batched['scenes_per_second']['project']:,.0f} "
-                     f"scenes of {batched['facts']['objects_per_scene']} objects per second batched, against "
-                     f"{batched['scenes_per_second']['reference']:,.1f} scene by scene.")
+        ratio = results.get("batched_speedup_vs_numba_loop") or 0.0
+        verdict = ("so on CPU the per-scene numba loop is the faster path and batched torch is the GPU path only"
+                   if ratio < 1 else "so batched torch is ahead on CPU too")
+        lines.append(f"- **Offline scoring**: batched torch propagates {batched['scenes_per_second']['project']:,.0f} "
+                     f"scenes per second on one CPU core against {batched['scenes_per_second']['reference']:,.0f} for "
+                     f"the production numba loop ({ratio:.2f}×), {verdict}.")
     priors = results["suites"].get("priors")
     if priors:
         per_million = priors["minutes_per_million_reports"]
         lines.append(f"- **A nightly rebuild**: ingest + priors take {per_million['project']:.2f} minutes per million "
-                     f"reports ({per_million['reference']:.2f} with pandas) on "
-                     f"{priors['facts']['reports']:,} reports resampled from the {priors['facts']['seed']}; "
-                     "the two give identical tables.")
+                     f"reports of wall time ({per_million['reference']:.2f} with pandas"
+                     + (f", {per_million['polars']:.2f} with polars" if "polars" in per_million else "")
+                     + f") on {priors['facts']['reports']:,} reports resampled from the {priors['facts']['seed']}; "
+                     "the peers give tables identical to the project's (checked before timing). The homerisk side "
+                     "also persists a DuckDB warehouse and a versioned Parquet store; the peers keep nothing.")
     peaks = results.get("peak_rss_mb") or {}
     if peaks:
         added = {suite: (figures.get("memory") or {}) for suite, figures in results["suites"].items()}
@@ -134,16 +169,34 @@ def section(results: dict, source: str) -> str:
             extra = (added.get(suite) or {}).get(key, {}).get("added_mb")
             return f"{label} {peak} MB" + ("" if extra is None else f" ({extra} MB added by the run)")
 
-        shown = "; ".join(f"{suite}: {side(suite, 'reference', 'reference', p['reference'])}, "
-                          f"{side(suite, 'project', 'homerisk', p['project'])}"
+        shown = "; ".join(f"{suite}: " + ", ".join(side(suite, key, "homerisk" if key == "project" else key, peak)
+                                                   for key, peak in p.items())
                           for suite, p in peaks.items())
         lines.append(f"- Peak resident memory of each side (own process, the prepared workload included; "
                      f"the rebuild's is a process that only rebuilds): {shown}.")
     for suite, error in results.get("errors", {}).items():
         lines.append(f"- {suite}: not measured ({error}).")
-    lines += ["", "Reproduce: `.venv/bin/python -m bench` (writes `bench/results/<date>.json`), then "
-              "`.venv/bin/python -m bench.readme`; `python -m bench --quick` is a few-minute check. "
-              "Method and decisions: `docs/benchmarks.md`."]
+    return lines
+
+
+def section(results: dict, source: str) -> str:
+    """The Markdown between the markers."""
+    m = results["machine"]
+    lines = [
+        f"Measured by `python -m bench` ({results['mode']} mode) on {m['cpu_model']}, {m['cores']} cores. "
+        f"Each suite ran on its own: {_provenance(results)}. Every ratio is two implementations timed "
+        "interleaved in the same run (medians of several repetitions); CPU time counts every thread. "
+        f"Generated from `{source}` by `python -m bench.readme`; do not edit by hand.",
+        "",
+        "| workload | reference | homerisk | speed-up | target |",
+        "|---|---:|---:|---:|---:|",
+        *_score_rows(results), *_batched_rows(results), *_priors_rows(results), *_frame_rows(results),
+        *_rebuild_rows(results),
+        "", "What the figures mean:", "", *_meaning(results),
+        "", "Reproduce: `.venv/bin/python -m bench` (writes `bench/results/<date>.json`), then "
+            "`.venv/bin/python -m bench.readme`; `python -m bench --quick` is a few-minute check. "
+            "Method, workloads and why each reference is fair: `docs/benchmarks.md`.",
+    ]
     return "\n".join(lines)
 
 

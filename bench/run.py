@@ -106,27 +106,31 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
     return results
 
 
+def _read(results: dict, suite: str, read) -> object:
+    """One figure of a suite; None when the suite did not run or its results (a file written
+    before the figure existed) lack it."""
+    figures = results["suites"].get(suite)
+    try:
+        return read(figures) if figures else None
+    except (KeyError, TypeError):
+        return None
+
+
 def headlines(results: dict) -> dict:
     """The flat keys (higher is better, but for :data:`LOWER_IS_BETTER`) and absolute medians,
     memory and targets per suite."""
     out: dict = {"targets": {}, "medians_s": {}, "peak_rss_mb": {}}
     for key, (suite, read, target) in HEADLINES.items():
-        figures = results["suites"].get(suite)
-        value = read(figures) if figures else None
+        value = _read(results, suite, read)
         out[key] = value
         met = None if value is None or target is None else (value <= target if key in LOWER_IS_BETTER else value >= target)
         out["targets"][key] = {"target": target, "met": met, **({"at_most": True} if key in LOWER_IS_BETTER else {})}
     for key, (suite, read, limit) in LIMITS.items():
-        figures = results["suites"].get(suite)
-        value = read(figures) if figures else None
+        value = _read(results, suite, read)
         out[key] = value
         out["targets"][key] = {"target": limit, "at_most": True, "met": None if value is None else value <= limit}
     for key, (suite, read) in BESIDE.items():
-        figures = results["suites"].get(suite)
-        try:
-            out[key] = read(figures) if figures else None
-        except KeyError:          # a results file written before the figure existed
-            out[key] = None
+        out[key] = _read(results, suite, read)
     for suite, figures in results["suites"].items():
         out["medians_s"][suite] = figures["timing"]["median_s"]
         memory = figures.get("memory")

@@ -29,9 +29,25 @@ def smoke(tmp_path_factory) -> dict:
     return results
 
 
+REAL_FRAMES = ROOT.parent / "shared" / "data" / "nyu" / "frames"
+
+
 def test_smoke_json_has_every_headline_key(smoke):
     for key in HEADLINES:
+        if key == "frames_per_second_one_core" and not REAL_FRAMES.is_dir():
+            assert smoke[key] is None and smoke["frames_per_second_one_core_source"].startswith("absent:")
+            continue
         assert isinstance(smoke[key], float) and smoke[key] > 0, key
+    assert smoke["frames_per_second_one_core_synthetic"] > 0
+    for suite in ("score", "batched", "priors", "household"):   # each suite's own provenance
+        figures = smoke["suites"][suite]
+        assert figures["code_version"] and figures["started_at"] <= figures["measured_at"]
+    for suite, figures in smoke["suites"].items():   # CPU time and threads beside wall time, every side
+        timing = figures["timing"]
+        assert set(timing["median_cpu_s"]) == set(timing["median_s"]) == set(timing["threads"]), suite
+        assert all(v > 0 for v in timing["median_cpu_s"].values()), suite
+    assert set(smoke["suites"]["priors"]["timing"]["sides"]) == {"reference", "polars", "project"}
+    assert smoke["suites"]["priors"]["one_core"]["timing"]["median_s"]["polars"] > 0
     assert smoke["errors"] == {}
     assert set(smoke["medians_s"]) == {"score", "batched", "priors", "costmap", "household"}
     for medians in smoke["medians_s"].values():
@@ -46,8 +62,10 @@ def test_smoke_sides_agree(smoke):
     assert suites["score"]["agreement"]["max_abs_centroid_difference_m"] < 2e-4
     assert suites["score"]["agreement"]["max_abs_risk_difference"] < 1e-9
     assert suites["score"]["agreement"]["max_abs_heatmap_difference"] < 1e-4
-    assert suites["batched"]["agreement"]["max_abs_difference_batched_vs_per_scene"] < 1e-6
-    assert suites["batched"]["agreement"]["max_abs_difference_per_scene_vs_pure_python"] < 1e-9
+    assert suites["score"]["agreement"]["problems"] == []
+    assert suites["batched"]["agreement"]["max_abs_difference_after_5_sweeps"] < 1e-12
+    assert suites["batched"]["agreement"]["max_abs_difference_numba_loop_vs_pure_python"] < 1e-9
+    assert suites["batched"]["agreement"]["problems"] == []
     assert suites["priors"]["agreement"]["identical"] is True
     assert suites["priors"]["agreement"]["object_rows"] > 0 and suites["priors"]["agreement"]["pair_rows"] > 0
     assert suites["household"]["agreement"]["max_abs_prior_difference"] < 1e-12
@@ -77,12 +95,12 @@ def test_memory_of_one_side_in_its_own_process():
 
     from bench import memory
 
-    ballast = np.ones(200 * 2**20 // 8)   # 200 MiB here must not show up in the child's peak
+    ballast = np.ones(500 * 2**20 // 8)   # 500 MiB here must not show up in the child's peak
     figures = memory.measure("batched", "reference", "smoke", timeout=120)
     assert ballast.sum() > 0
     assert "error" not in figures, figures
     assert figures["peak_rss_mb"] >= figures["rss_before_mb"] > 10
-    assert figures["peak_rss_mb"] < 150
+    assert figures["peak_rss_mb"] < 400      # the numba loop's side: numpy, numba and LLVM (~200 MB)
 
 
 def test_merge_replaces_only_the_suites_run_again():
@@ -97,7 +115,7 @@ def test_merge_replaces_only_the_suites_run_again():
     new = {"machine": {"code_version": "b"}, "suites": {"score": suite(12.0)}, "errors": {},
            "finished_at": "2026-01-02T00:00:00+00:00"}
     merged = merge(old, new)
-    assert merged["score_speedup_vs_reference"] == 12.0 and merged["batched_propagation_speedup"] == 30.0
+    assert merged["score_speedup_vs_reference"] == 12.0 and merged["batched_speedup_vs_numba_loop"] == 30.0
     assert merged["targets"]["score_speedup_vs_reference"]["met"] is True
     assert merged["priors_speedup_vs_pandas"] is None and merged["errors"] == {"priors": "boom"}
     assert merged["updated_at"] == "2026-01-02T00:00:00+00:00" and old["suites"]["score"]["timing"]["ratio"] == 5.0
@@ -113,10 +131,12 @@ def test_rebuild_keys_are_limits_read_only_from_the_million_report_run():
                 "memory": {"reference": {"peak_rss_mb": 900.0}, "project": {"peak_rss_mb": 700.0},
                            "rebuild": {"peak_rss_mb": 1100.0}}}
 
-    rebuild = {"reports": 1_000_000, "populations": ["all", "home"], "median_s": 9.5, "pandas_median_s": 40.0}
+    rebuild = {"reports": 1_000_000, "populations": ["all", "home"], "median_s": 4.5, "median_cpu_s": 7.0,
+               "one_population_median_s": 3.0}
     out = headlines({"suites": {"priors": priors(rebuild)}})
-    assert out["rebuild_seconds_1m"] == 9.5 and out["rebuild_seconds_1m_pandas"] == 40.0
-    assert out["targets"]["rebuild_seconds_1m"] == {"target": 10.0, "at_most": True, "met": True}
+    assert out["rebuild_seconds_1m"] == 4.5 and out["rebuild_seconds_1m_one_population"] == 3.0
+    assert out["rebuild_cpu_seconds_1m"] == 7.0 and "rebuild_seconds_1m_pandas" not in out
+    assert out["targets"]["rebuild_seconds_1m"] == {"target": 5.0, "at_most": True, "met": True}
     assert out["rebuild_peak_rss_mb"] == 1100.0 and out["targets"]["rebuild_peak_rss_mb"]["met"] is False
     alone = headlines({"suites": {"priors": priors({**rebuild, "memory": {"peak_rss_mb": 716.0}})}})
     assert alone["rebuild_peak_rss_mb"] == 716.0 and alone["targets"]["rebuild_peak_rss_mb"]["met"] is True
@@ -126,8 +146,8 @@ def test_rebuild_keys_are_limits_read_only_from_the_million_report_run():
                "suites": {"priors": priors(rebuild)}, "errors": {}}
     results.update(headlines(results))
     section = readme.section(results, "r.json")
-    assert "| Nightly rebuild: ingest + build of 1,000,000 reports (populations: all, home) | 40.00 s (pandas) | " \
-           "**9.50 s** | | ≤ 10 s ✓ |" in section
+    assert "| Nightly rebuild: ingest + build of 1,000,000 reports (populations: all, home), 2 cores | " \
+           "3.00 s (homerisk, population all only) | **4.50 s** | | ≤ 5 s ✓ |" in section
     assert "**1,100 MB** | | ≤ 1024 MB ✗ missed |" in section
 
 
@@ -140,14 +160,16 @@ def test_rebuild_timing_times_the_populations_side_where_the_build_takes_them(mo
     calls = []
     workload = Workload(sides={suite.REBUILD: lambda: calls.append("build")},
                         after={suite.REBUILD: lambda: calls.append("clear")})
-    timing = {"samples_s": {"project": [3.0, 1.0, 2.0]}, "median_s": {"reference": 8.0, "project": 2.0}}
+    timing = {"samples_s": {"project": [3.0, 1.0, 2.0]}, "cpu_samples_s": {"project": [2.0, 1.0, 1.5]},
+              "median_s": {"reference": 8.0, "project": 2.0}}
     size = SimpleNamespace(reports=1_000_000, priors_repetitions=2)
     monkeypatch.setattr(suite, "build_keywords", lambda populations: {})
     same = suite.rebuild_timing(workload, timing, size)
     assert same["median_s"] == 2.0 and same["populations"] == ["all"] and not calls
+    assert same["median_cpu_s"] == 1.5 and same["one_population_median_s"] == 2.0
     monkeypatch.setattr(suite, "build_keywords", lambda populations: {"populations": ",".join(populations)})
     own = suite.rebuild_timing(workload, timing, size)
-    assert own["populations"] == list(suite.REBUILD_POPULATIONS) and own["pandas_median_s"] == 8.0
+    assert own["populations"] == list(suite.REBUILD_POPULATIONS) and own["one_population_median_s"] == 2.0
     assert calls == ["build", "clear"] * 2 and len(own["samples_s"]) == 2
 
 

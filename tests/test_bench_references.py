@@ -166,3 +166,122 @@ def test_pandas_product_keywords_longest_wins():
              ("knife", "product_code", "464"), ("scissor", "narrative_keyword", "Scissors")]
     got = set(map(tuple, profile_pandas.report_objects(export, vocab).to_numpy()))
     assert got == {("r1", "stove"), ("r2", "oven"), ("r3", "knife"), ("r2", "scissor")}
+
+
+def test_polars_product_keywords_longest_wins():
+    import polars as pl
+
+    from bench.references import priors_polars
+
+    export = {
+        "products": pl.DataFrame({"report_id": ["r1", "r2", "r3"],
+                                  "product_code": pl.Series([None, None, 464], dtype=pl.Int64),
+                                  "product_name": ["RANGES OR OVENS, NOT SPECIFIED", "OVENS, NOT SPECIFIED", "KNIVES"]}),
+        "reports": pl.DataFrame({"report_id": ["r1", "r2", "r3"], "narrative": ["", "CUT WITH SCISSORS", ""]}),
+    }
+    vocab = [("stove", "product_keyword", "ranges or ovens"), ("oven", "product_keyword", "ovens"),
+             ("knife", "product_code", "464"), ("scissor", "narrative_keyword", "Scissors")]
+    got = set(priors_polars.report_objects(export, vocab).iter_rows())
+    assert got == {("r1", "stove"), ("r2", "oven"), ("r3", "knife"), ("r2", "scissor")}
+
+
+def test_polars_priors_paper_worked_example():
+    import polars as pl
+
+    from bench.references import priors_polars
+
+    rows = [(f"r{i}", "towel") for i in range(10)] + [(f"r{i}", "stove") for i in range(10)]
+    rows += [(f"x{i}", "knife") for i in range(90)]
+    objects = pl.DataFrame(rows, schema=["report_id", "object"], orient="row")
+    types = pl.DataFrame([(f"r{i}", "fire") for i in range(6)] + [(f"x{i}", "cut") for i in range(80)],
+                         schema=["report_id", "accident_type"], orient="row")
+    pairs = priors_polars.pair_risk(objects, types, ("cut", "fire", "fall"))
+    fire = pairs[pairs["accident_type"] == "fire"].iloc[0]
+    assert (fire["object_a"], fire["object_b"], fire["count"], fire["total"]) == ("stove", "towel", 6, 10)
+    assert fire["phi"] == pytest.approx(7 / 13)
+    singles = priors_polars.object_risk(objects, types, 100, ("cut", "fire", "fall"), min_share=0.2,
+                                        objects=["knife", "stove", "towel", "ladder"])
+    expected = priors_pandas.object_risk(objects.to_pandas(), types.to_pandas(), 100, ("cut", "fire", "fall"),
+                                         min_share=0.2, objects=["knife", "stove", "towel", "ladder"])
+    assert priors_pandas.compare(expected, singles, ["object", "accident_type"]) == []
+
+
+def test_priors_suite_refuses_to_time_sides_that_disagree(monkeypatch):
+    from bench.sizes import SIZES
+    from bench.suites import Disagreement
+    from bench.suites import priors
+
+    built = priors.priors_polars.build
+
+    def off_by_one(*args, **kwargs):
+        singles, pairs = built(*args, **kwargs)
+        singles.loc[0, "count"] += 1
+        return singles, pairs
+
+    timed = []
+    monkeypatch.setattr(priors.priors_polars, "build", off_by_one)
+    monkeypatch.setattr(priors, "timed", lambda *a, **k: timed.append(1))
+    with pytest.raises(Disagreement, match="polars: count: 1 rows differ"):
+        priors.run(SIZES["smoke"])
+    assert timed == []
+
+
+def test_competent_scoring_reference_steps_match_the_project():
+    from bench.references import scoring_numpy
+    from estimator.geometry import object_centroids
+    from estimator.heatmaps import heatmap as project_heatmap
+
+    rng = np.random.default_rng(9)
+    scene = scenes.frame(rng, n_objects=12, width=160, height=120)
+    ours = scoring_numpy.centroids(scene)
+    theirs, _ = object_centroids(scene.instance_map, scene.depth_m, scene.intrinsics, len(scene.objects))
+    np.testing.assert_array_equal(ours, theirs)       # the same medians of the same float64 values
+    risks = rng.uniform(0, 1, len(scene.objects))
+    np.testing.assert_allclose(scoring_numpy.heatmap(scene.instance_map.astype(np.uint8), risks),
+                               project_heatmap(scene.instance_map, risks, "max"), atol=scoring_numpy.MAP_TOLERANCE)
+    for n in (1, 2, 9):
+        risk, w = _graph(rng, n)
+        expected, _ = algorithm1.propagate(risk.tolist(), w.tolist(), np.zeros((n, n)).tolist())
+        got = scoring_numpy.propagate(risk[None, :].copy(), w[None])[0]
+        np.testing.assert_allclose(got, expected, atol=1e-12)
+
+
+def test_batched_check_states_its_tolerances():
+    from bench.suites import batched
+
+    fine = {"max_abs_difference_after_5_sweeps": 1e-15, "rows_beyond_row_tolerance": 5, "rows": 3000,
+            "max_abs_difference_numba_loop_vs_pure_python": 1e-14}
+    assert batched.check(fine) == []
+    assert "after 5 sweeps" in batched.check({**fine, "max_abs_difference_after_5_sweeps": 1e-9})[0]
+    assert "31 of 3000 rows" in batched.check({**fine, "rows_beyond_row_tolerance": 31})[0]
+
+
+def test_timing_counts_cpu_of_every_thread_and_the_threads_that_worked():
+    import threading
+    import time
+
+    def spin(seconds):
+        end = time.thread_time() + seconds
+        while time.thread_time() < end:
+            pass
+
+    def two_threads():
+        worker = threading.Thread(target=spin, args=(0.15,))
+        worker.start()
+        spin(0.15)
+        worker.join()
+
+    summary = interleave(("one", lambda: spin(0.15)), ("two", two_threads), repetitions=1, warmup=0).summary()
+    assert summary["threads"] == {"one": 1, "two": 2}
+    assert summary["median_cpu_s"]["two"] > 1.6 * summary["median_cpu_s"]["one"] > 0.2
+
+
+def test_one_cpu_pins_every_thread_and_gives_the_affinity_back():
+    import os
+
+    from bench import one_cpu
+
+    before = os.sched_getaffinity(0)
+    with one_cpu.pinned():
+        assert len(os.sched_getaffinity(0)) == 1
+    assert os.sched_getaffinity(0) == before

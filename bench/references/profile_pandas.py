@@ -145,7 +145,7 @@ def report_objects(export: dict[str, pd.DataFrame], vocabulary_rows) -> pd.DataF
 
 def _by_name(products: pd.DataFrame, vocab: pd.DataFrame) -> pd.DataFrame:
     """(report, object) pairs from product-name keywords, the most specific keyword winning."""
-    names = pa.array(products["product_name"].dropna().unique())
+    names = pa.array(products["product_name"].dropna().unique(), type=pa.string())
     lowered = pc.utf8_lower(names)
     terms = vocab.loc[vocab["match"] == "product_keyword", ["object", "value"]].drop_duplicates()
     picks, objects, words = [], [], []
