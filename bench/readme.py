@@ -179,6 +179,21 @@ def _meaning(results: dict) -> list[str]:
     return lines
 
 
+def _caveat(results: dict) -> list[str]:
+    """A warning paragraph when the figures are not a full run on a quiet machine."""
+    cores = results["machine"].get("cores") or 1
+    loads = [fig.get("load_average") for fig in results["suites"].values() if fig.get("load_average") is not None]
+    busy = max(loads, default=0.0) > cores
+    if results["mode"] == "full" and not busy:
+        return []
+    what = [] if results["mode"] == "full" else [f"a {results['mode']}-mode run (smaller workloads)"]
+    if busy:
+        what.append(f"measured under load (load average up to {max(loads):g} on {cores} cores: wall times "
+                    "stretched, CPU times steadier)")
+    return [f"**Caveat**: {' and '.join(what)}; a full run on a quiet machine replaces these figures "
+            "(`python -m bench && python -m bench.readme`).", ""]
+
+
 def section(results: dict, source: str) -> str:
     """The Markdown between the markers."""
     m = results["machine"]
@@ -187,7 +202,7 @@ def section(results: dict, source: str) -> str:
         f"Each suite ran on its own: {_provenance(results)}. Every ratio is two implementations timed "
         "interleaved in the same run (medians of several repetitions); CPU time counts every thread. "
         f"Generated from `{source}` by `python -m bench.readme`; do not edit by hand.",
-        "",
+        "", *_caveat(results),
         "| workload | reference | homerisk | speed-up | target |",
         "|---|---:|---:|---:|---:|",
         *_score_rows(results), *_batched_rows(results), *_priors_rows(results), *_frame_rows(results),

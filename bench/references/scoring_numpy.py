@@ -85,17 +85,19 @@ def centroids(scene) -> np.ndarray:
         out[known] = [o.centroid_m for o in scene.objects if o.centroid_m is not None]
     if scene.instance_map is None or scene.depth_m is None or scene.intrinsics is None or known.all():
         return out
-    ids, z = scene.instance_map, scene.depth_m
-    v, u = np.nonzero((ids > 0) & (z > 0) & (z < np.inf))
-    label = ids[v, u].astype(np.uint16)
-    order = np.argsort(label, kind="stable")          # radix sort: raster order kept within each object
-    zz = z[v, u].astype(np.float64)[order]
+    ids, z = scene.instance_map.ravel(), scene.depth_m.ravel()
+    at = np.flatnonzero((ids > 0) & (z > 0) & (z < np.inf))       # valid pixels, raster order
+    label = ids[at].astype(np.uint16)
+    at = at[np.argsort(label, kind="stable")]      # radix sort: raster order kept within each object
+    zz = z[at].astype(np.float64)
+    v, u = np.divmod(at, scene.instance_map.shape[1])
     k = scene.intrinsics
-    xyz = np.stack([(u[order] + 1 - k.cx) * zz / k.fx, (v[order] + 1 - k.cy) * zz / k.fy, zz])
+    axes = ((u + 1 - k.cx) * zz / k.fx, (v + 1 - k.cy) * zz / k.fy, zz)
     counts = np.bincount(label, minlength=n + 1)[1:n + 1]
     ends = np.cumsum(counts)
     for obj in np.flatnonzero((counts > 0) & ~known):
-        out[obj] = np.median(xyz[:, ends[obj] - counts[obj]:ends[obj]], axis=1)
+        start, end = ends[obj] - counts[obj], ends[obj]
+        out[obj] = [np.median(axis[start:end]) for axis in axes]
     return out
 
 
@@ -150,7 +152,10 @@ def heatmap(ids: np.ndarray, values: np.ndarray, sigma: float = SIGMA_PX) -> np.
     """Paint by a look-up table, smooth with OpenCV in float32, divide by the maximum."""
     smooth = cv2.GaussianBlur(paint(ids, values), (0, 0), sigma, borderType=cv2.BORDER_REFLECT_101)
     peak = float(smooth.max()) if smooth.size else 0.0
-    return np.clip(smooth / peak, 0.0, 1.0) if peak > 0 else np.zeros_like(smooth)
+    if peak <= 0.0:
+        return np.zeros_like(smooth)
+    smooth /= peak                 # a blur of values >= 0 with positive weights stays >= 0
+    return smooth
 
 
 def score(scene, prior: DensePrior, sigma: float = SIGMA_PX) -> dict:
