@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from bench.run import RESULTS_DIR, latest
+from bench.run import FORMAT, RESULTS_DIR, latest
 
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
@@ -86,8 +86,10 @@ def _score_rows(results: dict) -> list[str]:
                     f"ms per frame | **{_fmt(real['timing']['ratio'])}×** | |")
     fps = results.get("frames_per_second_one_core")
     shown = _fmt(fps) if fps is not None else "not measured: " + str(results.get("frames_per_second_one_core_source"))
+    cpu_fps = (real or {}).get("frames_per_second_cpu", {}).get("project")
     rows.append(f"| Frames per second, one core, real NYU frames (synthetic frames: "
-                f"{_fmt(results.get('frames_per_second_one_core_synthetic'))}) | | **{shown}** | | "
+                f"{_fmt(results.get('frames_per_second_one_core_synthetic'))}; from CPU time: "
+                f"{_fmt(cpu_fps)}) | | **{shown}** | | "
                 f"{_target(results, 'frames_per_second_one_core', '')} |")
     return rows
 
@@ -139,8 +141,8 @@ def _meaning(results: dict) -> list[str]:
     score = results["suites"].get("score")
     fps = results.get("frames_per_second_one_core")
     if score:
-        ms = score["ms_per_frame"]["project"]
-        lines.append(f"- **A robot**: one synthetic frame costs {ms:.1f} ms of one core; "
+        ms, cpu_ms = score["ms_per_frame"]["project"], score["cpu_ms_per_frame"]["project"]
+        lines.append(f"- **A robot**: one synthetic frame takes {ms:.1f} ms on one core ({cpu_ms:.1f} ms of CPU); "
                      + (f"the real NYU frames run at {fps:,.0f} frames per second, " if fps else "")
                      + f"the competent numpy + OpenCV reference at {score['frames_per_second']['reference']:.1f} "
                      "frames per second on the synthetic frames.")
@@ -215,6 +217,15 @@ def section(results: dict, source: str) -> str:
     return "\n".join(lines)
 
 
+def file_format(results: dict) -> int:
+    """The results file's format: its own ``format``, else 2 when every suite's timing names its
+    sides (files of the day the format was introduced), else 1."""
+    if "format" in results:
+        return int(results["format"])
+    timings = [fig.get("timing") or {} for fig in results.get("suites", {}).values()]
+    return 2 if timings and all("sides" in t for t in timings) else 1
+
+
 def replace_section(text: str, body: str) -> str:
     if START not in text or END not in text or text.index(START) > text.index(END):
         raise ValueError(f"the README lacks the markers {START} … {END}")
@@ -234,6 +245,10 @@ def main(argv: list[str] | None = None) -> int:
         print("bench.readme: no results file in bench/results/; run `python -m bench` first.", file=sys.stderr)
         return 1
     results = json.loads(path.read_text())
+    if file_format(results) < FORMAT:
+        print(f"bench.readme: {path} was written before the current references and keys (format "
+              f"{file_format(results)}, not {FORMAT}); run `python -m bench` first.", file=sys.stderr)
+        return 1
     try:
         source = path.resolve().relative_to(ROOT)
     except ValueError:

@@ -14,6 +14,9 @@ from bench.suites import PROJECT, REFERENCE, memory_of
 
 SUITES = ("score", "batched", "priors", "costmap", "household")
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
+# 2: competent references, CPU time and threads per side, per-suite provenance (issue 23); the
+# README renderer refuses older files, whose keys mean other things
+FORMAT = 2
 # headline key -> (suite, how to read it from the suite's figures, target; None: measured as it is)
 HEADLINES = {
     # competent numpy + OpenCV reference, NYU-size synthetic frames, one core, wall time
@@ -77,7 +80,7 @@ def run(size: Size, only: tuple[str, ...] = SUITES, memory: bool | None = None) 
     """Every suite in ``only``; a suite that fails is recorded with its error, the rest go on."""
     measure_memory = size.memory if memory is None else memory
     started = datetime.now(timezone.utc)
-    results: dict = {"mode": size.name, "started_at": started.isoformat(timespec="seconds"),
+    results: dict = {"format": FORMAT, "mode": size.name, "started_at": started.isoformat(timespec="seconds"),
                      "machine": machine.describe(), "suites": {}, "errors": {}}
     for name in only:
         _say(f"{name}: running ({size.name})")

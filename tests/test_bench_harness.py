@@ -90,6 +90,14 @@ def test_readme_refuses_a_readme_without_markers(smoke, tmp_path):
     assert target.read_text() == "# no markers\n"
 
 
+def test_readme_refuses_results_written_before_the_current_keys(tmp_path):
+    old = ROOT / "bench" / "results" / "2026-12-15.json"       # the plain references' last full run
+    target = tmp_path / "README.md"
+    target.write_text("# x\n\n<!-- bench:start -->\nold\n<!-- bench:end -->\n")
+    assert readme.main(["--results", str(old), "--readme", str(target)]) == 1
+    assert "\nold\n" in target.read_text()
+
+
 def test_memory_of_one_side_in_its_own_process():
     import numpy as np
 
