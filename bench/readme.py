@@ -125,11 +125,15 @@ def _rebuild_rows(results: dict) -> list[str]:
     rows = []
     rebuild = (results["suites"].get("priors") or {}).get("rebuild")
     if results.get("rebuild_seconds_1m") is not None and rebuild:
+        peers = [f"{name} {_fmt(results.get(f'rebuild_seconds_1m_{name}'), 2)} s "
+                 f"(CPU {_fmt(results.get(f'rebuild_cpu_seconds_1m_{name}'), 2)})"
+                 for name in ("pandas", "polars") if results.get(f"rebuild_seconds_1m_{name}") is not None]
         one = results.get("rebuild_seconds_1m_one_population")
+        beside = "; ".join(peers + ([f"homerisk, population all only, {_fmt(one, 2)} s"] if one is not None else []))
         rows.append(f"| Nightly rebuild: ingest + build of {rebuild['reports']:,} reports "
-                    f"(populations: {', '.join(rebuild['populations'])}), 2 cores | "
-                    + (f"{_fmt(one, 2)} s (homerisk, population all only) | " if one is not None else "| ")
-                    + f"**{_fmt(results['rebuild_seconds_1m'], 2)} s** | | {_target(results, 'rebuild_seconds_1m', ' s')} |")
+                    f"(populations: {', '.join(rebuild['populations'])}, the same on every side), 2 cores | "
+                    f"{beside} | **{_fmt(results['rebuild_seconds_1m'], 2)} s** "
+                    f"(CPU {_fmt(results.get('rebuild_cpu_seconds_1m'), 2)}) | | {_target(results, 'rebuild_seconds_1m', ' s')} |")
     if results.get("rebuild_peak_rss_mb") is not None:
         rows.append(f"| Nightly rebuild, peak resident memory | | **{_fmt(results['rebuild_peak_rss_mb'], 0)} MB** | "
                     f"| {_target(results, 'rebuild_peak_rss_mb', ' MB')} |")

@@ -54,6 +54,11 @@ BESIDE = {  # figures shown next to a headline (no target of their own)
     "batched_cpu_speedup_vs_numba_loop": ("batched", lambda r: r["timing"]["ratio_cpu"]),
     "rebuild_cpu_seconds_1m": ("priors", lambda r: (r.get("rebuild") or {}).get("median_cpu_s")),
     "rebuild_seconds_1m_one_population": ("priors", lambda r: (r.get("rebuild") or {}).get("one_population_median_s")),
+    # the peers computing the same four populations in the same run
+    "rebuild_seconds_1m_pandas": ("priors", lambda r: r["rebuild"]["peers"]["pandas"]["median_s"]),
+    "rebuild_seconds_1m_polars": ("priors", lambda r: r["rebuild"]["peers"]["polars"]["median_s"]),
+    "rebuild_cpu_seconds_1m_pandas": ("priors", lambda r: r["rebuild"]["peers"]["pandas"]["median_cpu_s"]),
+    "rebuild_cpu_seconds_1m_polars": ("priors", lambda r: r["rebuild"]["peers"]["polars"]["median_cpu_s"]),
 }
 
 

@@ -140,10 +140,12 @@ def test_rebuild_keys_are_limits_read_only_from_the_million_report_run():
                            "rebuild": {"peak_rss_mb": 1100.0}}}
 
     rebuild = {"reports": 1_000_000, "populations": ["all", "home"], "median_s": 4.5, "median_cpu_s": 7.0,
-               "one_population_median_s": 3.0}
+               "one_population_median_s": 3.0,
+               "peers": {"pandas": {"median_s": 9.0, "median_cpu_s": 8.5}, "polars": {"median_s": 4.0, "median_cpu_s": 6.0}}}
     out = headlines({"suites": {"priors": priors(rebuild)}})
     assert out["rebuild_seconds_1m"] == 4.5 and out["rebuild_seconds_1m_one_population"] == 3.0
-    assert out["rebuild_cpu_seconds_1m"] == 7.0 and "rebuild_seconds_1m_pandas" not in out
+    assert out["rebuild_cpu_seconds_1m"] == 7.0 and out["rebuild_seconds_1m_pandas"] == 9.0
+    assert out["rebuild_cpu_seconds_1m_polars"] == 6.0
     assert out["targets"]["rebuild_seconds_1m"] == {"target": 5.0, "at_most": True, "met": True}
     assert out["rebuild_peak_rss_mb"] == 1100.0 and out["targets"]["rebuild_peak_rss_mb"]["met"] is False
     alone = headlines({"suites": {"priors": priors({**rebuild, "memory": {"peak_rss_mb": 716.0}})}})
@@ -154,22 +156,23 @@ def test_rebuild_keys_are_limits_read_only_from_the_million_report_run():
                "suites": {"priors": priors(rebuild)}, "errors": {}}
     results.update(headlines(results))
     section = readme.section(results, "r.json")
-    assert "| Nightly rebuild: ingest + build of 1,000,000 reports (populations: all, home), 2 cores | " \
-           "3.00 s (homerisk, population all only) | **4.50 s** | | ≤ 5 s ✓ |" in section
+    assert "| Nightly rebuild: ingest + build of 1,000,000 reports (populations: all, home, the same on every " \
+           "side), 2 cores | pandas 9.00 s (CPU 8.50); polars 4.00 s (CPU 6.00); homerisk, population all only, " \
+           "3.00 s | **4.50 s** (CPU 7.00) | | ≤ 5 s ✓ |" in section
     assert "**1,100 MB** | | ≤ 1024 MB ✗ missed |" in section
 
 
-def test_rebuild_timing_times_the_populations_side_where_the_build_takes_them(monkeypatch):
+def test_rebuild_timing_times_every_side_with_the_same_populations(monkeypatch):
     from types import SimpleNamespace
 
     from bench.suites import Workload
     from bench.suites import priors as suite
 
     calls = []
-    workload = Workload(sides={suite.REBUILD: lambda: calls.append("build")},
+    workload = Workload(sides={side: (lambda side=side: calls.append(side)) for side in suite.REBUILD_SIDES},
                         after={suite.REBUILD: lambda: calls.append("clear")})
     timing = {"samples_s": {"project": [3.0, 1.0, 2.0]}, "cpu_samples_s": {"project": [2.0, 1.0, 1.5]},
-              "median_s": {"reference": 8.0, "project": 2.0}}
+              "median_s": {"reference": 8.0, "project": 2.0}, "median_cpu_s": {"project": 1.5}}
     size = SimpleNamespace(reports=1_000_000, priors_repetitions=2)
     monkeypatch.setattr(suite, "build_keywords", lambda populations: {})
     same = suite.rebuild_timing(workload, timing, size)
@@ -178,7 +181,9 @@ def test_rebuild_timing_times_the_populations_side_where_the_build_takes_them(mo
     monkeypatch.setattr(suite, "build_keywords", lambda populations: {"populations": ",".join(populations)})
     own = suite.rebuild_timing(workload, timing, size)
     assert own["populations"] == list(suite.REBUILD_POPULATIONS) and own["one_population_median_s"] == 2.0
-    assert calls == ["build", "clear"] * 2 and len(own["samples_s"]) == 2
+    assert calls == ["rebuild_pandas", "rebuild_polars", "rebuild", "clear",
+                     "rebuild", "clear", "rebuild_polars", "rebuild_pandas"]
+    assert set(own["peers"]) == {"pandas", "polars"} and own["peers"]["polars"]["median_cpu_s"] >= 0
 
 
 def test_readme_rows_for_household_and_costmap():

@@ -68,6 +68,38 @@ def pair_risk(report_objects: pd.DataFrame, report_types: pd.DataFrame, types: t
     return table[["object_a", "object_b", "accident_type", "count", "total", "phi"]]
 
 
+def in_population(fields: pd.DataFrame, population) -> np.ndarray:
+    """Which reports (rows of ``fields``: report_id, age_years, location, sex) a
+    ``priors.populations.Population`` keeps: a condition that is set never keeps a null field."""
+    keep = np.ones(len(fields), dtype=bool)
+    if population.locations is not None:
+        keep &= fields["location"].isin(population.locations).to_numpy(dtype=bool)
+    if population.sexes is not None:
+        keep &= fields["sex"].isin(population.sexes).to_numpy(dtype=bool)
+    age = pd.to_numeric(fields["age_years"], errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+    if population.age_min is not None:
+        keep &= age >= population.age_min
+    if population.age_max is not None:
+        keep &= age < population.age_max
+    return keep
+
+
+def by_population(report_objects: pd.DataFrame, report_types: pd.DataFrame, fields: pd.DataFrame, populations,
+                  types: tuple[str, ...], *, k: float = 1.0, min_share: float = 0.005,
+                  objects: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Both tables for each population (a ``population`` column first), each computed within
+    its population: its reports, its counts, its share filter."""
+    singles, pairs = [], []
+    for population in populations:
+        ids = fields.loc[in_population(fields, population), "report_id"]
+        ro = report_objects[report_objects["report_id"].isin(ids)]
+        rt = report_types[report_types["report_id"].isin(ids)]
+        singles.append(object_risk(ro, rt, len(ids), types, k=k, min_share=min_share, objects=objects)
+                       .assign(population=population.name))
+        pairs.append(pair_risk(ro, rt, types, k=k).assign(population=population.name))
+    return pd.concat(singles, ignore_index=True), pd.concat(pairs, ignore_index=True)
+
+
 def compare(expected: pd.DataFrame, actual: pd.DataFrame, keys: list[str]) -> list[str]:
     """Differences between two prior tables (sorted by ``keys``, same columns); [] when identical.
 

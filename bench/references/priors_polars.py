@@ -57,7 +57,47 @@ def read_export(path, profile, codes: dict[str, int] | None = None) -> dict[str,
                  if texts else pl.lit(""))
     frame = frame.with_columns(narrative=narrative)
     return {"reports": frame.select("report_id", "narrative"), "products": _products(frame, profile, codes),
-            "types": _types(frame, profile)}
+            "types": _types(frame, profile), "fields": _fields(frame, profile)}
+
+
+def _fields(frame: pl.DataFrame, profile) -> pl.DataFrame:
+    """``report_id`` and the report fields populations filter on, read as the warehouse reads
+    them (``bench.references.profile_pandas._fields`` says how)."""
+    given = {"age_years": pl.lit(None, dtype=pl.Float64), "location": pl.lit(None, dtype=pl.String),
+             "sex": pl.lit(None, dtype=pl.String)}
+    for fm in profile.fields:
+        column = _column(frame, profile, fm.column)
+        if fm.field not in given or column is None:
+            continue
+        raw = pl.col(column).str.strip_chars()
+        raw = pl.when(raw != "").then(raw)
+        if fm.kind == "age":
+            x = raw.cast(pl.Float64, strict=False)
+            age = pl.when((x > 0) & (x <= 120)).then(x)
+            if fm.unit == "neiss":
+                age = pl.when(x.is_between(201, 223)).then((x - 200) / 12).otherwise(age)
+            given[fm.field] = age
+        elif fm.keys:
+            meaning = raw.str.to_uppercase().replace_strict(dict(zip(fm.keys, fm.values)), default=None,
+                                                            return_dtype=pl.String)
+            given[fm.field] = pl.when(meaning != "").then(meaning)
+        else:
+            given[fm.field] = raw.str.to_lowercase()
+    return frame.select("report_id", **given)
+
+
+def in_population(population) -> pl.Expr:
+    """A ``priors.populations.Population`` as a filter over ``_fields``: a set condition never keeps a null."""
+    keep = pl.lit(True)
+    if population.locations is not None:
+        keep = keep & pl.col("location").is_in(list(population.locations)).fill_null(False)
+    if population.sexes is not None:
+        keep = keep & pl.col("sex").is_in(list(population.sexes)).fill_null(False)
+    if population.age_min is not None:
+        keep = keep & (pl.col("age_years") >= population.age_min).fill_null(False)
+    if population.age_max is not None:
+        keep = keep & (pl.col("age_years") < population.age_max).fill_null(False)
+    return keep
 
 
 def _products(frame: pl.DataFrame, profile, codes) -> pl.DataFrame:
@@ -177,11 +217,23 @@ def pair_risk(report_objects: pl.DataFrame, report_types: pl.DataFrame, types: t
     return table.select("object_a", "object_b", "accident_type", "count", "total", "phi").to_pandas()
 
 
-def build(csv, profile, vocabulary, codes, *, k: float, min_share: float) -> tuple[pd.DataFrame, pd.DataFrame]:
+def build(csv, profile, vocabulary, codes, *, k: float, min_share: float,
+          populations=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Both prior tables from one export: ``(object_risk, pair_risk)`` as pandas frames (for the
-    comparison; the conversion of a few thousand rows is part of the timed work)."""
+    comparison; the conversion of a few thousand rows is part of the timed work). With
+    ``populations`` (``priors.populations.Population`` objects) each is computed within its
+    population and the tables carry a ``population`` column."""
     export = read_export(csv, profile, codes)
     objects = report_objects(export, vocabulary.rows)
-    singles = object_risk(objects, export["types"], export["reports"].height, profile.types, k=k,
-                          min_share=min_share, objects=vocabulary.objects)
-    return singles, pair_risk(objects, export["types"], profile.types, k=k)
+    if populations is None:
+        singles = object_risk(objects, export["types"], export["reports"].height, profile.types, k=k,
+                              min_share=min_share, objects=vocabulary.objects)
+        return singles, pair_risk(objects, export["types"], profile.types, k=k)
+    singles, pairs = [], []
+    for population in populations:
+        ids = export["fields"].filter(in_population(population)).select("report_id")
+        ro, rt = objects.join(ids, on="report_id", how="semi"), export["types"].join(ids, on="report_id", how="semi")
+        singles.append(object_risk(ro, rt, ids.height, profile.types, k=k, min_share=min_share,
+                                   objects=vocabulary.objects).assign(population=population.name))
+        pairs.append(pair_risk(ro, rt, profile.types, k=k).assign(population=population.name))
+    return pd.concat(singles, ignore_index=True), pd.concat(pairs, ignore_index=True)

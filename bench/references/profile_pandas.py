@@ -71,7 +71,33 @@ def read_export(path, profile, codes: dict[str, int] | None = None) -> dict[str,
     reports = pd.DataFrame({"report_id": ids.to_numpy(), "narrative": narrative.to_numpy()})
     products = _products(frame, ids, profile, codes)
     types = _types(frame, ids, narrative, profile)
-    return {"reports": reports, "products": products, "types": types}
+    return {"reports": reports, "products": products, "types": types, "fields": _fields(frame, ids, profile)}
+
+
+def _fields(frame, ids, profile) -> pd.DataFrame:
+    """``report_id`` and the report fields populations filter on (DESIGN §1b): ``age_years``
+    (0 < age <= 120; NEISS codes 201–223 are months), ``location`` and ``sex`` (the profile's
+    value tables; "" and values they lack are null), as the warehouse reads them."""
+    out = pd.DataFrame({"report_id": ids.to_numpy()})
+    for name in ("age_years", "location", "sex"):
+        out[name] = None
+    for fm in profile.fields:
+        column = _column(frame, profile, fm.column)
+        if fm.field not in ("age_years", "location", "sex") or column is None:
+            continue
+        raw = column.str.strip().replace("", pd.NA)
+        if fm.kind == "age":
+            x = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+            age = np.where((x > 0) & (x <= 120), x, np.nan)
+            if fm.unit == "neiss":
+                age = np.where((x >= 201) & (x <= 223), (x - 200) / 12, age)
+            out[fm.field] = age
+        elif fm.keys:
+            meaning = raw.str.upper().map(dict(zip(fm.keys, fm.values)))
+            out[fm.field] = meaning.replace("", pd.NA).to_numpy()
+        else:
+            out[fm.field] = raw.str.lower().to_numpy()
+    return out
 
 
 def _products(frame, ids, profile, codes) -> pd.DataFrame:

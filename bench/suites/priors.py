@@ -11,26 +11,24 @@ from __future__ import annotations
 import inspect
 import itertools
 import shutil
-import statistics
 from pathlib import Path
 
 from bench import one_cpu
 from bench.references import priors_pandas, priors_polars, profile_pandas
 from bench.suites import PROJECT, REFERENCE, Workload, require, scratch_dir, timed
-from bench.timing import time_once
 from bench.workloads import neiss
 
 K, MIN_SHARE = 1.0, 0.005
 POLARS = "polars"
 SIDES = (REFERENCE, POLARS, PROJECT)     # pandas first, the project last
-# The nightly rebuild (``rebuild_seconds_1m``, full mode): the project's side again, with the
-# populations a nightly build publishes, where ``build_priors`` takes them (issue 9). The peers
-# compute one population (``all``), so they are compared with the project's one-population build
-# only (the ratios); beside the rebuild stands that one-population build of the same run, never a
-# peer's figure.
+# The nightly rebuild (``rebuild_seconds_1m``, full mode): every side again with the populations
+# a nightly build publishes, the peers computing each population's tables too, interleaved; so
+# the rebuild's peers (``rebuild_seconds_1m_pandas`` / ``_polars``) compute what it computes.
 REBUILD = "rebuild"
 REBUILD_REPORTS = 1_000_000
 REBUILD_POPULATIONS = ("all", "home", "under-5", "65-plus")
+REBUILD_PANDAS, REBUILD_POLARS = "rebuild_pandas", "rebuild_polars"
+REBUILD_SIDES = (REBUILD_PANDAS, REBUILD_POLARS, REBUILD)
 
 
 def build_keywords(populations) -> dict:
@@ -55,10 +53,14 @@ def project_build(csv, source, workdir, populations=None):
     return priors_dir, built["version"]
 
 
-def pandas_build(csv, profile, vocabulary, codes):
-    """The same two tables with pandas; returns ``(object_risk, pair_risk)``."""
+def pandas_build(csv, profile, vocabulary, codes, populations=None):
+    """The same two tables with pandas; returns ``(object_risk, pair_risk)``; with
+    ``populations`` (``Population`` objects) per population, with a ``population`` column."""
     export = profile_pandas.read_export(csv, profile, codes)
     objects = profile_pandas.report_objects(export, vocabulary.rows)
+    if populations is not None:
+        return priors_pandas.by_population(objects, export["types"], export["fields"], populations, profile.types,
+                                           k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
     singles = priors_pandas.object_risk(objects, export["types"], len(export["reports"]), profile.types,
                                         k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
     pairs = priors_pandas.pair_risk(objects, export["types"], profile.types, k=K)
@@ -85,33 +87,58 @@ def prepare(size) -> Workload:
         while written:
             shutil.rmtree(written.pop(), ignore_errors=True)
 
+    from priors.populations import load_populations
+
+    populations = load_populations(REBUILD_POPULATIONS)
     sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes),
              POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE),
              PROJECT: project,
+             REBUILD_PANDAS: lambda: pandas_build(csv, profile, vocabulary, codes, populations),
+             REBUILD_POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE,
+                                                         populations=populations),
              REBUILD: lambda: project(REBUILD_POPULATIONS)}
     facts = {"reports": size.reports, "seed": source.origin, "profile": source.profile,
              "csv_mb": round(csv.stat().st_size / 2**20, 1), "k": K, "min_share": MIN_SHARE}
     workload = Workload(sides=sides, facts=facts, scratch=scratch, after={PROJECT: clear, REBUILD: clear})
+    workload.populations = populations
     workload.csv, workload.source, workload.profile = csv, source, profile
     workload.vocabulary, workload.codes = vocabulary, codes
     return workload
 
 
+def _differences(side: str, singles, pairs, version) -> list[str]:
+    """Every column of both tables of one peer against one population's view of the project's version."""
+    return [f"{side}: {p}" for p in
+            priors_pandas.compare(singles, version.object_risk, ["object", "accident_type"])
+            + priors_pandas.compare(pairs, version.pair_risk, ["object_a", "object_b", "accident_type"])]
+
+
 def agreement(workload) -> dict:
-    """Build every way once and compare every column of both tables, each peer against the project."""
+    """Build every way once and compare every column of both tables, each peer against the
+    project: population ``all`` (the timed sides) and each of :data:`REBUILD_POPULATIONS` (the
+    rebuild's sides)."""
     from priors.store import PriorStore
 
+    problems, rows = [], {}
     priors_dir, version = project_build(workload.csv, workload.source, workload.scratch / "check")
     loaded = PriorStore(priors_dir).load(version)
-    problems, rows = [], {}
     for side in (REFERENCE, POLARS):
         singles, pairs = workload.sides[side]()
-        problems += [f"{side}: {p}" for p in
-                     priors_pandas.compare(singles, loaded.object_risk, ["object", "accident_type"])
-                     + priors_pandas.compare(pairs, loaded.pair_risk, ["object_a", "object_b", "accident_type"])]
+        problems += _differences(side, singles, pairs, loaded)
         rows[side] = (len(singles), len(pairs))
-    shutil.rmtree(workload.scratch / "check", ignore_errors=True)
-    return {"identical": not problems, "problems": problems[:10],
+    priors_dir, version = project_build(workload.csv, workload.source, workload.scratch / "check-populations",
+                                        REBUILD_POPULATIONS)
+    loaded = PriorStore(priors_dir).load(version)
+    populations = build_keywords(REBUILD_POPULATIONS).get("populations", "all").split(",")
+    for side in (REBUILD_PANDAS, REBUILD_POLARS):
+        singles, pairs = workload.sides[side]()
+        for name in populations:
+            problems += _differences(f"{side} {name}", singles[singles["population"] == name].drop(columns="population"),
+                                     pairs[pairs["population"] == name].drop(columns="population"),
+                                     loaded.population(name))
+    for folder in ("check", "check-populations"):
+        shutil.rmtree(workload.scratch / folder, ignore_errors=True)
+    return {"identical": not problems, "problems": problems[:10], "populations_checked": populations,
             "object_rows": rows[REFERENCE][0], "pair_rows": rows[REFERENCE][1]}
 
 
@@ -140,22 +167,21 @@ def run(size) -> dict:
 
 
 def rebuild_timing(workload, timing: dict, size) -> dict:
-    """The nightly rebuild: ingest + build with :data:`REBUILD_POPULATIONS`, timed alone after the
-    interleaved sides (the project's own samples where the build takes no populations yet), with
-    the project's one-population median of the same run beside it."""
+    """The nightly rebuild: ingest + build with :data:`REBUILD_POPULATIONS`, the peers computing
+    the same populations, interleaved after the one-population sides (the project's own samples
+    where the build takes no populations yet), with the project's one-population median beside."""
     populations = build_keywords(REBUILD_POPULATIONS).get("populations")
-    samples, cpu = [], []
-    if populations:
-        for _ in range(size.priors_repetitions):
-            record: dict = {}
-            samples.append(time_once(workload.sides[REBUILD], workload.after[REBUILD], record))
-            cpu.append(record["cpu_s"])
-    else:
-        samples, cpu = list(timing["samples_s"][PROJECT]), list(timing["cpu_samples_s"][PROJECT])
-    return {"reports": size.reports, "populations": populations.split(",") if populations else ["all"],
-            "samples_s": samples, "median_s": statistics.median(samples),
-            "cpu_samples_s": cpu, "median_cpu_s": statistics.median(cpu),
-            "one_population_median_s": timing["median_s"][PROJECT]}
+    out = {"reports": size.reports, "populations": populations.split(",") if populations else ["all"],
+           "one_population_median_s": timing["median_s"][PROJECT]}
+    if not populations:
+        return {**out, "samples_s": list(timing["samples_s"][PROJECT]), "median_s": timing["median_s"][PROJECT],
+                "cpu_samples_s": list(timing["cpu_samples_s"][PROJECT]), "median_cpu_s": timing["median_cpu_s"][PROJECT]}
+    rebuild = timed(workload, size.priors_repetitions, sides=REBUILD_SIDES)
+    return {**out, "timing": rebuild, "samples_s": rebuild["samples_s"][REBUILD], "median_s": rebuild["median_s"][REBUILD],
+            "cpu_samples_s": rebuild["cpu_samples_s"][REBUILD], "median_cpu_s": rebuild["median_cpu_s"][REBUILD],
+            "peers": {side.removeprefix("rebuild_"): {"median_s": rebuild["median_s"][side],
+                                                      "median_cpu_s": rebuild["median_cpu_s"][side]}
+                      for side in (REBUILD_PANDAS, REBUILD_POLARS)}}
 
 
 def rebuild_memory(workload) -> dict:
