@@ -193,3 +193,8 @@ def rebuild_memory(workload) -> dict:
 
     root = Path(__file__).resolve().parents[2]
     return rebuild.run_once(workload.csv, workload.scratch / "rebuild-memory", root)
+
+
+def memory_sides(size) -> tuple[str, ...]:
+    """Peak memory of every side of the ratios, each in its own process (``bench.memory``)."""
+    return SIDES
