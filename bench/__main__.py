@@ -22,7 +22,7 @@ def _human(results: dict) -> str:
              f"{results['machine']['cores']} cores"]
     for key, target in results["targets"].items():
         value = results[key]
-        shown = "n/a" if value is None else f"{value:,.1f}"
+        shown = "n/a" if value is None else f"{value:,.2f}" if abs(value) < 10 else f"{value:,.1f}"
         if target["target"] is None:
             lines.append(f"  {key:<36} {shown:>10}   (no target: measured as it is)")
             continue
@@ -56,19 +56,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="also write the results to this file")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory subprocesses")
     parser.add_argument("--update", action="store_true",
-                        help="full mode with --only: replace those suites in the newest results file")
+                        help="with --only: replace those suites in the newest results file (full mode), or in "
+                             "the results file --out names (any mode)")
     args = parser.parse_args(argv)
     size = SIZES["smoke" if args.smoke else "quick" if args.quick else "full"]
-    newest = runner.latest()
-    if args.update and (not args.only or not size.write_results or newest is None):
-        parser.error("--update needs full mode, --only SUITE and an earlier results file in bench/results/")
+    into = Path(args.out) if args.update and args.out and Path(args.out).is_file() else None
+    newest = into or (runner.latest() if size.write_results else None)
+    if args.update and (not args.only or newest is None):
+        parser.error("--update needs --only SUITE and an earlier results file: in bench/results/ (full mode) "
+                     "or the one --out names")
     results = runner.run(size, tuple(args.only or runner.SUITES), memory=False if args.no_memory else None)
     if args.update and not results["errors"]:    # a failed re-measure leaves the file as it was
         results = runner.merge(json.loads(newest.read_text()), results)
         results["written_to"] = str(runner.write(results, newest))
     elif size.write_results and not args.only:
         results["written_to"] = str(runner.write(results))
-    if args.out:
+    if args.out and not args.update:
         runner.write(results, Path(args.out))
     print(json.dumps(results, default=str) if args.json else _human(results))
     return 1 if results["errors"] else 0

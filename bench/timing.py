@@ -82,7 +82,8 @@ def time_once(func: Callable[[], object], after: Callable[[], object] | None = N
             wall = time.perf_counter() - start
             cpu = cpu_seconds() - start_cpu
         if record is not None:
-            record["cpu_s"], record["threads"] = cpu, watcher.busy
+            # the calling thread ran the call, even where it used less than one clock tick
+            record["cpu_s"], record["threads"] = cpu, max(watcher.busy, 1)
         return wall
     finally:
         if enabled:
