@@ -1,9 +1,10 @@
-"""Where the time goes, for a missed target: ``python -m bench.profile score|ingest|pandas``.
+"""Where the time goes, for a missed target: ``python -m bench.profile score|ingest|pandas|polars``.
 
-``score``   cProfile of the project's scoring path on NYU-size frames (one core), per frame.
+``score``   cProfile of the project's scoring path on NYU-size frames (one core), per frame;
+            ``--real``: on the real NYU frames of the score suite (``../shared/data/nyu/frames``).
 ``ingest``  the project's ingest + build on resampled NEISS reports, timed statement by statement
             (wall and CPU; ``--populations`` for the nightly rebuild's four).
-``pandas``  cProfile of the pandas reference on the same reports.
+``pandas``, ``polars``  cProfile of that peer on the same reports.
 """
 from __future__ import annotations
 
@@ -33,27 +34,33 @@ def _top(profile: cProfile.Profile, per: int, lines: int) -> str:
     return out.getvalue()
 
 
-def profile_score(frames: int, lines: int) -> str:
+def profile_score(frames: int, lines: int, real: bool = False) -> str:
     from bench.suites import score
 
     single_core.pin_libraries()
     workload = score.prepare(dataclasses.replace(SIZES["quick"], frames=frames))
+    if real and workload.real is None:
+        workload.close()
+        return f"no real frames: {workload.facts['real_frames']}\n"
+    if real:
+        frames = workload.facts["real_frames_per_repetition"]
+    sides = workload.real.sides if real else workload.sides
     try:
-        workload.sides["project"]()                      # compile, warm caches
+        sides["project"]()                      # compile, warm caches
         walls, cpus = [], []
         for _ in range(5):
             start, start_cpu = time.perf_counter(), time.thread_time()
-            workload.sides["project"]()
+            sides["project"]()
             walls.append((time.perf_counter() - start) / frames)
             cpus.append((time.thread_time() - start_cpu) / frames)
         per_frame, cpu_per_frame = sorted(walls)[2], sorted(cpus)[2]
         profile = cProfile.Profile(time.thread_time)
         profile.enable()
-        workload.sides["project"]()
+        sides["project"]()
         profile.disable()
     finally:
         workload.close()
-    return (f"scoring: {1000 * per_frame:.2f} ms per frame, CPU {1000 * cpu_per_frame:.2f} ms (medians of 5 runs of "
+    return (f"scoring{' the real NYU frames' if real else ''}: {1000 * per_frame:.2f} ms per frame, CPU {1000 * cpu_per_frame:.2f} ms (medians of 5 runs of "
             f"{frames} frames, one core); cProfile, CPU time:\n" + _top(profile, frames, lines))
 
 
@@ -129,7 +136,7 @@ def profile_ingest(reports: int, lines: int, populations: str | None = None) -> 
     return "\n".join(text) + "\n"
 
 
-def profile_pandas(reports: int, lines: int) -> str:
+def profile_peer(reports: int, lines: int, side: str = "reference") -> str:
     from bench.suites import priors
 
     workload = priors.prepare(dataclasses.replace(SIZES["quick"], reports=reports))
@@ -137,29 +144,31 @@ def profile_pandas(reports: int, lines: int) -> str:
         profile = cProfile.Profile()
         start = time.perf_counter()
         profile.enable()
-        workload.sides["reference"]()
+        workload.sides[side]()
         profile.disable()
         seconds = time.perf_counter() - start
     finally:
         workload.close()
-    return f"pandas reference: {seconds:.2f} s on {reports:,} reports\n" + _top(profile, 1, lines)
+    name = "pandas" if side == "reference" else side
+    return f"{name} reference: {seconds:.2f} s on {reports:,} reports\n" + _top(profile, 1, lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.profile", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=("score", "ingest", "pandas"))
+    parser.add_argument("what", choices=("score", "ingest", "pandas", "polars"))
+    parser.add_argument("--real", action="store_true", help="score: the real NYU frames")
     parser.add_argument("--frames", type=int, default=20)
     parser.add_argument("--reports", type=int, default=100_000)
     parser.add_argument("--lines", type=int, default=12)
     parser.add_argument("--populations", default=None, help="ingest: the build's populations (e.g. all,home,under-5,65-plus)")
     args = parser.parse_args(argv)
     if args.what == "score":
-        print(profile_score(args.frames, args.lines), end="")
+        print(profile_score(args.frames, args.lines, args.real), end="")
     elif args.what == "ingest":
         print(profile_ingest(args.reports, args.lines, args.populations), end="")
     else:
-        print(profile_pandas(args.reports, args.lines), end="")
+        print(profile_peer(args.reports, args.lines, "reference" if args.what == "pandas" else "polars"), end="")
     return 0
 
 

@@ -13,9 +13,10 @@ What it does, per frame, with no Python loop over pixels or masks:
   broadcast;
 - **propagation compiled with numba**: Algorithm 1 updates in place node by node (DESIGN §1),
   so its node loop cannot be vectorised; numpy over each node's neighbours and all types at
-  once was measured at 69 ms per frame of 25 objects (≈ 7,500 small numpy calls: slower than
-  the pure-Python reference), so a competent user writes the 20-line loop and ``@njit``s it;
-- **heatmaps by a look-up table**: ``lut[instance_map]`` paints every object of a type at once,
+  once still makes ≈ 2,500 dependent rounds of small numpy calls per frame of 25 objects (a trial
+  while writing this module was slower than the pure-Python reference), so a competent user
+  writes the 20-line loop and ``@njit``s it;
+- **heatmaps by a look-up table**: ``cv2.LUT`` over the 8-bit ids paints every object of a type at once,
   ``cv2.GaussianBlur`` in float32 (σ = 3, OpenCV's default reflect-101 border) smooths, and the
   map is divided by its maximum.
 
