@@ -153,10 +153,11 @@ def report_objects(export: dict[str, pl.DataFrame], vocabulary_rows) -> pl.DataF
         "object", product_code=pl.col("value").cast(pl.Int64))
     found = [products.join(by_code, on="product_code").select("report_id", "object"), _by_name(products, vocab)]
     terms = vocab.filter(pl.col("match") == "narrative_keyword")
-    lowered = reports.select("report_id", text=pl.col("narrative").str.to_lowercase())
-    for obj, term in terms.select("object", "value").iter_rows():
-        found.append(lowered.filter(pl.col("text").str.contains(term.lower(), literal=True))
-                     .select("report_id", object=pl.lit(obj)))
+    lowered = reports.lazy().select("report_id", text=pl.col("narrative").str.to_lowercase()).cache()
+    by_keyword = [lowered.filter(pl.col("text").str.contains(term.lower(), literal=True)).select("report_id", object=pl.lit(obj))
+                  for obj, term in terms.select("object", "value").iter_rows()]
+    if by_keyword:   # one lazy plan: polars runs the keyword scans in parallel
+        found.append(pl.concat(by_keyword).collect())
     return pl.concat(found).unique()
 
 
@@ -164,9 +165,10 @@ def _by_name(products: pl.DataFrame, vocab: pl.DataFrame) -> pl.DataFrame:
     names = products.select("product_name").drop_nulls().unique().with_columns(
         lower=pl.col("product_name").str.to_lowercase())
     terms = vocab.filter(pl.col("match") == "product_keyword").select("object", term=pl.col("value").str.to_lowercase()).unique()
-    found = pl.concat([names.filter(pl.col("lower").str.contains(term, literal=True))
+    lazy = names.lazy().cache()
+    found = pl.concat([lazy.filter(pl.col("lower").str.contains(term, literal=True))
                        .select("product_name", object=pl.lit(obj), term=pl.lit(term))
-                       for obj, term in terms.iter_rows()]).unique()
+                       for obj, term in terms.iter_rows()]).collect().unique()
     other = found.select("product_name", other="term")
     beaten = (found.join(other, on="product_name")
               .filter((pl.col("other").str.len_chars() > pl.col("term").str.len_chars())
