@@ -285,3 +285,10 @@ def test_one_cpu_pins_every_thread_and_gives_the_affinity_back():
     with one_cpu.pinned():
         assert len(os.sched_getaffinity(0)) == 1
     assert os.sched_getaffinity(0) == before
+
+
+def test_real_frames_absent_say_so_instead_of_standing_in(tmp_path):
+    from bench.workloads import nyu
+
+    frames, why = nyu.frames(tmp_path / "no-such-folder")
+    assert frames == [] and why.startswith("absent:") and "no-such-folder" in why
