@@ -1,27 +1,34 @@
 """Ingest + build priors on resampled NEISS reports: the project's DuckDB path
-(``warehouse.ingest.ingest_files`` then ``priors.build.build_priors``) against pandas doing the
-same reading, rules, vocabulary matching, counts, share filter and smoothing
-(``bench.references``), checked to give identical tables."""
+(``warehouse.ingest.ingest_files`` then ``priors.build.build_priors``) against two peers doing
+the same reading, rules, vocabulary matching, counts, share filter and smoothing: pandas done
+well (``bench.references.profile_pandas`` + ``priors_pandas``) and polars
+(``bench.references.priors_polars``). Both peers must give tables identical to the project's, or
+nothing is timed. The headline ratios are CPU time (every thread of the process): DuckDB and
+polars use both cores, pandas mostly one; wall times, threads and a one-core run (the whole
+process pinned to one CPU) stand beside them."""
 from __future__ import annotations
 
 import inspect
 import itertools
 import shutil
-import statistics
 from pathlib import Path
 
-from bench.references import priors_pandas, profile_pandas
-from bench.suites import PROJECT, REFERENCE, Workload, scratch_dir, timed
-from bench.timing import time_once
+from bench import one_cpu
+from bench.references import priors_pandas, priors_polars, profile_pandas
+from bench.suites import PROJECT, REFERENCE, Workload, require, scratch_dir, timed
 from bench.workloads import neiss
 
 K, MIN_SHARE = 1.0, 0.005
-# The nightly rebuild (``rebuild_seconds_1m``, full mode): the project's side again, with the
-# populations a nightly build publishes, where ``build_priors`` takes them (issue 9); the pandas
-# side computes the one population the ratio compares, so the ratio stays like with like.
+POLARS = "polars"
+SIDES = (REFERENCE, POLARS, PROJECT)     # pandas first, the project last
+# The nightly rebuild (``rebuild_seconds_1m``, full mode): every side again with the populations
+# a nightly build publishes, the peers computing each population's tables too, interleaved; so
+# the rebuild's peers (``rebuild_seconds_1m_pandas`` / ``_polars``) compute what it computes.
 REBUILD = "rebuild"
 REBUILD_REPORTS = 1_000_000
 REBUILD_POPULATIONS = ("all", "home", "under-5", "65-plus")
+REBUILD_PANDAS, REBUILD_POLARS = "rebuild_pandas", "rebuild_polars"
+REBUILD_SIDES = (REBUILD_PANDAS, REBUILD_POLARS, REBUILD)
 
 
 def build_keywords(populations) -> dict:
@@ -46,10 +53,14 @@ def project_build(csv, source, workdir, populations=None):
     return priors_dir, built["version"]
 
 
-def pandas_build(csv, profile, vocabulary, codes):
-    """The same two tables with pandas; returns ``(object_risk, pair_risk)``."""
+def pandas_build(csv, profile, vocabulary, codes, populations=None):
+    """The same two tables with pandas; returns ``(object_risk, pair_risk)``; with
+    ``populations`` (``Population`` objects) per population, with a ``population`` column."""
     export = profile_pandas.read_export(csv, profile, codes)
     objects = profile_pandas.report_objects(export, vocabulary.rows)
+    if populations is not None:
+        return priors_pandas.by_population(objects, export["types"], export["fields"], populations, profile.types,
+                                           k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
     singles = priors_pandas.object_risk(objects, export["types"], len(export["reports"]), profile.types,
                                         k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
     pairs = priors_pandas.pair_risk(objects, export["types"], profile.types, k=K)
@@ -76,62 +87,101 @@ def prepare(size) -> Workload:
         while written:
             shutil.rmtree(written.pop(), ignore_errors=True)
 
-    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes), PROJECT: project,
+    from priors.populations import load_populations
+
+    populations = load_populations(REBUILD_POPULATIONS)
+    sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes),
+             POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE),
+             PROJECT: project,
+             REBUILD_PANDAS: lambda: pandas_build(csv, profile, vocabulary, codes, populations),
+             REBUILD_POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE,
+                                                         populations=populations),
              REBUILD: lambda: project(REBUILD_POPULATIONS)}
     facts = {"reports": size.reports, "seed": source.origin, "profile": source.profile,
              "csv_mb": round(csv.stat().st_size / 2**20, 1), "k": K, "min_share": MIN_SHARE}
     workload = Workload(sides=sides, facts=facts, scratch=scratch, after={PROJECT: clear, REBUILD: clear})
+    workload.populations = populations
     workload.csv, workload.source, workload.profile = csv, source, profile
     workload.vocabulary, workload.codes = vocabulary, codes
     return workload
 
 
+def _differences(side: str, singles, pairs, version) -> list[str]:
+    """Every column of both tables of one peer against one population's view of the project's version."""
+    return [f"{side}: {p}" for p in
+            priors_pandas.compare(singles, version.object_risk, ["object", "accident_type"])
+            + priors_pandas.compare(pairs, version.pair_risk, ["object_a", "object_b", "accident_type"])]
+
+
 def agreement(workload) -> dict:
-    """Build both ways once and compare every column of both tables."""
+    """Build every way once and compare every column of both tables, each peer against the
+    project: population ``all`` (the timed sides) and each of :data:`REBUILD_POPULATIONS` (the
+    rebuild's sides)."""
     from priors.store import PriorStore
 
+    problems, rows = [], {}
     priors_dir, version = project_build(workload.csv, workload.source, workload.scratch / "check")
     loaded = PriorStore(priors_dir).load(version)
-    singles, pairs = pandas_build(workload.csv, workload.profile, workload.vocabulary, workload.codes)
-    problems = (priors_pandas.compare(singles, loaded.object_risk, ["object", "accident_type"])
-                + priors_pandas.compare(pairs, loaded.pair_risk, ["object_a", "object_b", "accident_type"]))
-    shutil.rmtree(workload.scratch / "check", ignore_errors=True)
-    return {"identical": not problems, "problems": problems[:10],
-            "object_rows": len(singles), "pair_rows": len(pairs)}
+    for side in (REFERENCE, POLARS):
+        singles, pairs = workload.sides[side]()
+        problems += _differences(side, singles, pairs, loaded)
+        rows[side] = (len(singles), len(pairs))
+    priors_dir, version = project_build(workload.csv, workload.source, workload.scratch / "check-populations",
+                                        REBUILD_POPULATIONS)
+    loaded = PriorStore(priors_dir).load(version)
+    populations = build_keywords(REBUILD_POPULATIONS).get("populations", "all").split(",")
+    for side in (REBUILD_PANDAS, REBUILD_POLARS):
+        singles, pairs = workload.sides[side]()
+        for name in populations:
+            problems += _differences(f"{side} {name}", singles[singles["population"] == name].drop(columns="population"),
+                                     pairs[pairs["population"] == name].drop(columns="population"),
+                                     loaded.population(name))
+    for folder in ("check", "check-populations"):
+        shutil.rmtree(workload.scratch / folder, ignore_errors=True)
+    return {"identical": not problems, "problems": problems[:10], "populations_checked": populations,
+            "object_rows": rows[REFERENCE][0], "pair_rows": rows[REFERENCE][1]}
 
 
 def run(size) -> dict:
     workload = prepare(size)
     try:
-        agree = agreement(workload)
-        if not agree["identical"]:
-            raise AssertionError("pandas and DuckDB priors differ: " + "; ".join(agree["problems"][:3]))
-        timing = timed(workload, size.priors_repetitions)
+        agree = require(agreement(workload))
+        timing = timed(workload, size.priors_repetitions, sides=SIDES)
+        with one_cpu.pinned():
+            one_core = timed(workload, size.priors_repetitions, sides=SIDES)
         rebuild = rebuild_timing(workload, timing, size) if size.reports == REBUILD_REPORTS else None
         if rebuild is not None and size.memory:
             rebuild["memory"] = rebuild_memory(workload)
     finally:
         workload.close()
     reports = size.reports
+    cpu = timing["median_cpu_s"]
     return {"facts": workload.facts, "agreement": agree, "timing": timing, "rebuild": rebuild,
-            "reports_per_second": {s: reports / timing["median_s"][s] for s in (REFERENCE, PROJECT)},
-            "minutes_per_million_reports": {s: timing["median_s"][s] / reports * 1e6 / 60
-                                            for s in (REFERENCE, PROJECT)}}
+            "one_core": {"how": one_cpu.HOW, "timing": one_core,
+                         "ratio_vs": {side: one_core["median_s"][side] / one_core["median_s"][PROJECT]
+                                      for side in (REFERENCE, POLARS)}},
+            "cpu_ratio_vs": {side: cpu[side] / cpu[PROJECT] for side in (REFERENCE, POLARS)},
+            "wall_ratio_vs": {side: timing["median_s"][side] / timing["median_s"][PROJECT] for side in (REFERENCE, POLARS)},
+            "reports_per_second": {s: reports / timing["median_s"][s] for s in SIDES},
+            "minutes_per_million_reports": {s: timing["median_s"][s] / reports * 1e6 / 60 for s in SIDES}}
 
 
 def rebuild_timing(workload, timing: dict, size) -> dict:
-    """The nightly rebuild: ingest + build with :data:`REBUILD_POPULATIONS`, timed alone after the
-    interleaved pair (the project's own samples where the build takes no populations yet), with
-    the pandas median of the same run beside it."""
+    """The nightly rebuild: ingest + build with :data:`REBUILD_POPULATIONS`, the peers computing
+    the same populations, interleaved after the one-population sides (the project's own samples
+    where the build takes no populations yet), with the project's one-population median beside."""
     populations = build_keywords(REBUILD_POPULATIONS).get("populations")
-    if populations:
-        samples = [time_once(workload.sides[REBUILD], workload.after[REBUILD])
-                   for _ in range(size.priors_repetitions)]
-    else:
-        samples = list(timing["samples_s"][PROJECT])
-    return {"reports": size.reports, "populations": populations.split(",") if populations else ["all"],
-            "samples_s": samples, "median_s": statistics.median(samples),
-            "pandas_median_s": timing["median_s"][REFERENCE]}
+    out = {"reports": size.reports, "populations": populations.split(",") if populations else ["all"],
+           "one_population_median_s": timing["median_s"][PROJECT]}
+    if not populations:
+        return {**out, "samples_s": list(timing["samples_s"][PROJECT]), "median_s": timing["median_s"][PROJECT],
+                "cpu_samples_s": list(timing["cpu_samples_s"][PROJECT]), "median_cpu_s": timing["median_cpu_s"][PROJECT]}
+    rebuild = timed(workload, size.priors_repetitions, sides=REBUILD_SIDES)
+    return {**out, "timing": rebuild, "samples_s": rebuild["samples_s"][REBUILD], "median_s": rebuild["median_s"][REBUILD],
+            "cpu_samples_s": rebuild["cpu_samples_s"][REBUILD], "median_cpu_s": rebuild["median_cpu_s"][REBUILD],
+            "peers": {side.removeprefix("rebuild_"): {"median_s": rebuild["median_s"][side],
+                                                      "median_cpu_s": rebuild["median_cpu_s"][side]}
+                      for side in (REBUILD_PANDAS, REBUILD_POLARS)}}
 
 
 def rebuild_memory(workload) -> dict:
@@ -143,3 +193,8 @@ def rebuild_memory(workload) -> dict:
 
     root = Path(__file__).resolve().parents[2]
     return rebuild.run_once(workload.csv, workload.scratch / "rebuild-memory", root)
+
+
+def memory_sides(size) -> tuple[str, ...]:
+    """Peak memory of every side of the ratios, each in its own process (``bench.memory``)."""
+    return SIDES
