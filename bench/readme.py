@@ -49,6 +49,24 @@ def _frame_rows(results: dict) -> list[str]:
     return rows
 
 
+def _detect_rows(results: dict) -> list[str]:
+    """The detector on real 640×480 frames: OpenCV DNN's forward pass against the project's detection,
+    and detect + fuse + score per second (both cores)."""
+    detect = results["suites"].get("detect")
+    if not detect or results.get("detect_score_fps") is None:
+        return []
+    med, cpu, frames = detect["timing"]["median_s"], detect["timing"].get("median_cpu_s", {}), detect["facts"]["frames"]
+    model, one = detect["facts"]["model"], detect["detect_ms_per_frame"]["one_core"]
+    size = "x".join(map(str, model["input_size"]))
+    return [f"| Detecting objects in a real 640×480 frame ({model['name']} at {size}, {detect['facts']['frames_from'].split(' (')[0]}), "
+            f"both cores: OpenCV DNN's forward pass against homerisk's letterbox + ONNX Runtime + decode + NMS | "
+            f"{_fmt(1000 * med['reference'] / frames)} ms per frame (CPU {_fmt(1000 * cpu.get('reference', float('nan')) / frames)}) | "
+            f"{_fmt(1000 * med['project'] / frames)} ms per frame (CPU {_fmt(1000 * cpu.get('project', float('nan')) / frames)}; "
+            f"one core {_fmt(one['wall_ms'])} ms) | **{_fmt(detect['timing']['ratio'], 2)}×** | |",
+            f"| Detect + fuse + score a real frame, frames per second, both cores | | "
+            f"**{_fmt(results['detect_score_fps'])}** | | {_target(results, 'detect_score_fps', ' fps')} |"]
+
+
 def _target(results: dict, key: str, unit: str = "×") -> str:
     target = results["targets"][key]
     if target["target"] is None:
@@ -211,7 +229,7 @@ def section(results: dict, source: str) -> str:
         "", *_caveat(results),
         "| workload | reference | homerisk | speed-up | target |",
         "|---|---:|---:|---:|---:|",
-        *_score_rows(results), *_batched_rows(results), *_priors_rows(results), *_frame_rows(results),
+        *_score_rows(results), *_batched_rows(results), *_priors_rows(results), *_frame_rows(results), *_detect_rows(results),
         *_rebuild_rows(results),
         "", "What the figures mean:", "", *_meaning(results),
         "", "Reproduce: `.venv/bin/python -m bench` (writes `bench/results/<date>.json`), then "

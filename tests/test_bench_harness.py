@@ -49,7 +49,8 @@ def test_smoke_json_has_every_headline_key(smoke):
     assert set(smoke["suites"]["priors"]["timing"]["sides"]) == {"reference", "polars", "project"}
     assert smoke["suites"]["priors"]["one_core"]["timing"]["median_s"]["polars"] > 0
     assert smoke["errors"] == {}
-    assert set(smoke["medians_s"]) == {"score", "batched", "priors", "costmap", "household"}
+    assert set(smoke["medians_s"]) == {"score", "batched", "priors", "costmap", "household", "detect"}
+    assert smoke["detect_ms_per_frame"] > 0 and smoke["suites"]["detect"]["facts"]["model"]["name"] == "yolov3-tiny-coco"
     for medians in smoke["medians_s"].values():
         assert medians["reference"] > 0 and medians["project"] > 0
     assert smoke["machine"]["cores"] >= 1 and smoke["machine"]["cpu_model"]
