@@ -24,10 +24,14 @@ from annotation.status import set_status
 from annotation.store import AnnotationStore
 from evaluation.annotations import annotation_row, parse_annotation
 from warehouse.errors import UserError
+from warehouse.text import unsafe_character
 
 MAX_BODY_BYTES = 1 << 20          # one scene's line or brush strokes; far above what a person draws
 MAX_NAME = 100
 TOKEN_COOKIE = "homerisk_token"
+# no inline script or style, no plug-ins, nothing from elsewhere: data that slipped into the page as HTML cannot run
+CONTENT_SECURITY_POLICY = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
+                           "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'")
 STATIC = {"app.js": "text/javascript", "app.css": "text/css"}
 log = logging.getLogger("homerisk.annotate")
 
@@ -104,6 +108,7 @@ def create_app(scenes: SceneSet, store: AnnotationStore, *, set_name: str, token
             response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
         response.headers.setdefault("Cache-Control", "no-store")
         response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Content-Security-Policy", CONTENT_SECURITY_POLICY)
         return response
 
     @app.exception_handler(ApiError)
@@ -169,7 +174,10 @@ def create_app(scenes: SceneSet, store: AnnotationStore, *, set_name: str, token
         if not isinstance(value, str) or not value.strip():
             raise ApiError(422, "annotator must be a non-empty name.")
         value = value.strip()
-        if len(value) > MAX_NAME or any(ord(c) < 32 for c in value):
+        bad = unsafe_character(value)
+        if bad:
+            raise ApiError(400, f"annotator must not contain control or bidirectional-override characters ({bad}).")
+        if len(value) > MAX_NAME:
             raise ApiError(422, f"annotator must be at most {MAX_NAME} printable characters.")
         return value
 

@@ -18,7 +18,7 @@ from filelock import FileLock, Timeout
 from evaluation.annotations import annotation_row, read_annotations
 from warehouse.errors import UserError
 
-SET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+SET_NAME = re.compile(r"\A[A-Za-z0-9][A-Za-z0-9._-]{0,99}\Z")   # \Z: no trailing newline
 FILE_NAME = "annotations.jsonl"
 LOCK_TIMEOUT_S = 30.0
 

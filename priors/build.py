@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import subprocess
 from functools import lru_cache
 from importlib import metadata
@@ -28,9 +29,12 @@ DEFAULT_MIN_SHARE = 0.0005  # 5 reports in 10,000: from there held-out priors be
 LOW_COVERAGE = 0.5   # below this share of mapped reports a build warns (the vocabulary probably misses the source)
 
 
+TYPE_NAME = re.compile(r"[a-z][a-z0-9_-]{0,31}")
+
+
 def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
-    """Accident type names from ``"cut,fire,fall"`` or a sequence: stripped; an empty name or a
-    repeated one is a UserError (``cut,,fire`` is a typo, not two types)."""
+    """Accident type names from ``"cut,fire,fall"`` or a sequence: stripped; an empty name, one that
+    is not a short identifier (``TYPE_NAME``) or a repeated one is a UserError (``cut,,fire`` is a typo, not two types)."""
     names = types.split(",") if isinstance(types, str) else list(types)
     shown = types if isinstance(types, str) else ",".join(map(str, names))
     stripped = tuple(str(t).strip() for t in names)
@@ -38,6 +42,10 @@ def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
         raise UserError("--types must name at least one accident type.")
     if "" in stripped:
         raise UserError(f"--types '{shown}' has an empty type name; separate the types with single commas.")
+    odd = [t for t in stripped if not TYPE_NAME.fullmatch(t)]
+    if odd:
+        raise UserError(f"Accident type {odd[0][:40]!r} is not a type name: use 1–32 lowercase letters, digits, '_' or '-', "
+                        "starting with a letter (names reach web pages and file names).")
     repeated = sorted({t for t in stripped if stripped.count(t) > 1})
     if repeated:
         raise UserError(f"--types '{shown}' repeats {', '.join(repeated)}; name each accident type once.")

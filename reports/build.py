@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import math
 import os
+import re
 import shutil
 import tempfile
 from datetime import datetime, timezone
@@ -105,9 +106,19 @@ def _previous_version(store, version: str) -> str | None:
     return None
 
 
-def _environment() -> jinja2.Environment:
+_TAG_START = re.compile(r"<(?=[A-Za-z/!?])")
+
+
+def _markdown_text(value):
+    """A value from data in the Markdown report: a ``<`` that could open an HTML tag becomes ``&lt;`` (Markdown
+    viewers render raw HTML); the HTML report is escaped by Jinja's autoescape."""
+    return _TAG_START.sub("&lt;", value) if isinstance(value, str) else value
+
+
+def _environment(markdown: bool = False) -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=jinja2.select_autoescape(["html", "html.j2"]),
-                             trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
+                             trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined,
+                             finalize=_markdown_text if markdown else None)
     env.filters["num"] = _num
     env.filters["cell"] = lambda v: str(_num(v)).replace("|", "\\|").replace("\n", " ")
     return env
@@ -137,7 +148,7 @@ def _publish(target: Path, context: dict, pictures: list[Picture], quality: dict
         captions = {p.name: p.caption for p in pictures}
         html = env.get_template("index.html.j2").render(**context, picture=uris, caption=captions)
         files = {p.name: f"pictures/{p.file_name}" for p in pictures}
-        markdown = env.get_template("index.md.j2").render(**context, picture=files, caption=captions)
+        markdown = _environment(markdown=True).get_template("index.md.j2").render(**context, picture=files, caption=captions)
         (staging / "index.html").write_text(html, encoding="utf-8")
         (staging / "index.md").write_text(markdown, encoding="utf-8")
         quality_section.save(quality, staging)

@@ -29,6 +29,13 @@ function say(text, error = false) {
   m.className = error ? "error" : "";
 }
 
+// an element holding ``text`` as text: nothing that comes from data is ever parsed as HTML
+function element(tag, text = "") {
+  const e = document.createElement(tag);
+  e.textContent = text;
+  return e;
+}
+
 function blankState() { return { risk: null, type: null, regions: [], history: [], saved: false, dirty: false }; }
 
 function state() { return app.states[app.position]; }
@@ -68,7 +75,7 @@ function buildButtons() {
     b.id = `type-${kind}`;
     b.dataset.type = kind;
     b.setAttribute("aria-pressed", "false");
-    b.innerHTML = `${kind} <kbd>${kind === "none" ? 0 : k + 1}</kbd>`;
+    b.append(`${kind} `, element("kbd", String(kind === "none" ? 0 : k + 1)));   // text, never HTML: types come from data
     b.addEventListener("click", () => setType(kind));
     box.appendChild(b);
   });
@@ -76,8 +83,10 @@ function buildButtons() {
     $("model-box").hidden = false;
     for (const kind of app.config.types) {
       const label = document.createElement("label");
-      label.innerHTML = `<input type="checkbox" id="model-${kind}" value="${kind}"> ${kind} `;
-      label.querySelector("input").addEventListener("change", (e) => {
+      const box = element("input");
+      Object.assign(box, { type: "checkbox", id: `model-${kind}`, value: kind });
+      label.append(box, ` ${kind} `);
+      box.addEventListener("change", (e) => {
         if (e.target.checked) app.shownModel.add(kind); else app.shownModel.delete(kind);
         draw();
       });

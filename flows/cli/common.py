@@ -15,6 +15,7 @@ import click
 
 from warehouse.errors import UserError
 from warehouse.home import Home
+from warehouse.text import printable, printable_json
 
 
 def check_environment() -> None:
@@ -152,16 +153,17 @@ def fail(message: str, code: int = 1) -> None:
     message = message.strip()
     if message and message[-1] not in ".!?":
         message += "."
-    click.echo(f"homerisk: {message}", err=True)
+    click.echo(f"homerisk: {printable(message)}", err=True)
     sys.exit(code)
 
 
 def emit(payload: dict[str, Any], as_json: bool, human: Callable[[dict[str, Any]], str] | None = None) -> None:
-    """Print the result: one JSON object with ``--json``, else the human rendering."""
+    """Print the result: one JSON object with ``--json``, else the human rendering; names from data
+    never control the terminal (:mod:`warehouse.text`)."""
     if as_json:
-        click.echo(json.dumps(payload, default=str, ensure_ascii=False))
+        click.echo(printable_json(json.dumps(payload, default=str, ensure_ascii=False)))
     else:
-        click.echo(human(payload) if human else json.dumps(payload, indent=2, default=str, ensure_ascii=False))
+        click.echo(printable(human(payload)) if human else printable_json(json.dumps(payload, indent=2, default=str, ensure_ascii=False)))
 
 
 def show_progress(as_json: bool) -> bool:
