@@ -20,6 +20,7 @@ from warehouse.errors import UserError
 
 from .classes import ClassTable, builtin, class_table
 from .geometry import GUPTA_CROP, NYU_RGB, attach_geometry, cropped, warn_without_depth
+from .images import image_size
 from .scene import MAX_OBJECTS, Intrinsics, Scene, SceneObject
 
 SIDECAR = "frame.json"
@@ -106,6 +107,7 @@ def read_png(path: Path, *, color: bool = False) -> np.ndarray:
     """A PNG as stored (8/16-bit; colour as RGB); one sentence if missing or unreadable."""
     if not path.is_file():
         raise UserError(f"Image {path} does not exist.")
+    image_size(path)                     # refused from its header, before anything is decoded
     img = cv2.imread(str(path), cv2.IMREAD_COLOR_RGB if color else cv2.IMREAD_UNCHANGED)
     if img is None:
         raise UserError(f"{path} is not a readable image.")

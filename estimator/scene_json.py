@@ -20,11 +20,10 @@ import numpy as np
 from warehouse.errors import UserError
 
 from .frames import read_png
+from .images import MAX_PIXELS, MAX_SIDE, image_size
 from .geometry import NYU_RGB, attach_geometry, warn_without_depth
 from .scene import MAX_OBJECTS, Intrinsics, Scene, SceneObject
 
-MAX_SIDE = 16384            # pixels per image side
-MAX_PIXELS = 4096 * 4096    # width × height: every map of a run is H×W float32
 
 
 def read_scene_json(path: str | Path) -> list[dict]:
@@ -87,8 +86,7 @@ def _image_size(spec: dict, base: Path, where: str) -> tuple[int, int]:
     else:
         for key in ("rgb_png", "depth_png"):
             if key in spec:
-                img = read_png(_file(spec, key, base, where))
-                w, h = img.shape[1], img.shape[0]
+                w, h = image_size(_file(spec, key, base, where))
                 break
         else:
             raise UserError(f"{where} gives neither width/height nor an image to take them from.")

@@ -12,6 +12,7 @@ import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
 from estimator.decisions import run_thresholds
+from estimator.images import image_size
 from estimator.run_folders import run_source
 from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
 from reports import charts, household_section
@@ -46,6 +47,7 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
     for sid in wanted:
         path = run_dir / "rgb" / f"{sid}.png"
         if path.is_file():
+            image_size(path)
             bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
             if bgr is not None:
                 out[sid] = (cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), [])
