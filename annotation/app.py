@@ -28,6 +28,7 @@ from warehouse.text import unsafe_character
 
 MAX_BODY_BYTES = 1 << 20          # one scene's line or brush strokes; far above what a person draws
 MAX_NAME = 100
+MAX_DEPTH = 16                    # levels of nesting a body may have (an annotation line has 4)
 TOKEN_COOKIE = "homerisk_token"
 # no inline script or style, no plug-ins, nothing from elsewhere: data that slipped into the page as HTML cannot run
 CONTENT_SECURITY_POLICY = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
@@ -71,10 +72,29 @@ async def _json_body(request: Request, limit: int):
         body += chunk
         if len(body) > limit:
             raise ApiError(413, f"The body is larger than the limit of {limit} bytes.")
+    nested = f"The body is nested deeper than the limit of {MAX_DEPTH} levels of arrays and objects."
     try:
-        return json.loads(body.decode("utf-8"))
+        value = json.loads(body.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError):
         raise ApiError(400, "The body is not valid UTF-8 JSON.") from None
+    except RecursionError:                   # Python's own limit, ~1,000 levels, met while parsing
+        raise ApiError(400, nested) from None
+    if _depth(value) > MAX_DEPTH:
+        raise ApiError(400, nested)
+    return value
+
+
+def _depth(value) -> int:
+    """How deeply arrays and objects nest in ``value`` (a scalar: 0), without recursion."""
+    deepest, todo = 0, [(value, 1)]
+    while todo:
+        item, level = todo.pop()
+        children = item.values() if isinstance(item, dict) else item if isinstance(item, list) else None
+        if children is not None:
+            deepest = max(deepest, level)
+            if level <= MAX_DEPTH:               # deeper than the limit is already refused
+                todo.extend((c, level + 1) for c in children)
+    return deepest
 
 
 def create_app(scenes: SceneSet, store: AnnotationStore, *, set_name: str, token: str | None = None,

@@ -91,6 +91,20 @@ class AnnotationStore:
         rows = self._read()
         return rows if annotator is None else [r for r in rows if r["annotator"] == annotator]
 
+    def remove_leftovers(self) -> list[Path]:
+        """Remove the temporary files that a killed save left in the set's folder (``.annotations.jsonl.*.tmp``,
+        ``.set.json.*.tmp``), under the set's lock so that no save in progress loses its file; the removed paths."""
+        if not self.folder.is_dir():
+            return []
+        try:
+            with self._lock:
+                stale = [p for name in (FILE_NAME, "set.json") for p in self.folder.glob(f".{name}.*.tmp")]
+                for path in stale:
+                    path.unlink(missing_ok=True)
+        except Timeout:
+            raise UserError(f"{self.path} stayed locked by another writer for {self._lock.timeout:g} s.") from None
+        return stale
+
     def check(self) -> int:
         """Read the file once (a :class:`UserError` if a line is bad); the number of lines."""
         return len(self._read())

@@ -413,16 +413,23 @@ def _set_aside(priors_dir: Path, version: str) -> None:
 def mark_latest(priors_dir: str | Path, version: str) -> None:
     """Record ``version`` as what ``latest`` means: the last version a build gave (published or not)."""
     path = Path(priors_dir) / LATEST
+    if path.is_dir() and not path.is_symlink():
+        raise UserError(f"{path} is a folder, not the record of the latest prior version; move it aside and run the "
+                        f"build again (version {version} is published; 'latest' was not moved).")
     try:
         if json.loads(path.read_text(encoding="utf-8")).get("version") == version:
             return
     except (OSError, ValueError, AttributeError):
         pass
     tmp = path.with_name(f".{LATEST}.{os.getpid()}.{uuid.uuid4().hex[:6]}")
-    tmp.write_text(json.dumps({"version": version, "since": datetime.now(timezone.utc).isoformat(timespec="seconds")
-                               .replace("+00:00", "Z")}) + "\n", encoding="utf-8")
-    _fsync_file(tmp)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps({"version": version, "since": datetime.now(timezone.utc).isoformat(timespec="seconds")
+                                   .replace("+00:00", "Z")}) + "\n", encoding="utf-8")
+        _fsync_file(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)          # never a temp file of ours left behind
+        raise
 
 
 def _store_vocabulary(priors_dir: Path, sha: str, content: bytes, folder: str = "vocabularies") -> None:
@@ -463,14 +470,23 @@ class PriorStore:
         return out + damaged
 
     def latest(self) -> str | None:
-        """The version recorded by the last build (``latest.json``), if it is still there."""
-        try:
-            version = json.loads((self.dir / LATEST).read_text(encoding="utf-8")).get("version")
-        except (OSError, ValueError, AttributeError):
+        """The version recorded by the last build (``latest.json``); None when there is no record. A
+        record that cannot be read, names no plain id, or names a version no longer in the store is a
+        UserError: ``latest`` never moves by itself to another version."""
+        path = self.dir / LATEST
+        if not os.path.lexists(path):
             return None
-        if isinstance(version, str) and _plain_id(version) and manifest_path(self.dir, version).exists():
-            return version
-        return None
+        repair = "run 'homerisk priors build' to record it again, or name a version ('homerisk priors list')"
+        try:
+            version = json.loads(path.read_text(encoding="utf-8")).get("version")
+        except (OSError, ValueError, AttributeError) as err:
+            why = "a folder" if path.is_dir() else f"not readable JSON ({getattr(err, 'strerror', None) or type(err).__name__})"
+            raise UserError(f"The record of the latest prior version, {path}, is damaged ({why}); {repair}.") from None
+        if not (isinstance(version, str) and _plain_id(version)):
+            raise UserError(f"The record of the latest prior version, {path}, is damaged (no version id in it); {repair}.")
+        if not manifest_path(self.dir, version).exists():
+            raise UserError(f"The record of the latest prior version, {path}, names {version}, which is not in the store; {repair}.")
+        return version
 
     def resolve(self, version: str) -> str:
         """A version id, or ``latest``: the version that the last build gave, published or not (so

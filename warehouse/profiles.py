@@ -7,6 +7,7 @@ case-insensitively); a name missing from ``[columns]`` is taken as a header itse
 """
 from __future__ import annotations
 
+import difflib
 import hashlib
 import re
 import tomllib
@@ -17,6 +18,14 @@ from warehouse.errors import UserError
 
 PROFILE_DIR = Path(__file__).resolve().parent / "profiles"
 RULE_KINDS = ("in", "pattern", "keywords")
+# the schema: every key a profile's tables may hold (a misspelt key is refused, never silently unread)
+TOP_KEYS = ("name", "source", "description", "encoding", "delimiter", "quote", "types", "columns", "optional",
+            "report", "products", "rules", "fields")
+REPORT_KEYS = ("id", "date", "date_formats", "text")
+PRODUCT_KEYS = ("codes", "names", "absent")
+RULE_KEYS = ("type", "name", "columns", "column", *RULE_KINDS, "unless", "case_sensitive")
+FIELD_KEYS = ("column", "unit", "values")
+NEAR = 0.4                      # difflib similarity from which a known key is suggested ("agee" → "age_years")
 
 
 @dataclass(frozen=True)
@@ -125,6 +134,25 @@ def load_profile(name_or_path: str | Path) -> Profile:
     return replace(_parse(data, path), sha256=hashlib.sha256(content).hexdigest())
 
 
+def _known(keys, allowed, where: str, path: Path) -> None:
+    """Refuse the first key of ``keys`` that is not in ``allowed``, suggesting the nearest known one."""
+    for key in keys:
+        if key not in allowed:
+            near = difflib.get_close_matches(str(key), allowed, n=1, cutoff=NEAR)
+            hint = f"did you mean '{where}{near[0]}'?" if near else f"known: {', '.join(allowed)}"
+            raise UserError(f"Profile {path}: unknown key '{where}{key}' ({hint}).")
+
+
+def _table(data: dict, key: str, allowed, path: Path) -> dict:
+    """``data[key]`` (a table, ``{}`` when absent) with its keys checked against ``allowed`` (None: any key)."""
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise UserError(f"Profile {path}: [{key}] must be a table.")
+    if allowed is not None:
+        _known(value, allowed, f"{key}.", path)
+    return value
+
+
 def _fields(raw, path: Path) -> tuple[FieldMap, ...]:
     """The ``[fields.<name>]`` tables: ``column`` (logical), ``unit`` (age), ``values`` (category)."""
     if not isinstance(raw, dict):
@@ -133,9 +161,13 @@ def _fields(raw, path: Path) -> tuple[FieldMap, ...]:
     for name, spec in raw.items():
         where = f"fields.{name}"
         if name not in FIELD_KINDS:
-            raise UserError(f"Profile {path}: {where} is not a report field; known: {', '.join(FIELD_KINDS)}.")
+            near = difflib.get_close_matches(name, FIELD_KINDS, n=1, cutoff=NEAR)
+            hint = f"did you mean 'fields.{near[0]}'? " if near else ""
+            raise UserError(f"Profile {path}: {where} is not a report field ({hint}known: {', '.join(FIELD_KINDS)}).")
         if isinstance(spec, str):
             spec = {"column": spec}
+        if isinstance(spec, dict):
+            _known(spec, FIELD_KEYS, f"{where}.", path)
         if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
             raise UserError(f"Profile {path}: {where} needs a 'column' (a logical column name).")
         kind = FIELD_KINDS[name]
@@ -168,11 +200,12 @@ def _parse(data: dict, path: Path) -> Profile:
             raise UserError(f"Profile {path}: '{label or key}' is missing or not a {kind.__name__}.")
         return value
 
+    _known(data, TOP_KEYS, "", path)
     name = data.get("name", path.stem)
     source = need("source", str)
-    columns = {k: _strings(v, f"columns.{k}", path) for k, v in data.get("columns", {}).items()}
-    report = data.get("report", {})
-    products = data.get("products", {})
+    columns = {k: _strings(v, f"columns.{k}", path) for k, v in _table(data, "columns", None, path).items()}
+    report = _table(data, "report", REPORT_KEYS, path)
+    products = _table(data, "products", PRODUCT_KEYS, path)
     codes = list(_strings(products.get("codes", []), "products.codes", path))
     names = list(_strings(products.get("names", []), "products.names", path))
     if not codes and not names:
@@ -216,6 +249,7 @@ def _rule(index: int, raw: dict, types: tuple[str, ...], path: Path) -> Rule:
     where = f"rule {index}"
     if not isinstance(raw, dict):
         raise UserError(f"Profile {path}: {where} must be a table.")
+    _known(raw, RULE_KEYS, f"rules[{index}].", path)
     kind = [k for k in RULE_KINDS if k in raw]
     if len(kind) != 1:
         raise UserError(f"Profile {path}: {where} needs exactly one of {', '.join(RULE_KINDS)}.")

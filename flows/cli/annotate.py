@@ -76,6 +76,7 @@ def _serve(home, source, frames, run_dir, name, port, host, token, show_model, a
         scenes = (scene_sets.scenes_from_run(run_dir, progress=advance) if run_dir
                   else scene_sets.scenes_from_source(source, frames, progress=advance))
     store = AnnotationStore(folder, scenes.types)
+    store.remove_leftovers()           # a killed save's temp file, under the set's lock
     before = store.check()             # a damaged file is refused now, not at the first save
     sock = bind(host, port)
     store.write_meta({"set": name, "source": scenes.source, "frames": frames, "run": str(run_dir) if run_dir else None,
