@@ -53,6 +53,8 @@ HOME = "home"
 HOUSEHOLD_KEYS = ("resident",)
 RESIDENT_KEYS = ("name", "age", "sex")
 MAX_AGE = 130.0
+MAX_RESIDENTS = 50                 # a household is a few people; far more is a mistake (or an attack)
+MAX_FILE_BYTES = 64 * 1024         # a household file of 50 residents is ~3 KB
 # the built-in populations a household's residents map to (what the demo and the bench build)
 HOUSEHOLD_POPULATIONS = ("home", "under-5", "65-plus", "home-under-5", "home-65-plus")
 POPULATION_HINT = ("build population priors with 'homerisk priors build --population "
@@ -107,6 +109,8 @@ def parse_household(data: Mapping, where: str = "The household", path: str | Non
         raise UserError(f"{where} has no residents; add a [[resident]] table with a name and an age.")
     if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
         raise UserError(f"{where}: 'resident' must be a list of [[resident]] tables.")
+    if len(entries) > MAX_RESIDENTS:
+        raise UserError(f"{where} has {len(entries):,} residents, more than the {MAX_RESIDENTS} a household may have.")
     residents, seen = [], set()
     for number, entry in enumerate(entries, start=1):
         residents.append(_resident(entry, f"{where}: resident {number}"))
@@ -143,6 +147,10 @@ def read_household(path: str | Path) -> Household:
     """Read and check a household TOML file (a bad file is one UserError naming it)."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if path.is_file() and size > MAX_FILE_BYTES:
+            raise UserError(f"Household file {path} is {size:,} bytes, above the limit of {MAX_FILE_BYTES:,} "
+                            f"(a household holds at most {MAX_RESIDENTS} residents).")
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise UserError(f"Household file {path} does not exist.") from None
@@ -150,6 +158,8 @@ def read_household(path: str | Path) -> Household:
         raise UserError(f"Household file {path} is a folder, not a TOML file.") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise UserError(f"Household file {path} is not valid TOML ({err}).") from None
+    except RecursionError:
+        raise UserError(f"Household file {path} nests arrays or tables too deeply to read.") from None
     return parse_household(data, f"Household file {path}", str(path))
 
 

@@ -87,7 +87,7 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
         residents = read_household(household)
         note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
         notes += [note] if note else []
-        options["household"] = residents.to_dict()
+        options["household"] = os.path.abspath(household)   # the path, never the data, is the flow's parameter
     from flows import commands
 
     from estimator.scene import NoDepthWarning
