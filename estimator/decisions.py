@@ -104,6 +104,8 @@ def read_thresholds(path, types: Sequence[str]) -> dict:
         raise UserError(f"Thresholds file {path} does not exist.") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise UserError(f"Thresholds file {path} is not readable JSON ({err}).") from None
+    except RecursionError:
+        raise UserError(f"Thresholds file {path} nests arrays or objects too deeply to read.") from None
     if not isinstance(data, dict) or data.get("kind") != THRESHOLDS_KIND or not isinstance(data.get("thresholds"), dict):
         raise UserError(f"Thresholds file {path} is not a homerisk thresholds file (written by "
                         f"'homerisk evaluate --fit-thresholds').")

@@ -35,6 +35,8 @@ def read_scene_json(path: str | Path) -> list[dict]:
         raise UserError(f"Scene JSON {path} does not exist.") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise UserError(f"{path} is not valid JSON ({err}).") from None
+    except RecursionError:
+        raise UserError(f"Scene JSON {path} nests arrays or objects too deeply to read.") from None
     if isinstance(data, dict) and "scenes" in data:
         scenes = data["scenes"]
     elif isinstance(data, dict) and "objects" in data:

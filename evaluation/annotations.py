@@ -70,6 +70,8 @@ def read_annotations(path: str | Path, types: Sequence[str]) -> list[Annotation]
             row = json.loads(line)
         except json.JSONDecodeError as err:
             raise UserError(f"{where} is not valid JSON ({err.msg}).") from None
+        except RecursionError:
+            raise UserError(f"{where} nests arrays or objects too deeply to read.") from None
         annotation = _check_row(row, where, allowed)
         key = (annotation.scene_id, annotation.annotator)
         if key in seen:

@@ -82,6 +82,8 @@ def load_settings(home: Home) -> Settings:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except tomllib.TOMLDecodeError as err:
             raise UserError(f"The configuration {path} is not valid TOML ({err}).") from err
+        except RecursionError:
+            raise UserError(f"The configuration {path} nests arrays or tables too deeply to read.") from None
     fetch, rebuild = data.get("fetch", {}), data.get("rebuild", {})
     policy = FetchPolicy(**{k: fetch[k] for k in ("attempts", "backoff_s", "backoff_max_s", "timeout_s",
                                                   "connect_timeout_s") if k in fetch})

@@ -26,6 +26,8 @@ DEFAULT_RESOLUTION = 0.05
 DEFAULT_MAX_HEIGHT = 2.0
 BELOW_FLOOR_M = 0.10
 MAX_CELLS = 4_000_000
+RESOLUTION_RANGE = (0.001, 10.0)   # metres per cell: a millimetre to a room; outside it the grid arithmetic overflows
+MAX_HEIGHT_LIMIT = 20.0            # metres above the floor: far above any room
 PATCH_PX = 24                      # RANSAC samples its three points within this many pixels
 
 
@@ -117,10 +119,11 @@ def map_axes(plane: FloorPlane) -> np.ndarray:
 
 
 def _check(resolution: float, max_height: float, keepout_threshold) -> None:
-    if not np.isfinite(resolution) or resolution <= 0:
-        raise UserError(f"--resolution {resolution:g} must be a positive number of metres per cell.")
-    if not np.isfinite(max_height) or max_height <= 0:
-        raise UserError(f"--max-height {max_height:g} must be a positive number of metres.")
+    low, high = RESOLUTION_RANGE
+    if not np.isfinite(resolution) or not low <= resolution <= high:
+        raise UserError(f"--resolution {resolution:g} must be a positive number of metres per cell, from {low:g} to {high:g}.")
+    if not np.isfinite(max_height) or not 0 < max_height <= MAX_HEIGHT_LIMIT:
+        raise UserError(f"--max-height {max_height:g} must be a positive number of metres, at most {MAX_HEIGHT_LIMIT:g}.")
     for level in (keepout_threshold.values() if isinstance(keepout_threshold, dict) else [keepout_threshold]):
         if not 0.0 <= level <= 1.0:
             raise UserError(f"--keepout-threshold {level:g} is outside [0, 1].")

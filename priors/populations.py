@@ -99,6 +99,8 @@ def _names(value, where: str) -> tuple[str, ...] | None:
     return tuple(dict.fromkeys(v.strip().lower() for v in value))
 
 
+MAX_POPULATIONS = 64      # per build: each is a branch of the counting SQL (DuckDB's expression depth is 1,000)
+
 BUILTIN: dict[str, Population] = {p.name: p for p in (
     Population(ALL),
     Population("home", locations=("home",)),
@@ -118,9 +120,14 @@ def read_population_file(path: str | Path) -> list[Population]:
         raise UserError(f"Population file {path} does not exist.") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise UserError(f"Population file {path} is not valid TOML ({err}).") from None
+    except RecursionError:
+        raise UserError(f"Population file {path} nests arrays or tables too deeply to read.") from None
     entries = data.get("population")
     if not isinstance(entries, list) or not entries:
         raise UserError(f"Population file {path} declares no [[population]] table.")
+    if len(entries) > MAX_POPULATIONS:
+        raise UserError(f"Population file {path} declares {len(entries):,} populations, more than the "
+                        f"{MAX_POPULATIONS} one build may hold.")
     return [Population.from_dict(e, f"Population file {path}: entry {i}") for i, e in enumerate(entries, 1)]
 
 
@@ -153,6 +160,8 @@ def load_populations(names: str | Sequence[str] | None = None, file: str | Path 
                         + (f"; in {file}: {', '.join(p.name for p in declared)}" if declared else "")
                         + " (or declare it in a TOML file with --populations FILE).")
     ordered = [ALL] + [n for n in dict.fromkeys(wanted) if n != ALL]
+    if len(ordered) > MAX_POPULATIONS:
+        raise UserError(f"{len(ordered):,} populations are more than the {MAX_POPULATIONS} one build may hold.")
     return [known[n] for n in ordered]
 
 

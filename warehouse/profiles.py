@@ -131,6 +131,8 @@ def load_profile(name_or_path: str | Path) -> Profile:
         data = tomllib.loads(content.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise UserError(f"Profile file {path} is not valid TOML ({err}).") from None
+    except RecursionError:
+        raise UserError(f"Profile file {path} nests arrays or tables too deeply to read.") from None
     return replace(_parse(data, path), sha256=hashlib.sha256(content).hexdigest())
 
 

@@ -62,10 +62,14 @@ def resolve_home(home: str | None) -> Home:
     return resolved
 
 
-def describe_error(err: BaseException) -> str:
-    """One sentence for an error the core did not turn into a ``UserError``, naming the file or value."""
+def describe_error(err: BaseException, home: Home | None = None) -> str:
+    """One sentence for an error the core did not turn into a ``UserError``, naming the file or value
+    (``home``: a query that met a damaged block of its warehouse says so, and how to recover)."""
     if isinstance(err, MemoryError):
         return "Out of memory; the input is too large for this machine (try a smaller input or more memory)"
+    if isinstance(err, RecursionError):
+        return (f"An input nests arrays or tables deeper than Python's limit of {sys.getrecursionlimit():,} levels "
+                "and cannot be read")
     if isinstance(err, OSError):
         where = f" {err.filename}" if err.filename else ""
         reason = err.strerror or str(err) or type(err).__name__
@@ -87,6 +91,10 @@ def describe_error(err: BaseException) -> str:
             return f"DuckDB ran out of memory ({first}); raise HOMERISK_DUCKDB_MEMORY"
         if "no space left" in first.lower() or "disk is full" in first.lower():
             return f"No space left on the disk ({first}); free some space and run the command again"
+        if home is not None and any(word in first.lower() for word in ("corrupt", "checksum")):
+            from warehouse.db import open_error
+
+            return str(open_error(home.warehouse, err))
         return f"The database query failed ({first})"
     if isinstance(err, ValueError):
         return f"Invalid value: {(str(err).strip().splitlines() or [type(err).__name__])[0]}"
@@ -108,6 +116,7 @@ def command_options(reports: bool = True) -> Callable:
         def wrapper(*args, home: str | None, as_json: bool = False, **kwargs):
             from flows import hygiene, interrupts, runtime
 
+            resolved = None
             try:
                 check_environment()
                 resolved = resolve_home(home)
@@ -125,7 +134,7 @@ def command_options(reports: bool = True) -> Callable:
                 _interrupted_exit()
                 if os.environ.get("HOMERISK_DEBUG"):
                     raise
-                fail(describe_error(err))
+                fail(describe_error(err, resolved))
             _interrupted_exit()
             return result
 

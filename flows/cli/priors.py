@@ -74,7 +74,12 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, pop
           sources, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
+    from priors.build import parse_types
+    from priors.populations import load_populations
 
+    parse_types(types)                                   # checked here, before anything runs (one sentence)
+    if population or populations_file:
+        load_populations(population, populations_file)
     out = commands.build_priors(home, k=k, min_share=min_share, types=types,  # a Prefect flow run
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
                                 batches=_ints(batches), sources=_list(sources),
