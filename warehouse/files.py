@@ -44,6 +44,19 @@ def sha256_file(path: Path, stop: threading.Event | None = None) -> str:
     return digest.hexdigest()
 
 
+def stage_copy(path: Path, copy: Path, stop: threading.Event | None = None) -> str:
+    """Copy ``path`` to ``copy`` and return the sha256 of the very bytes written: the ingest reads the
+    copy, so what it loads is what was hashed, whatever happens to ``path`` meanwhile (issue 27)."""
+    digest = hashlib.sha256()
+    copy.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "rb") as src, open(copy, "wb") as dst:
+        for chunk in iter(lambda: src.read(CHUNK), b""):
+            _check(stop)
+            digest.update(chunk)
+            dst.write(chunk)
+    return digest.hexdigest()
+
+
 def _decode_error(path: Path, encoding: str, err: UnicodeDecodeError, offset: int, lines_before: int) -> UserError:
     return UserError(f"File {path} is not valid {encoding} (byte {offset + err.start} on line {lines_before + 1}); "
                      "check the profile's encoding.")

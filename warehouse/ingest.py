@@ -11,6 +11,7 @@ from __future__ import annotations
 import codecs
 import os
 import re
+import shutil
 import tempfile
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -24,9 +25,9 @@ import numpy as np
 import pyarrow as pa
 
 from warehouse import faults
-from warehouse.db import attached_path, connect, cursor, scratch, transaction, write_lock
+from warehouse.db import SCRATCH_SUFFIX, attached_path, connect, cursor, scratch, transaction, write_lock
 from warehouse.errors import UserError
-from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
+from warehouse.files import read_header, read_records, scan_records, sha256_file, stage_copy, transcode, xlsx_to_csv
 from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 
@@ -68,23 +69,33 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
     db_path = Path(db_path)
     with write_lock(db_path, lock_timeout):
         created = not db_path.exists()
-        with _beside(sha256_file, paths[0]) as hashed:      # the first file is hashed while DuckDB opens
-            con = connect(db_path, memory_limit=MEMORY_LIMIT)
+        # each file is copied into a staging folder beside the warehouse while it is hashed, and the copy
+        # is what is read: what is loaded is what was hashed (a killed ingest's folder: flows.hygiene)
+        db_path.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{db_path.name}{SCRATCH_SUFFIX}staged-", dir=db_path.parent))
+        copies = [staging / str(i) / path.name for i in range(len(paths))]
         try:
-            _load_code_table(con, codes_path)
-            for i, path in enumerate(paths):
-                sha = hashed.result()
-                with _beside(sha256_file, paths[i + 1]) if i + 1 < len(paths) else nullcontext() as hashed:
-                    results.append(_ingest_one(con, path, prof, sha))     # the next file is hashed meanwhile
-                if progress:
-                    progress(1)
-        except BaseException:
+            with _beside(stage_copy, paths[0], copies[0]) as hashed:      # the first file is staged while DuckDB opens
+                con = connect(db_path, memory_limit=MEMORY_LIMIT)
+            try:
+                _load_code_table(con, codes_path)
+                for i, path in enumerate(paths):
+                    sha = hashed.result()
+                    with (_beside(stage_copy, paths[i + 1], copies[i + 1]) if i + 1 < len(paths)
+                          else nullcontext()) as hashed:                  # the next file is staged meanwhile
+                        results.append(_ingest_one(con, path, copies[i], prof, sha))
+                    copies[i].unlink()
+                    if progress:
+                        progress(1)
+            except BaseException:
+                con.close()
+                if created and not results:      # refused before anything was loaded: leave no warehouse behind
+                    for leftover in (db_path, db_path.with_name(db_path.name + ".wal")):
+                        leftover.unlink(missing_ok=True)
+                raise
             con.close()
-            if created and not results:      # refused before anything was loaded: leave no warehouse behind
-                for leftover in (db_path, db_path.with_name(db_path.name + ".wal")):
-                    leftover.unlink(missing_ok=True)
-            raise
-        con.close()
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     return results
 
 
@@ -299,8 +310,18 @@ def _profile_label(prof: Profile) -> str:
     return prof.name if prof.path.parent == PROFILE_DIR else str(prof.path)
 
 
-def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, sha: str) -> dict:
-    summary = {"file": str(path), "sha256": sha, "bytes": path.stat().st_size, "source": prof.source,
+def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, staged: Path, prof: Profile, sha: str) -> dict:
+    """Load ``path`` from ``staged``, its copy whose bytes hashed to ``sha``; messages name ``path``."""
+    try:
+        return _ingest_staged(con, path, staged, prof, sha)
+    except UserError as err:
+        if str(staged) not in str(err):
+            raise
+        raise UserError(str(err).replace(str(staged), str(path))) from None
+
+
+def _ingest_staged(con: duckdb.DuckDBPyConnection, path: Path, staged: Path, prof: Profile, sha: str) -> dict:
+    summary = {"file": str(path), "sha256": sha, "bytes": staged.stat().st_size, "source": prof.source,
                "profile": _profile_label(prof)}
     earlier = con.execute(read_sql("ingest/batch_by_sha.sql"), {"sha256": sha}).fetchone()
     if earlier:                            # one batch per file content: see docs/warehouse.md, "Re-ingesting"
@@ -313,7 +334,7 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, sha: 
                 "products_without_code": 0, "skipped": True, "batch_id": batch_id,
                 "message": message + "; nothing loaded"}
     with tempfile.TemporaryDirectory(prefix="homerisk-ingest-") as tmp:
-        prepared = _prepare(path, prof, Path(tmp))
+        prepared = _prepare(staged, prof, Path(tmp))
         if not prepared.header:
             raise UserError(f"File {path} is empty (no header line).")
         _refuse_repeated_columns(path, prof, prepared.header)
