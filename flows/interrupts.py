@@ -29,6 +29,7 @@ grace_s = GRACE_S
 _received: list[int] = []
 _finish_lock = threading.Lock()
 _installed = False
+_starting = False        # between the CLI's first line and its command: a signal ends the process at once
 
 
 class Interrupted(KeyboardInterrupt):
@@ -73,6 +74,8 @@ def exit_code(signum: int | None = None) -> int:
 def _handler(signum, frame):
     if not _received:
         _received.append(signum)
+    if _starting:          # start-up: nothing is written yet, so end now, whatever is being imported
+        finish(exit_code(signum))
     if _importing(frame):  # an exception raised into a module's import (a C extension's init) can abort
         return             # the interpreter; the watcher ends the process after the grace time instead
     raise Interrupted(signum)
@@ -84,6 +87,20 @@ def _importing(frame) -> bool:
             return True
         frame = frame.f_back
     return False
+
+
+def starting() -> None:
+    """The CLI's first line (``flows.entry``, ``flows.cli.main``): :func:`install`, and until :func:`started`
+    a signal ends the process at once with the sentence (Ctrl-C during start-up: one line, exit 130)."""
+    global _starting
+    install()
+    _starting = _installed
+
+
+def started() -> None:
+    """The command is about to run: from now on signals unwind it as :func:`install` describes."""
+    global _starting
+    _starting = False
 
 
 def install() -> None:

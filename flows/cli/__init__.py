@@ -53,11 +53,13 @@ def cli():
 def main():
     """Run the CLI; a usage mistake is one sentence on stderr (exit 2), never a usage dump."""
     from flows import interrupts
+
+    interrupts.starting()  # SIGINT / SIGTERM: one sentence, exit 130 / 143, within 2 s (at once until started)
     from flows.cli.common import fail
 
     _warnings_as_sentences()
-    interrupts.install()  # SIGINT / SIGTERM: one sentence, exit 130 / 143, within 2 s
     try:
+        interrupts.started()
         code = cli.main(prog_name="homerisk", standalone_mode=False)
     except click.UsageError as err:
         where = f"homerisk {err.ctx.command_path.partition(' ')[2]}".strip() if err.ctx else "homerisk"
