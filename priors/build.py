@@ -293,8 +293,10 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
                  batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
                  roles: str | Path | Roles | None = None,
-                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None) -> dict:
-    """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
+                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None,
+                 wait: float | None = None) -> dict:
+    """Compute and publish one version (``wait``: seconds to wait for an ingest that holds the warehouse,
+    default ``HOMERISK_LOCK_TIMEOUT``): ``{version, published, objects, pairs, reports, mapped_reports,
     created_at, warnings, populations}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
     ``warnings`` lists low coverage and requested types that no input report carries. ``roles``:
     the scene classes' roles (``priors.roles``; default the shipped ``priors/data/roles.csv``).
@@ -309,7 +311,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
     params = normalise_params(k, min_share, types, smoothing, pair_smoothing, chosen)
     vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
     role_table = roles if isinstance(roles, Roles) else load_roles(roles)
-    con = connect_warehouse(db_path)
+    con = connect_warehouse(db_path, wait=wait)
     try:
         inputs = select_inputs(con, vocab, batches=batches, sources=sources)
         version = version_id(inputs, vocab.sha256, params, role_table.sha256)

@@ -11,22 +11,21 @@ import pyarrow as pa
 
 from priors.queries import sql
 from priors.vocabulary import Vocabulary
-from warehouse.db import open_error, upgrade
+from warehouse.db import open_waiting, upgrade
 from warehouse.errors import UserError
 
 REQUIRED_TABLES = ("batches", "reports", "report_products", "report_types")
 REPORT_FIELDS = ("age_years", "sex", "location", "weight", "stratum", "psu")
 
 
-def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
-    """Open the warehouse read-only (priors never write it); a missing or busy file is a UserError."""
+def connect_warehouse(db_path: str | Path, *, wait: float | None = None) -> duckdb.DuckDBPyConnection:
+    """Open the warehouse read-only (priors never write it); a missing file is a UserError, and so is one
+    that an ingest still holds after ``wait`` seconds (default ``HOMERISK_LOCK_TIMEOUT``, 120)."""
     db_path = Path(db_path)
     if not db_path.exists():
         raise UserError(f"No warehouse at {db_path}; load data first with 'homerisk ingest'.")
-    try:
-        con = duckdb.connect(str(db_path), read_only=True, config={"autoinstall_known_extensions": False})
-    except duckdb.Error as err:
-        raise open_error(db_path, err) from None
+    con = open_waiting(lambda: duckdb.connect(str(db_path), read_only=True, config={"autoinstall_known_extensions": False}),
+                       db_path, wait)
     tables: dict[str, set[str]] = {}
     for table, column in con.sql("select table_name, column_name from duckdb_columns()").fetchall():
         tables.setdefault(table, set()).add(column)
@@ -37,7 +36,7 @@ def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
     if not set(REPORT_FIELDS) <= tables["reports"]:     # a warehouse of the schema before the report fields
         con.close()
         upgrade(db_path)
-        return connect_warehouse(db_path)
+        return connect_warehouse(db_path, wait=wait)
     return con
 
 

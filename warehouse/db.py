@@ -5,10 +5,11 @@ import math
 import os
 import shutil
 import tempfile
+import time
 import weakref
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import duckdb
 from filelock import FileLock, Timeout
@@ -67,10 +68,11 @@ def _open_now() -> list[duckdb.DuckDBPyConnection]:
 
 
 def connect(path: str | os.PathLike, read_only: bool = False, *,
-            memory_limit: str | None = None) -> duckdb.DuckDBPyConnection:
+            memory_limit: str | None = None, wait: float = 0.0) -> duckdb.DuckDBPyConnection:
     """Open the warehouse; read-write connections create it and apply ``sql/schema.sql``.
 
     ``memory_limit`` (e.g. ``"1GB"``) caps DuckDB's buffer memory; it spills to disk beyond it.
+    ``wait``: seconds to wait while another process has the file open (:func:`open_waiting`; 0: refuse at once).
     """
     path = Path(path)
     if read_only and not path.exists():
@@ -78,13 +80,8 @@ def connect(path: str | os.PathLike, read_only: bool = False, *,
     if not read_only:
         path.parent.mkdir(parents=True, exist_ok=True)
     config = dict(CONFIG, **({"memory_limit": memory_limit} if memory_limit else {}))
-    try:
-        if read_only:
-            con = duckdb.connect(str(path), read_only=True, config=config)
-        else:
-            con = _attach(path, config)
-    except (duckdb.Error, ValueError) as err:
-        raise open_error(path, err) from None
+    con = open_waiting(lambda: duckdb.connect(str(path), read_only=True, config=config) if read_only
+                       else _attach(path, config), path, wait)
     _OPEN.add(con)
     if not read_only:   # one transaction: one WAL sync for the whole schema, not one per statement
         try:
@@ -159,11 +156,37 @@ def _finish_scratch(con: duckdb.DuckDBPyConnection, folder: Path, steps, quiet: 
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def open_error(path: Path, err: Exception) -> UserError:
+WAIT_POLL_S = 0.1
+
+
+def open_waiting(opener: Callable[[], duckdb.DuckDBPyConnection], path: Path,
+                 wait: float | None = None) -> duckdb.DuckDBPyConnection:
+    """``opener()``, tried again every :data:`WAIT_POLL_S` while another process has the warehouse open
+    (an ingest writing, or a build reading: DuckDB lets one writer or several readers in), for up to
+    ``wait`` seconds (default :func:`lock_timeout_s`); then, or for any other failure, the :func:`open_error` sentence."""
+    wait = lock_timeout_s() if wait is None else wait
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            return opener()
+        except (duckdb.Error, ValueError) as err:
+            if not _busy(err) or time.monotonic() >= deadline:
+                raise open_error(path, err, waited=wait if _busy(err) else None) from None
+        time.sleep(min(WAIT_POLL_S, max(deadline - time.monotonic(), 0.0)))
+
+
+def _busy(err: Exception) -> bool:
+    first = (str(err).splitlines() or [""])[0].lower()
+    return "could not set lock" in first or "conflicting lock" in first
+
+
+def open_error(path: Path, err: Exception, waited: float | None = None) -> UserError:
     """The one sentence for a warehouse file that cannot be opened: busy, or damaged and how to recover."""
     first = str(err).splitlines()[0] if str(err) else type(err).__name__
-    if "could not set lock" in first.lower() or "conflicting lock" in first.lower():
-        return UserError(f"The warehouse {path} is in use by another process; try again when it has finished.")
+    if _busy(err):
+        waiting = (f"; gave up after waiting {waited:g} s (--wait SECONDS or HOMERISK_LOCK_TIMEOUT to wait longer)"
+                   if waited else "; try again when it has finished")
+        return UserError(f"The warehouse {path} is in use by another process{waiting}.")
     if any(word in first.lower() for word in ("corrupt", "not a valid duckdb", "checksum", "invalid", "serializ")):
         return UserError(f"The warehouse {path} is damaged ({first}); it cannot be repaired in place: move it aside "
                          f"(mv {path} {path}.broken) and load the exports again with 'homerisk ingest' "

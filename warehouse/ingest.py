@@ -25,7 +25,7 @@ import numpy as np
 import pyarrow as pa
 
 from warehouse import faults
-from warehouse.db import SCRATCH_SUFFIX, attached_path, connect, cursor, scratch, transaction, write_lock
+from warehouse.db import SCRATCH_SUFFIX, attached_path, connect, cursor, lock_timeout_s, scratch, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, stage_copy, transcode, xlsx_to_csv
 from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
@@ -76,7 +76,8 @@ def ingest_files(db_path, files: Iterable, profile, *, codes=None,
         copies = [staging / str(i) / path.name for i in range(len(paths))]
         try:
             with _beside(stage_copy, paths[0], copies[0]) as hashed:      # the first file is staged while DuckDB opens
-                con = connect(db_path, memory_limit=MEMORY_LIMIT)
+                con = connect(db_path, memory_limit=MEMORY_LIMIT,      # a reader (a build) finishes first
+                              wait=lock_timeout_s() if lock_timeout is None else lock_timeout)
             try:
                 _load_code_table(con, codes_path)
                 for i, path in enumerate(paths):

@@ -47,8 +47,10 @@ def _backfilled(payload: dict) -> str:
               help="Instead of loading: fill the report fields (age, sex, location, weight, stratum, PSU, ...) "
                    "of already loaded batches from their original FILE(s), in one transaction "
                    "(--profile defaults to the one each batch was loaded with).")
+@click.option("--wait", "wait", type=click.FloatRange(min=0), default=None, metavar="SECONDS",
+              help="Seconds to wait for another process using the warehouse (default: $HOMERISK_LOCK_TIMEOUT, 120).")
 @command_options()
-def ingest(files, profile, codes, home, as_json, drop_batch, backfill):
+def ingest(files, profile, codes, home, as_json, drop_batch, backfill, wait):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
     from warehouse.errors import UserError
     from flows import commands
@@ -71,5 +73,6 @@ def ingest(files, profile, codes, home, as_json, drop_batch, backfill):
         raise UserError("Give the FILE(s) to ingest and --profile NAME|PATH (or --drop-batch ID).")
     prof = load_profile(profile)
     with progress(as_json, f"ingest ({prof.name})", total=len(files)) as advance:
-        batches = commands.ingest(home, files, profile, codes=codes, progress=advance)  # a Prefect flow run
+        batches = commands.ingest(home, files, profile, codes=codes, progress=advance,  # a Prefect flow run
+                                  **({"lock_timeout": wait} if wait is not None else {}))
     emit({"batches": batches}, as_json, _human)

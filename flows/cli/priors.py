@@ -69,9 +69,11 @@ def priors():
 @click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
 @population_options
 @with_selection
+@click.option("--wait", "wait", type=click.FloatRange(min=0), default=None, metavar="SECONDS",
+              help="Seconds to wait for an ingest that is writing the warehouse (default: $HOMERISK_LOCK_TIMEOUT, 120).")
 @command_options()
 def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, population, populations_file, batches,
-          sources, home, as_json):
+          sources, wait, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
     from priors.build import parse_types
@@ -84,7 +86,7 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, pop
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
                                 batches=_ints(batches), sources=_list(sources),
                                 populations=population, populations_file=populations_file,
-                                **({"roles": roles} if roles else {}))
+                                **({"roles": roles} if roles else {}), **({"wait": wait} if wait is not None else {}))
 
     def human(o):
         text = (f"prior version {o['version']} {'published' if o['published'] else 'already published (nothing new)'}: "
