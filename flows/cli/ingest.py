@@ -25,6 +25,17 @@ def _field_lines(fields: dict) -> list[str]:
             f"{f['missing']:,} missing" for name, f in fields.items() if f["invalid"]]
 
 
+def _verified(out: dict) -> str:
+    files = out["files"]
+    lines = [f"warehouse {out['warehouse']}: no damage found (every block's checksum held); read "
+             + ", ".join(f"{t} {n:,} rows" for t, n in out["tables"].items())
+             + (f"; loaded the indexes {', '.join(out['indexes'])}" if out["indexes"] else ""),
+             f"batch files hashed again: {files['checked']} ({len(files['changed'])} changed since loaded"
+             + (": " + ", ".join(files["changed"]) if files["changed"] else "")
+             + f"), {len(files['missing'])} no longer at their recorded path"]
+    return "\n".join(lines)
+
+
 def _backfilled(payload: dict) -> str:
     lines = []
     for b in payload["batches"]:
@@ -47,15 +58,24 @@ def _backfilled(payload: dict) -> str:
               help="Instead of loading: fill the report fields (age, sex, location, weight, stratum, PSU, ...) "
                    "of already loaded batches from their original FILE(s), in one transaction "
                    "(--profile defaults to the one each batch was loaded with).")
+@click.option("--verify", is_flag=True, default=False,
+              help="Instead of loading: read every table of the warehouse (and hash the batches' files again) "
+                   "and say whether anything is damaged.")
 @click.option("--wait", "wait", type=click.FloatRange(min=0), default=None, metavar="SECONDS",
               help="Seconds to wait for another process using the warehouse (default: $HOMERISK_LOCK_TIMEOUT, 120).")
 @command_options()
-def ingest(files, profile, codes, home, as_json, drop_batch, backfill, wait):
+def ingest(files, profile, codes, home, as_json, drop_batch, backfill, verify, wait):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
     from warehouse.errors import UserError
     from flows import commands
     from warehouse.profiles import load_profile
 
+    if verify:
+        from warehouse.verify import verify_warehouse
+        if files or profile or codes or drop_batch is not None or backfill:
+            raise UserError("--verify takes no FILE, --profile, --codes, --drop-batch or --backfill.")
+        emit(verify_warehouse(home.warehouse, lock_timeout=wait), as_json, _verified)
+        return
     if drop_batch is not None:
         from warehouse.batches import drop_batch as drop
         if files or profile or codes:
