@@ -89,3 +89,20 @@ def test_the_staged_copy_is_gone_after_the_ingest_and_errors_name_the_users_file
         ingest_files(db, [bad], "neiss")
     assert str(bad) in str(err.value) and "staged-" not in str(err.value)
     assert not list(db.parent.glob(".warehouse.duckdb.scratch-*"))
+
+
+def test_an_append_during_the_read_is_changed_while_ingested_not_a_parser_error(tmp_path, export, monkeypatch):
+    """The attack: an append 4 s into an ingest gave "cannot be read as delimited text (…state machine reached
+    an invalid state.)"; the staged copy is read instead, and the change is named as what it is."""
+    real_prepare = ingest._prepare
+
+    def append_then_read(path, prof, workdir):
+        with open(export, "a", encoding="utf-8") as fh:
+            fh.write('190009999,01/15/2019,57,0,1842,0,0,"PT FELL OFF A HALF WRITTEN')   # a half-written record
+        return real_prepare(path, prof, workdir)
+
+    monkeypatch.setattr(ingest, "_prepare", append_then_read)
+    db = tmp_path / "home" / "warehouse.duckdb"
+    with pytest.raises(UserError) as err:
+        ingest_files(db, [export], "neiss")
+    assert "changed while it was being ingested" in str(err.value) and "state machine" not in str(err.value)
