@@ -18,7 +18,7 @@ from filelock import FileLock, Timeout
 from evaluation.annotations import annotation_row, read_annotations
 from warehouse.errors import UserError
 
-SET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+SET_NAME = re.compile(r"\A[A-Za-z0-9][A-Za-z0-9._-]{0,99}\Z")   # \Z: no trailing newline
 FILE_NAME = "annotations.jsonl"
 LOCK_TIMEOUT_S = 30.0
 
@@ -90,6 +90,20 @@ class AnnotationStore:
         """The stored lines (one annotator's, if given), in file order."""
         rows = self._read()
         return rows if annotator is None else [r for r in rows if r["annotator"] == annotator]
+
+    def remove_leftovers(self) -> list[Path]:
+        """Remove the temporary files that a killed save left in the set's folder (``.annotations.jsonl.*.tmp``,
+        ``.set.json.*.tmp``), under the set's lock so that no save in progress loses its file; the removed paths."""
+        if not self.folder.is_dir():
+            return []
+        try:
+            with self._lock:
+                stale = [p for name in (FILE_NAME, "set.json") for p in self.folder.glob(f".{name}.*.tmp")]
+                for path in stale:
+                    path.unlink(missing_ok=True)
+        except Timeout:
+            raise UserError(f"{self.path} stayed locked by another writer for {self._lock.timeout:g} s.") from None
+        return stale
 
     def check(self) -> int:
         """Read the file once (a :class:`UserError` if a line is bad); the number of lines."""
