@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import subprocess
 from functools import lru_cache
 from importlib import metadata
@@ -28,9 +29,12 @@ DEFAULT_MIN_SHARE = 0.0005  # 5 reports in 10,000: from there held-out priors be
 LOW_COVERAGE = 0.5   # below this share of mapped reports a build warns (the vocabulary probably misses the source)
 
 
+TYPE_NAME = re.compile(r"[a-z][a-z0-9_-]{0,31}")
+
+
 def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
-    """Accident type names from ``"cut,fire,fall"`` or a sequence: stripped; an empty name or a
-    repeated one is a UserError (``cut,,fire`` is a typo, not two types)."""
+    """Accident type names from ``"cut,fire,fall"`` or a sequence: stripped; an empty name, one that
+    is not a short identifier (``TYPE_NAME``) or a repeated one is a UserError (``cut,,fire`` is a typo, not two types)."""
     names = types.split(",") if isinstance(types, str) else list(types)
     shown = types if isinstance(types, str) else ",".join(map(str, names))
     stripped = tuple(str(t).strip() for t in names)
@@ -38,6 +42,10 @@ def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
         raise UserError("--types must name at least one accident type.")
     if "" in stripped:
         raise UserError(f"--types '{shown}' has an empty type name; separate the types with single commas.")
+    odd = [t for t in stripped if not TYPE_NAME.fullmatch(t)]
+    if odd:
+        raise UserError(f"Accident type {odd[0][:40]!r} is not a type name: use 1–32 lowercase letters, digits, '_' or '-', "
+                        "starting with a letter (names reach web pages and file names).")
     repeated = sorted({t for t in stripped if stripped.count(t) > 1})
     if repeated:
         raise UserError(f"--types '{shown}' repeats {', '.join(repeated)}; name each accident type once.")
@@ -285,8 +293,10 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
                  batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
                  roles: str | Path | Roles | None = None,
-                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None) -> dict:
-    """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
+                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None,
+                 wait: float | None = None) -> dict:
+    """Compute and publish one version (``wait``: seconds to wait for an ingest that holds the warehouse,
+    default ``HOMERISK_LOCK_TIMEOUT``): ``{version, published, objects, pairs, reports, mapped_reports,
     created_at, warnings, populations}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
     ``warnings`` lists low coverage and requested types that no input report carries. ``roles``:
     the scene classes' roles (``priors.roles``; default the shipped ``priors/data/roles.csv``).
@@ -301,7 +311,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
     params = normalise_params(k, min_share, types, smoothing, pair_smoothing, chosen)
     vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
     role_table = roles if isinstance(roles, Roles) else load_roles(roles)
-    con = connect_warehouse(db_path)
+    con = connect_warehouse(db_path, wait=wait)
     try:
         inputs = select_inputs(con, vocab, batches=batches, sources=sources)
         version = version_id(inputs, vocab.sha256, params, role_table.sha256)

@@ -6,6 +6,7 @@ adds their tables. Layout and manifest fields: DESIGN §4, docs/priors.md ("The 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from warehouse.errors import UserError
@@ -89,14 +90,23 @@ class Manifests:
         return out + damaged
 
     def latest(self) -> str | None:
-        """The version recorded by the last build (``latest.json``), if it is still there."""
-        try:
-            version = json.loads((self.dir / LATEST).read_text(encoding="utf-8")).get("version")
-        except (OSError, ValueError, AttributeError):
+        """The version recorded by the last build (``latest.json``); None when there is no record. A
+        record that cannot be read, names no plain id, or names a version no longer in the store is a
+        UserError: ``latest`` never moves by itself to another version."""
+        path = self.dir / LATEST
+        if not os.path.lexists(path):
             return None
-        if isinstance(version, str) and plain_id(version) and manifest_path(self.dir, version).exists():
-            return version
-        return None
+        repair = "run 'homerisk priors build' to record it again, or name a version ('homerisk priors list')"
+        try:
+            version = json.loads(path.read_text(encoding="utf-8")).get("version")
+        except (OSError, ValueError, AttributeError) as err:
+            why = "a folder" if path.is_dir() else f"not readable JSON ({getattr(err, 'strerror', None) or type(err).__name__})"
+            raise UserError(f"The record of the latest prior version, {path}, is damaged ({why}); {repair}.") from None
+        if not (isinstance(version, str) and plain_id(version)):
+            raise UserError(f"The record of the latest prior version, {path}, is damaged (no version id in it); {repair}.")
+        if not manifest_path(self.dir, version).exists():
+            raise UserError(f"The record of the latest prior version, {path}, names {version}, which is not in the store; {repair}.")
+        return version
 
     def resolve(self, version: str) -> str:
         """A version id, or ``latest``: the version that the last build gave, published or not (so

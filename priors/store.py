@@ -358,16 +358,23 @@ def _set_aside(priors_dir: Path, version: str) -> None:
 def mark_latest(priors_dir: str | Path, version: str) -> None:
     """Record ``version`` as what ``latest`` means: the last version a build gave (published or not)."""
     path = Path(priors_dir) / LATEST
+    if path.is_dir() and not path.is_symlink():
+        raise UserError(f"{path} is a folder, not the record of the latest prior version; move it aside and run the "
+                        f"build again (version {version} is published; 'latest' was not moved).")
     try:
         if json.loads(path.read_text(encoding="utf-8")).get("version") == version:
             return
     except (OSError, ValueError, AttributeError):
         pass
     tmp = path.with_name(f".{LATEST}.{os.getpid()}.{uuid.uuid4().hex[:6]}")
-    tmp.write_text(json.dumps({"version": version, "since": datetime.now(timezone.utc).isoformat(timespec="seconds")
-                               .replace("+00:00", "Z")}) + "\n", encoding="utf-8")
-    _fsync_file(tmp)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps({"version": version, "since": datetime.now(timezone.utc).isoformat(timespec="seconds")
+                                   .replace("+00:00", "Z")}) + "\n", encoding="utf-8")
+        _fsync_file(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)          # never a temp file of ours left behind
+        raise
 
 
 def _store_vocabulary(priors_dir: Path, sha: str, content: bytes, folder: str = "vocabularies") -> None:
