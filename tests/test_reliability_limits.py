@@ -12,7 +12,7 @@ from flows.cli import cli
 from flows.cli.common import describe_error
 from priors.populations import MAX_POPULATIONS, load_populations
 from test_navigation_cli import run_home  # noqa: F401 (fixture)
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 from warehouse.home import Home
 

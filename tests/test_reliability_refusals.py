@@ -22,7 +22,7 @@ from evaluation_fakes import FAKE_REPORTS, publish_fake_prior
 from flows.cli import cli
 from priors.build import build_priors
 from priors.store import PriorStore
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 from warehouse.profiles import PROFILE_DIR, load_profile
 

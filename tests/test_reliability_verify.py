@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from flows.cli import cli
-from test_priors_support import make_warehouse
+from priors_fakes import make_warehouse
 from warehouse.errors import UserError
 from warehouse.verify import verify_warehouse
 

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from flows.cli import cli
 from priors.build import build_priors
-from test_priors_support import make_warehouse, write_vocabulary
+from priors_fakes import make_warehouse, write_vocabulary
 from tests.warehouse_helpers import neiss_row, write_rows
 from warehouse.errors import UserError
 from warehouse.ingest import ingest_files
