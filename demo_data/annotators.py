@@ -41,5 +41,5 @@ def simulate_annotators(truths: Iterable[dict], types: Sequence[str], *, annotat
                     regions = regions + [list(map(list, p)) for p in context_polys]
             shift = rng.integers(-jitter_px, jitter_px + 1, size=2)
             moved = tuple(tuple((float(x + shift[0]), float(y + shift[1])) for x, y in poly) for poly in regions)
-            out.append(Annotation(str(truth["scene_id"]), name, risky, kind, moved))
+            out.append(Annotation(str(truth["scene_id"]), name, risky, kind, moved, simulated=True))
     return out

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from warehouse.synthetic import MARKER_COLUMN, MARKER_VALUE
+
 HEADER = ["CPSC_Case_Number", "Treatment_Date", "Age", "Sex", "Race", "Other_Race", "Hispanic", "Body_Part",
           "Diagnosis", "Other_Diagnosis", "Body_Part_2", "Diagnosis_2", "Other_Diagnosis_2", "Disposition",
           "Location", "Fire_Involvement", "Product_1", "Product_2", "Product_3", "Alcohol", "Drug", "Narrative",
@@ -350,7 +352,7 @@ def write_neiss_export(path, n_reports: int = 3000, seed: int = 0, style: str = 
     with open(path, "w", encoding="utf-8", newline="") as fh:
         writer = csv.writer(fh, delimiter="\t" if tsv else ",", lineterminator="\n",
                             quoting=csv.QUOTE_NONE if tsv else csv.QUOTE_MINIMAL, escapechar="\\" if tsv else None)
-        writer.writerow(HEADER)
+        writer.writerow([*HEADER, MARKER_COLUMN])          # the marker: ingest records the batch as synthetic
         for i in range(n_reports):
             s = table[picks[i]]
             c = choice[i]
@@ -369,6 +371,7 @@ def write_neiss_export(path, n_reports: int = 3000, seed: int = 0, style: str = 
                 label(DISPOSITION, 1 if c[5] < 0.93 else 4), label(LOCATION, 1), label(FIRE, fire),
                 *[("0" if not p else str(p)) if yearly else ("0" if not p else PRODUCTS[p]) for p in products],
                 label(ALC_DRUG, 0), label(ALC_DRUG, 0), narrative, str(strata[i]), str(int(psus[i])), f"{weights_out[i]:.4f}",
+                MARKER_VALUE,
             ]
             if i in bad_rows:
                 row = _spoil(bad_rows[i], row, yearly, first_case)

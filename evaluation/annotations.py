@@ -5,8 +5,10 @@ One line per scene and annotator::
 
     {"scene_id": "s1", "annotator": "a1", "risk": true, "type": "fire", "regions": [[[x, y], ...], ...]}
 
-Reference per scene: risk by majority vote (a tie counts as risky: for a safety robot a split
-panel is a warning), type = the most frequent among the annotators who saw a risk (ties go to
+(a simulated annotator's line, the demo's, also carries ``"simulated": true``.)
+
+Reference per scene: risk by majority vote (more than half of the annotators saw a risk; a tie
+is not a majority, so a 1–1 split is not risky), type = the most frequent among the annotators who saw a risk (ties go to
 the type listed first), heatmap = mean of all the annotators' region masks (an annotator who saw
 no risk contributes an empty mask).
 """
@@ -35,6 +37,7 @@ class Annotation:
     risk: bool
     type: str
     regions: tuple[tuple[tuple[float, float], ...], ...]
+    simulated: bool = False         # a simulated annotator (the demo's), not a person: ``"simulated": true``
 
 
 @dataclass
@@ -88,8 +91,9 @@ def parse_annotation(row: object, types: Sequence[str], where: str = "the annota
 
 def annotation_row(a: Annotation) -> dict:
     """An :class:`Annotation` as its DESIGN §7 JSON object."""
-    return {"scene_id": a.scene_id, "annotator": a.annotator, "risk": a.risk, "type": a.type,
-            "regions": [[list(p) for p in poly] for poly in a.regions]}
+    row = {"scene_id": a.scene_id, "annotator": a.annotator, "risk": a.risk, "type": a.type,
+           "regions": [[list(p) for p in poly] for poly in a.regions]}
+    return {**row, "simulated": True} if a.simulated else row
 
 
 def _check_row(row: object, where: str, allowed: set[str]) -> Annotation:
@@ -114,7 +118,7 @@ def _check_row(row: object, where: str, allowed: set[str]) -> Annotation:
     regions = _check_regions(row.get("regions", []), where)
     if not risk and regions:
         raise UserError(f"{where} says risk is false but marks regions.")
-    return Annotation(str(scene_id), str(annotator), risk, kind, regions)
+    return Annotation(str(scene_id), str(annotator), risk, kind, regions, simulated=row.get("simulated") is True)
 
 
 MAX_COORDINATE = 1_000_000     # pixels: a polygon point further out is a mistake (and overflows int32 rasterising)
@@ -161,7 +165,7 @@ def aggregate(annotations: Iterable[Annotation], types: Sequence[str],
     out: dict[str, SceneReference] = {}
     for scene_id, group in by_scene.items():
         votes = sum(a.risk for a in group)
-        risky = 2 * votes >= len(group)
+        risky = 2 * votes > len(group)           # a majority: more than half (a 1–1 split is not one)
         counts = Counter(a.type for a in group if a.risk)
         kind = min(counts, key=lambda t: (-counts[t], order.get(t, len(order)))) if (risky and counts) else NONE
         ref = SceneReference(scene_id, len(group), votes, risky, kind, dict(counts))

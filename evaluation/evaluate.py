@@ -88,7 +88,8 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, i
             r["mode"] = name
         per_mode[name] = _mode_metrics(mode_rows, types, decision_level, iou_threshold)
         rows.extend(mode_rows)
-    annotations_record = {"path": str(Path(annotations_path).resolve()), "sha256": sha256_file(Path(annotations_path))}
+    annotations_record = {"path": str(Path(annotations_path).resolve()), "sha256": sha256_file(Path(annotations_path)),
+                          "simulated": sorted({a.annotator for a in annotations if a.simulated})}
     fitted = None
     if fit_thresholds:
         fitted = _fit(run, run_dir, primary, present, references, types, run_thresholds, annotations_record, thresholds_out)

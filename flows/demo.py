@@ -60,7 +60,8 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     from estimator.household import HOUSEHOLD_POPULATIONS
 
-    built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS)  # for the household
+    built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS,   # for the household
+                         batches=[b["batch_id"] for b in batches])                      # what it ingested, only
     version = built["version"]
     prior = PriorStore(home.priors).load(version)
     out.update(version=version, published=built["published"], objects=built.get("objects"), pairs=built.get("pairs"))
@@ -88,12 +89,11 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     results = [scorer.score(scene) for scene in scenes]
     source_text = str(sources[0]) if len(sources) == 1 else ", ".join(map(str, sources))
     run_dir = Path(write_run(home.scores, results, prior_version=version,
-                             params={"types": list(prior.types), "demo": True,
-                                     "synthetic": synthetic_neiss or synthetic_scenes},
+                             params={"types": list(prior.types), "demo": True, "synthetic_scenes": synthetic_scenes},
                              source=source_text))
     modes = list(json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["modes"])
     out.update(run=run_dir.name, run_dir=str(run_dir), scenes=len(scenes), modes=modes, primary_mode=modes[0])
-    household_dir = _score_household(home, prior, scenes, version, source_text, synthetic_neiss or synthetic_scenes)
+    household_dir = _score_household(home, prior, scenes, version, source_text, synthetic_scenes)
     meta = json.loads((household_dir / "run.json").read_text(encoding="utf-8"))
     out.update(household_run=household_dir.name, household=meta["household"])
 
@@ -119,13 +119,13 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     from reports.build import write_report
 
     report = write_report(home.priors, version, home.reports, run_dir=run_dir, household_run=household_dir,
-                          synthetic=synthetic_neiss or synthetic_scenes, warehouse=home.warehouse)
+                          warehouse=home.warehouse)     # the notice says what is synthetic (inputs, scenes, annotators)
     out["report"] = str(report)
     out["prior_quality"] = _quality_summary(report.with_name("quality.json"), prior.manifest)
     return out
 
 
-def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic: bool) -> Path:
+def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic_scenes: bool) -> Path:
     """The same scenes scored for the demo's household (a toddler and an older adult), with the
     ``all`` baseline beside it: the run the report's household section reads."""
     from demo_data.household import write_demo_household
@@ -137,7 +137,7 @@ def _score_household(home: Home, prior, scenes, version: str, source: str, synth
     scorer = Scorer(prior, household=household)
     results = with_baselines(scorer, scenes, lambda items: (scorer.score(scene) for scene in items))
     return Path(write_run(home.scores, results, prior_version=version, source=source,
-                          params={"types": list(prior.types), "demo": True, "synthetic": synthetic}))
+                          params={"types": list(prior.types), "demo": True, "synthetic_scenes": synthetic_scenes}))
 
 
 def _quality_summary(path: Path, manifest: dict) -> dict | None:

@@ -14,7 +14,7 @@ import numpy as np
 import pyarrow as pa
 
 from priors import smoothing
-from priors.inputs import connect_warehouse, register_table, select_inputs
+from priors.inputs import connect_warehouse, refuse_synthetic_mix, register_table, select_inputs
 from priors.populations import ALL, Population, from_manifest, load_populations, names_of
 from priors.queries import sql
 from priors.roles import Roles, load_roles
@@ -285,14 +285,17 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
                  batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
                  roles: str | Path | Roles | None = None,
-                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None) -> dict:
+                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None,
+                 allow_synthetic_mix: bool = False) -> dict:
     """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
     created_at, warnings, populations}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
     ``warnings`` lists low coverage and requested types that no input report carries. ``roles``:
     the scene classes' roles (``priors.roles``; default the shipped ``priors/data/roles.csv``).
     ``populations`` (names, or ``"all,home"``) and ``populations_file`` (TOML) choose the populations
     (:func:`priors.populations.load_populations`; default ``all`` only); ``populations`` in the result
-    lists, per population, ``name, reports, mapped_reports, without_design``.
+    lists, per population, ``name, reports, mapped_reports, without_design``. Selected batches that mix
+    generated (synthetic) and real data are refused unless ``allow_synthetic_mix``
+    (:func:`priors.inputs.refuse_synthetic_mix`); each input records ``synthetic`` in the manifest.
 
     The same inputs, vocabulary and parameters give the same version id; when that version is
     already published nothing is written and ``published`` is False.
@@ -304,6 +307,8 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
     con = connect_warehouse(db_path)
     try:
         inputs = select_inputs(con, vocab, batches=batches, sources=sources)
+        if not allow_synthetic_mix:
+            refuse_synthetic_mix(inputs)
         version = version_id(inputs, vocab.sha256, params, role_table.sha256)
         reports = con.execute("select count(*) from selected_reports").fetchall()[0][0]
         if reports == 0:
@@ -339,7 +344,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                              "and are left out of the national ones"},
         "inputs": [{"batch_id": b["batch_id"], "file": b["file"], "sha256": b["sha256"], "source": b["source"],
                     "profile": b["profile"], "profile_sha256": b.get("profile_sha256"),
-                    "rows_loaded": b["rows_loaded"]} for b in inputs],
+                    "rows_loaded": b["rows_loaded"], "synthetic": bool(b["synthetic"])} for b in inputs],
         "reports": int(reports),
         "vocabulary": {"sha256": vocab.sha256, "path": str(vocab.path), "rows": len(vocab.rows), "objects": n_objects},
         "roles": role_table.record(),

@@ -34,7 +34,7 @@ def connect_warehouse(db_path: str | Path) -> duckdb.DuckDBPyConnection:
     if missing:
         con.close()
         raise UserError(f"The warehouse {db_path} lacks the table(s) {', '.join(missing)}; is it a homerisk warehouse?")
-    if not set(REPORT_FIELDS) <= tables["reports"]:     # a warehouse of the schema before the report fields
+    if not set(REPORT_FIELDS) <= tables["reports"] or "synthetic" not in tables["batches"]:   # an older schema
         con.close()
         upgrade(db_path)
         return connect_warehouse(db_path)
@@ -71,6 +71,20 @@ def select_inputs(con: duckdb.DuckDBPyConnection, vocabulary: Vocabulary, *,
     con.execute("create or replace temp table report_objects as " + sql("report_objects"),
                 {"narrative_any": any_term_pattern(terms)})
     return rows
+
+
+def refuse_synthetic_mix(inputs: Sequence[dict]) -> None:
+    """A build over generated (synthetic, ``warehouse.synthetic``) and real batches at once is refused:
+    the demo's reports would silently join the real counts and national figures."""
+    synthetic = [b for b in inputs if b.get("synthetic")]
+    real = [b for b in inputs if not b.get("synthetic")]
+    if not synthetic or not real:
+        return
+    listed = lambda rows: ", ".join(f"{b['batch_id']} {Path(str(b['file'])).name}" for b in rows)
+    raise UserError(f"The selected batches mix synthetic data (batch {listed(synthetic)}) with real data (batch "
+                    f"{listed(real)}); build from the real ones with --batches {','.join(str(b['batch_id']) for b in real)} "
+                    "(or --sources, when they come from another source than the synthetic ones), use a data home "
+                    "of their own, or pass --allow-synthetic-mix to build on both.")
 
 
 def any_term_pattern(terms: Sequence[str]) -> str | None:

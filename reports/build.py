@@ -28,7 +28,8 @@ def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_qualit
     by ``priors.evaluate.evaluate_priors`` (or reused from the report folder's ``quality.json``).
     ``prior_quality``: figures of ``homerisk priors evaluate V --json`` to show instead; they must be
     of this version (``quality_origin`` names where they came from in the error). ``synthetic``
-    forces the synthetic-data notice (default: detected from the manifest and the run).
+    forces the synthetic-data notice on or off (default: shown when the version's inputs include a
+    synthetic batch, the run's scenes are generated or its annotators simulated; :func:`synthetic_notice`).
     ``annotations``: the annotation file of the run's per-scene human maps (default: the one its
     ``evaluation.json`` used). ``household_run``: a household run of the same scenes whose maps go
     beside ``run_dir``'s (a household run as ``run_dir`` brings its own). The folder is replaced as
@@ -64,8 +65,7 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
         run, run_pictures = run_content(Path(run_dir), annotations=annotations,
                                         household_run=Path(household_run) if household_run else None)
         pictures.extend(run_pictures)
-    flagged = synthetic if synthetic is not None else (
-        prior_section.is_synthetic(manifest) or bool(run and "synthetic" in str(run.get("source", "")).lower()))
+    flagged = synthetic_notice(manifest, run, synthetic)
     context = {
         "version": version, "generated_at": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "synthetic": flagged, "types": types, "lineage": prior_section.lineage(manifest),
@@ -77,6 +77,20 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
                    "pairs": int(prior.pair_risk[["object_a", "object_b"]].drop_duplicates().shape[0])},
     }
     return _publish(target, context, pictures, figures)
+
+
+def synthetic_notice(manifest: dict, run: dict | None, forced: bool | None = None) -> dict | None:
+    """What the "Synthetic data" notice names, or None for no notice: the version's synthetic input
+    batches, the run's generated scenes, its simulated annotators. ``forced`` True shows it even when
+    nothing is detected, False never."""
+    if forced is False:
+        return None
+    parts = {"inputs": prior_section.synthetic_inputs(manifest),
+             "scenes": bool(run and run["synthetic"]["scenes"]),
+             "annotators": list(run["synthetic"]["annotators"]) if run else []}
+    if any(parts.values()):
+        return {**parts, "forced": False}
+    return {"inputs": [], "scenes": False, "annotators": [], "forced": True} if forced else None
 
 
 def _quality(store, version: str, manifest: dict, target: Path, given, warehouse, origin: str):

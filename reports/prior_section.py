@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import pandas as pd
 
@@ -27,17 +28,25 @@ class Picture:
         return f"{self.name}.{'jpg' if self.kind == 'jpeg' else self.kind}"
 
 
+def synthetic_inputs(manifest: dict) -> list[str]:
+    """The file names of the version's synthetic input batches (``inputs[].synthetic``, recorded by
+    ingest from the generator's marker); for a manifest from before that flag, the batches whose
+    file, profile or source name says so."""
+    inputs = manifest.get("inputs") or []
+    name = lambda b: Path(str(b.get("file") or b.get("path") or "?")).name
+    if any("synthetic" in b for b in inputs):
+        return [name(b) for b in inputs if b.get("synthetic")]
+    marked = [name(b) for b in inputs
+              if any(m in " ".join(str(b.get(k, "")) for k in ("file", "profile", "source")).lower()
+                     for m in SYNTHETIC_MARKERS)]
+    if not marked and (manifest.get("synthetic") or (manifest.get("params") or {}).get("synthetic")):
+        marked = ["(the version is marked synthetic)"]
+    return marked
+
+
 def is_synthetic(manifest: dict) -> bool:
-    """True when the manifest says its inputs are synthetic (a flag, a profile or a file name)."""
-    if manifest.get("synthetic") or (manifest.get("params") or {}).get("synthetic"):
-        return True
-    for batch in manifest.get("inputs") or []:
-        if batch.get("synthetic"):
-            return True
-        words = " ".join(str(batch.get(k, "")) for k in ("file", "profile", "source")).lower()
-        if any(marker in words for marker in SYNTHETIC_MARKERS):
-            return True
-    return False
+    """True when the version's inputs include a synthetic batch (:func:`synthetic_inputs`)."""
+    return bool(synthetic_inputs(manifest))
 
 
 def lineage(manifest: dict) -> dict:

@@ -219,11 +219,23 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
         "decision": _decision_content(run.get("params") or {}),
+        "synthetic": synthetic_parts(run, evaluation),
     }
     if evaluation:
         content["evaluation"], more = _evaluation_content(evaluation)
         pictures.extend(more)
     return content, pictures
+
+
+def synthetic_parts(run: dict, evaluation: dict | None) -> dict:
+    """What of the run is not real: ``scenes`` (generated: run.json's ``synthetic_scenes``, or for an
+    older run a source file named so) and ``annotators`` (the simulated annotators its evaluation read)."""
+    params = run.get("params") or {}
+    scenes = params.get("synthetic_scenes")
+    if scenes is None:
+        scenes = "synthetic" in Path(str(run.get("source") or "")).name.lower()
+    simulated = ((evaluation or {}).get("annotations") or {}).get("simulated") or []
+    return {"scenes": bool(scenes), "annotators": list(simulated)}
 
 
 def _decision_content(params: dict) -> dict:

@@ -42,6 +42,27 @@ def test_reference_is_majority_vote_most_frequent_type_and_mean_mask(tmp_path):
     assert m[20, 20] == pytest.approx(1.0) and m[20, 38] == pytest.approx(1 / 3) and m[50, 5] == 0.0
 
 
+def test_a_split_is_no_majority_and_simulated_lines_say_so(tmp_path):
+    """Majority vote means more than half: 1 of 2, 2 of 4 are not risky, 2 of 3 is; a simulated
+    annotator's line keeps its ``"simulated": true`` through reading and writing."""
+    from evaluation.annotations import annotation_row
+
+    box = [[[1, 1], [9, 1], [9, 9]]]
+    rows = [{"scene_id": "a", "annotator": "p1", "risk": True, "type": "fire", "regions": box},
+            {"scene_id": "a", "annotator": "p2", "risk": False, "type": "none"},
+            *({"scene_id": "b", "annotator": f"p{i}", "risk": i < 2, "type": "cut" if i < 2 else "none",
+               "regions": box if i < 2 else []} for i in range(4)),
+            *({"scene_id": "c", "annotator": f"s{i}", "risk": i < 2, "type": "cut" if i < 2 else "none",
+               "regions": box if i < 2 else [], "simulated": True} for i in range(3))]
+    path = write_jsonl(tmp_path / "a.jsonl", rows)
+    annotations = read_annotations(path, ("cut", "fire", "fall"))
+    refs = aggregate(annotations, ("cut", "fire", "fall"))
+    assert [(refs[s].risk, refs[s].risk_votes, refs[s].annotators) for s in "abc"] == [(False, 1, 2), (False, 2, 4),
+                                                                                       (True, 2, 3)]
+    assert [a.simulated for a in annotations] == [False] * 6 + [True] * 3
+    assert "simulated" not in annotation_row(annotations[0]) and annotation_row(annotations[-1])["simulated"] is True
+
+
 def test_binary_metrics_and_auc_by_hand():
     out = metrics.binary_metrics([True, True, False, False], [0.9, 0.4, 0.6, 0.1], 0.5)
     assert out["confusion"]["matrix"] == [[1, 1], [1, 1]]

@@ -5,7 +5,7 @@ import csv
 
 import pytest
 
-from tests.warehouse_helpers import identity_holds, query
+from tests.warehouse_helpers import identity_holds, neiss_row, query, write_rows
 from warehouse.ingest import ingest_files
 from demo_data.neiss import (DIAGNOSES, DX_WORDS, OUTCOMES, PAIRS, PRODUCTS, SAMPLE_MIX, WORDS,
                                  write_neiss_export)
@@ -16,6 +16,20 @@ def test_same_arguments_same_bytes(tmp_path):
     b = write_neiss_export(tmp_path / "b.csv", n_reports=400, seed=3)
     c = write_neiss_export(tmp_path / "c.csv", n_reports=400, seed=4)
     assert a.read_bytes() == b.read_bytes() != c.read_bytes()
+
+
+def test_generated_batches_are_recorded_as_synthetic(tmp_path):
+    """The generator marks what it writes; ingest records it per batch (a hand-made file is real)."""
+    generated = write_neiss_export(tmp_path / "generated.csv", n_reports=300, seed=1)
+    db = tmp_path / "warehouse.duckdb"
+    [first] = ingest_files(db, [generated], "neiss")
+    again = write_neiss_export(tmp_path / "again.csv", n_reports=300, seed=1)
+    [skipped] = ingest_files(db, [again], "neiss")
+    [real] = ingest_files(db, [write_rows(tmp_path / "real.csv", [neiss_row()])], "neiss")
+    assert first["synthetic"] is True and skipped["skipped"] and skipped["synthetic"] is True
+    assert real["synthetic"] is False
+    assert query(db, "select file like '%generated.csv', synthetic from batches order by batch_id") == [(True, True),
+                                                                                                      (False, False)]
 
 
 @pytest.mark.parametrize("style, suffix, profile", [("yearly", ".csv", "neiss"), ("yearly", ".tsv", "neiss"),

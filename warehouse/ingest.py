@@ -29,6 +29,7 @@ from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, transcode, xlsx_to_csv
 from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
+from warehouse.synthetic import is_marked
 
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
 MISFIT_SHARE = 0.1                     # see _refuse_misfit: a stray bad value does not hide a wrong profile
@@ -304,19 +305,20 @@ def _ingest_one(con: duckdb.DuckDBPyConnection, path: Path, prof: Profile, sha: 
                "profile": _profile_label(prof)}
     earlier = con.execute(read_sql("ingest/batch_by_sha.sql"), {"sha256": sha}).fetchone()
     if earlier:                            # one batch per file content: see docs/warehouse.md, "Re-ingesting"
-        batch_id, loaded_at, earlier_profile = earlier
+        batch_id, loaded_at, earlier_profile, synthetic = earlier
         message = f"already loaded as batch {batch_id} at {loaded_at:%Y-%m-%d %H:%M:%S}"
         if earlier_profile != summary["profile"]:
             message += (f" with profile '{earlier_profile}'; to load it with '{summary['profile']}' instead, "
                         f"drop that batch first (homerisk ingest --drop-batch {batch_id})")
         return {**summary, "rows_read": 0, "rows_loaded": 0, "rows_rejected": 0, "rows_duplicate": 0,
-                "products_without_code": 0, "skipped": True, "batch_id": batch_id,
+                "products_without_code": 0, "skipped": True, "batch_id": batch_id, "synthetic": synthetic,
                 "message": message + "; nothing loaded"}
     with tempfile.TemporaryDirectory(prefix="homerisk-ingest-") as tmp:
         prepared = _prepare(path, prof, Path(tmp))
         if not prepared.header:
             raise UserError(f"File {path} is empty (no header line).")
         _refuse_repeated_columns(path, prof, prepared.header)
+        summary["synthetic"] = is_marked(prepared.header)
         header = _unique_header(prepared.header)
         cols = _resolve_columns(path, prof, header)
         with scratch(con):
@@ -428,6 +430,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
             "source": prof.source, "profile": summary["profile"], "file": summary["file"], "sha256": summary["sha256"],
             "bytes": summary["bytes"], "rows_read": rows_read, "rows_loaded": loaded, "rows_rejected": rejected,
             "rows_duplicate": duplicate, "profile_sha256": prof.sha256 or None,
+            "synthetic": summary["synthetic"],
         }).fetchone()[0]
         fs = field_sql(prof, fields, cols)
         _insert_reports(con, prof, fields, batch_id, fs)

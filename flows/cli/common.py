@@ -93,8 +93,11 @@ def describe_error(err: BaseException) -> str:
     return f"Unexpected error {type(err).__name__}{': ' + first if first else ''} (HOMERISK_DEBUG=1 shows the traceback)"
 
 
-def command_options(reports: bool = True) -> Callable:
+def command_options(reports: bool = True, own_home: str | None = None) -> Callable:
     """Add ``--home`` (and ``--json``) to a command; pass ``home: Home`` and ``as_json: bool``.
+
+    ``own_home``: a command with a data home of its own (the demo's ``var/demo``): ``--home``, else
+    that folder, never ``$HOMERISK_HOME`` (a home of real work).
 
     The CLI boundary: a :class:`UserError` (or a click usage error) becomes one sentence on stderr
     and exit 1; so does any ``OSError``, ``duckdb.Error``, ``csv.Error``, ``ValueError`` or
@@ -109,7 +112,7 @@ def command_options(reports: bool = True) -> Callable:
 
             try:
                 check_environment()
-                resolved = resolve_home(home)
+                resolved = resolve_home(home or own_home)
                 runtime.configure(resolved)
                 hygiene.hold_home(resolved)
                 result = func(*args, home=resolved, as_json=as_json, **kwargs)
@@ -130,7 +133,8 @@ def command_options(reports: bool = True) -> Callable:
 
         wrapper = click.option(
             "--home", type=click.Path(), default=None, envvar=None,
-            help="Data home (default: $HOMERISK_HOME, else ./var).",
+            help=(f"Data home (default: ./{own_home}, whatever $HOMERISK_HOME says)." if own_home
+                  else "Data home (default: $HOMERISK_HOME, else ./var)."),
         )(wrapper)
         if reports:
             wrapper = click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object on stdout.")(wrapper)

@@ -5,6 +5,7 @@ import click
 
 from flows.cli.common import command_options, emit, show_progress
 
+DEMO_HOME = "var/demo"       # the demo's own home: its generated data never meets real work's ($HOMERISK_HOME)
 SYNTHETIC_NOTE = ("Note: this demo runs on SYNTHETIC data (a generated NEISS-style export, generated scenes and "
                   "simulated annotators); its numbers illustrate the method, not real homes.")
 
@@ -58,7 +59,7 @@ def render(out: dict) -> str:
 @click.option("--nyu", type=click.Path(dir_okay=False), default=None, help="An NYU labeled .mat instead of the generated scenes.")
 @click.option("--frames", type=click.Path(file_okay=False), default=None, help="A folder of NYU frame folders.")
 @click.option("--annotations", type=click.Path(dir_okay=False), default=None, help="Human annotation (JSON lines) for the scenes.")
-@command_options()
+@command_options(own_home=DEMO_HOME)
 def demo(neiss, profile, codes, nyu, frames, annotations, home, as_json):
     """Run the whole pipeline (ingest → priors → score → evaluate → report) and say where the report is."""
     from flows.demo import STAGES, run_demo

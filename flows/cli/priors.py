@@ -34,7 +34,7 @@ def _table(rows: list[dict], columns: list[str]) -> str:
 
 selection = [
     click.option("--batches", default=None, help="Comma-separated warehouse batch ids (default: all)."),
-    click.option("--source", "sources", default=None, help="Comma-separated sources, e.g. neiss (default: all)."),
+    click.option("--sources", "--source", "sources", default=None, help="Comma-separated sources, e.g. neiss (default: all)."),
 ]
 
 
@@ -65,13 +65,19 @@ def priors():
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
 @click.option("--roles", type=click.Path(dir_okay=False), default=None,
               help="Roles CSV object,role (object|surface; default: the shipped one).")
-@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
-@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
+@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True,
+              help="Single-object priors: laplace (the paper: pulled towards 1/N by k) or empirical-bayes (pulled "
+                   "towards each type's base rate, strength fitted by marginal likelihood; better held-out log-loss, "
+                   "docs/priors.md).")
+@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True,
+              help="Pair priors: laplace (the paper) or shrunk (towards what the two objects' single priors predict).")
+@click.option("--allow-synthetic-mix", is_flag=True,
+              help="Build on generated (synthetic, e.g. the demo's) and real batches together; refused otherwise.")
 @population_options
 @with_selection
 @command_options()
-def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, population, populations_file, batches,
-          sources, home, as_json):
+def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, allow_synthetic_mix, population,
+          populations_file, batches, sources, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
 
@@ -79,7 +85,8 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, pop
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
                                 batches=_ints(batches), sources=_list(sources),
                                 populations=population, populations_file=populations_file,
-                                **({"roles": roles} if roles else {}))
+                                **({"roles": roles} if roles else {}),
+                                **({"allow_synthetic_mix": True} if allow_synthetic_mix else {}))
 
     def human(o):
         text = (f"prior version {o['version']} {'published' if o['published'] else 'already published (nothing new)'}: "

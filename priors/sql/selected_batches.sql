@@ -7,7 +7,8 @@ select
     profile_sha256,            -- null for batches loaded before profiles were hashed (see ingest --backfill)
     file,
     sha256,
-    rows_loaded
+    rows_loaded,
+    coalesce(synthetic, false) as synthetic   -- a generated file (warehouse.synthetic); null (older batches) = real
 from batches
 where ($1 is null or list_contains($1, batch_id))
   and ($2 is null or list_contains($2, source))

@@ -74,6 +74,9 @@ ALTER TABLE reports ADD COLUMN IF NOT EXISTS stratum VARCHAR;
 ALTER TABLE reports ADD COLUMN IF NOT EXISTS psu VARCHAR;
 -- the sha256 of the profile file a batch was loaded (or backfilled) with: part of a version's lineage
 ALTER TABLE batches ADD COLUMN IF NOT EXISTS profile_sha256 VARCHAR;
+-- whether the file was generated (its header carries warehouse.synthetic's marker column, as every
+-- demo_data export does); null for batches loaded before the column existed (taken as real)
+ALTER TABLE batches ADD COLUMN IF NOT EXISTS synthetic BOOLEAN;
 
 -- one row per (batch, report field) the batch's profile maps: how many of the batch's loaded
 -- reports had the field missing (empty or an "unknown" code) or invalid (a value the profile
