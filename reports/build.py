@@ -123,8 +123,16 @@ def _environment() -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=jinja2.select_autoescape(["html", "html.j2"]),
                              trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
     env.filters["num"] = _num
+    env.filters["exact"] = _exact
     env.filters["cell"] = lambda v: str(_num(v)).replace("|", "\\|").replace("\n", " ")
     return env
+
+
+def _exact(value):
+    """A parameter as it was given: floats in their shortest exact form (0.0005, not 0.001), others as :func:`_num`."""
+    if isinstance(value, float) and math.isfinite(value):
+        return repr(value)
+    return _num(value)
 
 
 def _num(value, digits: int = 3):

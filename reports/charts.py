@@ -73,9 +73,14 @@ def calibration_chart(panels: dict[str, dict[str, list[dict]]], chosen: dict[str
                       baselines=()) -> bytes:
     """Predicted vs observed rate per bin, one line per mode, with the diagonal of perfect calibration:
     ``panels[title][mode] = [{"mean_predicted", "observed", "cases"}, ...]`` (``priors evaluate``)."""
+    return _png(calibration_figure(panels, chosen, baselines))
+
+
+def calibration_figure(panels: dict[str, dict[str, list[dict]]], chosen: dict[str, str] | None = None, baselines=()):
+    """:func:`calibration_chart`'s figure, each panel's legend beside its axes."""
     chosen = chosen or {}
     titles = list(panels)
-    fig, axes = plt.subplots(1, max(len(titles), 1), figsize=(5.2 * max(len(titles), 1), 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, max(len(titles), 1), figsize=(7.4 * max(len(titles), 1), 4.6), squeeze=False)
     for ax, title in zip(axes[0], titles):
         ax.plot([0, 1], [0, 1], color="#9aa0a6", linestyle="--", linewidth=1, label="perfect calibration")
         for i, (mode, bins) in enumerate(panels[title].items()):
@@ -92,12 +97,13 @@ def calibration_chart(panels: dict[str, dict[str, list[dict]]], chosen: dict[str
         ax.set_ylabel("observed rate of the type", fontsize=8)
         ax.set_title(title, fontsize=10)
         ax.tick_params(labelsize=7)
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,   # beside the
+                  frameon=False)                                                              # lines, not on them
         for spine in ("top", "right"):
             ax.spines[spine].set_visible(False)
     fig.suptitle("Calibration of held-out predictions (all accident types pooled, ten bins)", fontsize=11)
     fig.tight_layout()
-    return _png(fig)
+    return fig
 
 
 PANEL = (320, 240)          # width, height of one scene panel (half the NYU frame)
@@ -129,13 +135,39 @@ def _panel(image: np.ndarray | None, title: str, note: str = "") -> np.ndarray:
     return tile
 
 
+LABEL_SCALE = 0.38
+
+
+def label_places(boxes, scale: tuple[float, float], size: tuple[int, int]) -> list[tuple[str, tuple[int, int, int, int]]]:
+    """Where each object's name goes on a picture of ``size`` (w, h): ``(label, (x0, y0, x1, y1))``,
+    the name's box centred on the object's box, moved inside the picture and, when it would cover a
+    name placed before, to the nearest free place above or below (one line at a time); a name with no
+    free place within six lines is left out rather than drawn over another."""
+    w, h = size
+    placed: list[tuple[str, tuple[int, int, int, int]]] = []
+    for label, (x0, y0, x1, y1) in boxes:
+        (tw, th), _ = cv2.getTextSize(label, FONT, LABEL_SCALE, 1)
+        bw, bh = min(tw + 4, w), th + 6
+        cx, cy = (x0 + x1) / 2 * scale[0], (y0 + y1) / 2 * scale[1]
+        left = int(min(max(cx - bw / 2, 0), w - bw))
+        for step in (0, 1, -1, 2, -2, 3, -3, 4, -4, 5, -5, 6, -6):
+            top = int(min(max(cy - bh / 2 + step * (bh + 1), 0), h - bh))
+            rect = (left, top, left + bw, top + bh)
+            if not any(_overlap(rect, other) for _, other in placed):
+                placed.append((label, rect))
+                break
+    return placed
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
 def _labels(image: np.ndarray, boxes, scale: tuple[float, float]) -> np.ndarray:
     out = image.copy()
-    for label, (x0, y0, x1, y1) in boxes:
-        cx, cy = int((x0 + x1) / 2 * scale[0]), int((y0 + y1) / 2 * scale[1])
-        (tw, th), _ = cv2.getTextSize(label, FONT, 0.38, 1)
-        cv2.rectangle(out, (cx - tw // 2 - 2, cy - th - 3), (cx + tw // 2 + 2, cy + 3), (0, 0, 0), -1)
-        cv2.putText(out, label, (cx - tw // 2, cy), FONT, 0.38, (255, 255, 255), 1, cv2.LINE_AA)
+    for label, (x0, y0, x1, y1) in label_places(boxes, scale, (out.shape[1], out.shape[0])):
+        cv2.rectangle(out, (x0, y0), (x1 - 1, y1 - 1), (0, 0, 0), -1)
+        cv2.putText(out, label, (x0 + 2, y1 - 4), FONT, LABEL_SCALE, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
 

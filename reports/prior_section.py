@@ -120,7 +120,8 @@ def diff_rows(diff: dict | None) -> dict | None:
         moves = [f"{c} {_short(a.get(c))} → {_short(b.get(c))}" for c in b if a.get(c) != b.get(c)]
         rows.append({"table": row.get("table", ""), "item": item, "type": row.get("accident_type", ""),
                      "change": "; ".join(moves)})
-    params = [{"name": k, "a": v.get("a"), "b": v.get("b")} for k, v in (diff.get("params") or {}).items()]
+    params = [{"name": k, "a": param_text(v.get("a")), "b": param_text(v.get("b"))}
+              for k, v in (diff.get("params") or {}).items()]
     return {"counts": counts, "columns": ["table", "item", "type", "change"], "rows": rows, "params": params,
             "more": max(0, len(changed) - DIFF_ROWS)}
 

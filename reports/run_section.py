@@ -213,8 +213,9 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
             pictures.extend([picture] if picture else [])
     content = {
         "id": run.get("run", run_dir.name), "prior_version": run.get("prior_version"), "modes": modes,
-        "primary": primary, "source": run.get("source"),
-        "params": {k: param_text(v) for k, v in (run.get("params") or {}).items() if k not in _SHOWN_ABOVE},
+        "primary": primary, "source": param_text(run.get("source")),
+        "params": {k: param_text(v) for k, v in (run.get("params") or {}).items()
+                   if k not in _SHOWN_ABOVE and v is not None},       # an option not given is no row
         "household": household.residents if household else None,
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,

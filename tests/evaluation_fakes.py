@@ -107,8 +107,10 @@ def standard_case(tmp_path: Path):
     return run_dir, write_jsonl(tmp_path / "annotations.jsonl", rows)
 
 
-def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file="synthetic_neiss.csv", tag="a") -> str:
-    """Publish a prior version through the real store from ``reports`` = [(objects, types), ...]."""
+def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file="synthetic_neiss.csv", tag="a",
+                       params: dict | None = None) -> str:
+    """Publish a prior version through the real store from ``reports`` = [(objects, types), ...];
+    ``params``: more manifest parameters."""
     import hashlib
     from itertools import combinations
 
@@ -138,7 +140,7 @@ def publish_fake_prior(priors_dir: Path, reports, *, k=1.0, min_share=0.2, file=
                               "phi": (count + k) / (total + k * n)})
     version = "v" + hashlib.sha256(repr((reports, k, min_share, tag)).encode()).hexdigest()[:16]
     vocabulary = b"object,match,value\nknife,product_code,464\n"
-    manifest = {"version": version, "params": {"k": k, "min_share": min_share, "types": list(TYPES)},
+    manifest = {"version": version, "params": {"k": k, "min_share": min_share, "types": list(TYPES), **(params or {})},
                 "inputs": [{"file": file, "sha256": hashlib.sha256(tag.encode()).hexdigest(), "profile": "neiss-decoded",
                             "rows_loaded": len(reports)}],
                 "vocabulary": {"sha256": hashlib.sha256(vocabulary).hexdigest()}, "code_version": "test",

@@ -33,6 +33,10 @@ def test_demo_on_generated_data(home):
     assert report == home / "reports" / out["version"] / "index.html"
     html = report.read_text()
     assert "Synthetic data." in html and "Evaluation against human annotation" in html
+    banner = html[html.index('id="synthetic"'):html.index("</div>", html.index('id="synthetic"'))]
+    assert "synthetic_neiss_3000_seed7.csv" in banner and "scored scenes are generated" in banner
+    assert "simulated annotators (sim1, sim2, sim3, sim4, sim5)" in banner
+    assert json.loads((home / "priors" / "manifests" / f"{out['version']}.json").read_text())["inputs"][0]["synthetic"]
     # 2 prior charts + calibration + confusion + ROC; the 6 scenes, and each beside the household's maps
     assert html.count("data:image/png;base64,") == 2 + 1 + 1 + 1 and html.count("data:image/jpeg;base64,") == 6 + 6
     household = json.loads((home / "scores" / out["household_run"] / "run.json").read_text())
@@ -77,6 +81,16 @@ def test_demo_on_real_samples(home, neiss_1000, neiss_100, neiss_codes, nyu_fram
     html = Path(out["report"]).read_text()
     assert "Synthetic data." not in html and "Scene 0001" in html and "Scene 1407" in html
     assert "shown without the RGB" not in html and "could not be reloaded" not in html
+
+
+def test_demo_has_a_home_of_its_own(tmp_path, monkeypatch):
+    """``homerisk demo`` writes into ./var/demo, never into $HOMERISK_HOME (real work's home)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HOMERISK_HOME", str(tmp_path / "real"))
+    result = CliRunner().invoke(cli, ["demo", "--neiss", str(tmp_path / "absent.csv")])
+    assert result.exit_code == 1 and "absent.csv" in result.stderr
+    assert (tmp_path / "var" / "demo").is_dir() and not (tmp_path / "real").exists()
+    assert "./var/demo" in CliRunner().invoke(cli, ["demo", "--help"]).output
 
 
 def test_demo_refuses_a_missing_file(home):
