@@ -79,17 +79,33 @@ class HouseholdRun:
                 "changes": changes(objects, pick(self.base_objects), edges, self.run, names)}, picture
 
 
+def surfaces_of(run: dict) -> frozenset[str]:
+    """The classes a run treats as surfaces that neither are painted nor decide (``surfaces =
+    context``, the default): the run's ``surface_classes``, else the shipped roles table's; none
+    when the run painted them like objects (``--surfaces paint``)."""
+    params = run.get("params") or {}
+    if params.get("surfaces") == "paint":
+        return frozenset()
+    if params.get("surface_classes") is not None:
+        return frozenset(params["surface_classes"])
+    from priors.roles import load_roles
+
+    return load_roles().surfaces
+
+
 def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, run: dict, names: dict,
             top: int | None = TOP_CHANGES) -> list[dict]:
     """One scene's risks that the household moves by at least ``CHANGE`` (primary mode, after
     propagation), largest rise first, each with whom it is for and the residents driving it: the
     resident whose population sets the object's own prior (when that prior rose) and those who set
-    the priors of the neighbours whose edges raised it, by contribution."""
+    the priors of the neighbours whose edges raised it, by contribution. Surfaces (walls, floor, …:
+    :func:`surfaces_of`) are left out: they are never painted and never decide, so their moves change
+    nothing a robot sees."""
     by_name = {r["name"]: r for r in run["household"]}
     keys = ["object_id", "accident_type"]
     cols = keys + ["label", "prior", "risk_initial", "risk_final", "resident", "population", "excluded"]
     both = objects[cols].merge(baseline[keys + ["risk_initial", "risk_final"]], on=keys, suffixes=("", "_all"))
-    both = both[both["risk_final"].notna() & both["risk_final_all"].notna()]
+    both = both[both["risk_final"].notna() & both["risk_final_all"].notna() & ~both["label"].isin(surfaces_of(run))]
     both = both.assign(change=both["risk_final"] - both["risk_final_all"])
     both = both[both["change"].abs() >= CHANGE].sort_values("change", ascending=False, kind="stable")
     who = dict(zip(zip(objects["object_id"], objects["accident_type"]), objects["resident"]))
