@@ -6,7 +6,7 @@ const CLOSE_PX = 10;                       // a click this close (screen px) to 
 
 const app = {
   config: null, annotator: null, position: 0, states: [], images: [], overlays: {},
-  tool: "polygon", current: [], stroke: null, busy: false, shownModel: new Set(),
+  tool: "polygon", current: [], stroke: null, busy: false, shownModel: new Set(), mistake: null,
 };
 
 async function api(path, options = {}) {
@@ -23,11 +23,21 @@ async function api(path, options = {}) {
   return data;
 }
 
-function say(text, error = false) {
+function say(text, error = false, kind = null) {
   const m = $("message");
   m.textContent = text;
   m.className = error ? "error" : "";
+  app.mistake = error ? kind : null;      // which mistake the message names, so that fixing it clears it
 }
+
+function clearError(...kinds) { if (app.mistake && kinds.includes(app.mistake)) say(""); }   // that mistake is fixed
+
+const MIN_CORNERS = 3;
+function tooFewCorners() {
+  say(`A region needs at least ${MIN_CORNERS} corners; add more, or press Esc to drop the ${app.current.length} drawn.`, true, "corners");
+}
+
+function started() { return app.annotator !== null && app.states.length === app.config.scenes.length; }
 
 function blankState() { return { risk: null, type: null, regions: [], history: [], saved: false, dirty: false }; }
 
@@ -114,7 +124,8 @@ async function show(i) {
   const canvas = $("canvas");
   canvas.width = s.width;
   canvas.height = s.height;
-  canvas.style.width = `${s.width}px`;
+  // as wide as the stage allows, and never taller than the window: the whole scene in view
+  canvas.style.maxWidth = `calc((100vh - 90px) * ${s.width / s.height})`;
   app.image = null;
   try { app.image = await imageAt(app.position); } catch (err) { say(err.message, true); }
   if (app.position + 1 < app.config.scenes.length) imageAt(app.position + 1).catch(() => null);   // prefetch
@@ -218,13 +229,17 @@ function addRegions(polygons) {
 }
 
 function closePolygon() {
-  if (app.current.length >= 3) addRegions([app.current]);
+  if (!app.current.length) return true;
+  if (app.current.length < MIN_CORNERS) { tooFewCorners(); return false; }
+  addRegions([app.current]);
   app.current = [];
+  clearError("corners");
   draw();
+  return true;
 }
 
 function onClick(event) {
-  if (app.tool !== "polygon") return;
+  if (app.tool !== "polygon" || !started()) return;
   const p = imagePoint(event);
   if (app.current.length >= 3) {
     const [x0, y0] = app.current[0];
@@ -235,7 +250,7 @@ function onClick(event) {
 }
 
 function onDown(event) {
-  if (app.tool !== "brush" || event.button !== 0) return;
+  if (app.tool !== "brush" || event.button !== 0 || !started()) return;
   app.stroke = { radius: Number($("brush-radius").value) * pixelScale(), points: [imagePoint(event)] };
   draw();
 }
@@ -257,31 +272,37 @@ async function onUp() {
 
 // ---- editing --------------------------------------------------------------------------------------
 function setRisk(value) {
+  if (!started()) return;
   const st = state();
   st.risk = value;
   if (value === false) st.type = "none";
   else if (st.type === "none") st.type = null;
   st.dirty = true;
+  clearError("risk", ...(value === false || st.type ? ["type"] : []));
   refresh();
   draw();
 }
 
 function setType(kind) {
+  if (!started()) return;
   const st = state();
   st.type = kind;
   st.risk = kind !== "none";
   st.dirty = true;
+  clearError("risk", "type");
   refresh();
   draw();
 }
 
 function undo() {
+  if (!started()) return;
   if (app.current.length) { app.current.pop(); draw(); return; }
   const st = state();
   if (st.history.length) { st.regions = st.history.pop(); st.dirty = true; refresh(); draw(); }
 }
 
 function clearRegions() {
+  if (!started()) return;
   app.current = [];
   const st = state();
   if (st.regions.length) { remember(); st.regions = []; }
@@ -294,9 +315,9 @@ function setTool(tool) { app.tool = tool; app.current = []; refresh(); draw(); }
 // ---- saving and moving ----------------------------------------------------------------------------
 async function save() {
   const st = state();
-  if (app.current.length >= 3) closePolygon(); else app.current = [];
-  if (st.risk === null) { say("Say first whether there is a risk (y) or not (n).", true); return false; }
-  if (st.risk && (!st.type || st.type === "none")) { say("Choose the accident type of the risk (1, 2, 3…).", true); return false; }
+  if (!closePolygon()) return false;              // a polygon of 1–2 corners is named, not dropped
+  if (st.risk === null) { say("Say first whether there is a risk (y) or not (n).", true, "risk"); return false; }
+  if (st.risk && (!st.type || st.type === "none")) { say("Choose the accident type of the risk (1, 2, 3…).", true, "type"); return false; }
   if (st.saved && !st.dirty) return true;
   const row = { scene_id: scene().scene_id, annotator: app.annotator, risk: st.risk, type: st.type,
                 regions: st.risk ? st.regions : [] };
@@ -305,8 +326,23 @@ async function save() {
   return true;
 }
 
+function savedText() {
+  const n = app.config.scenes.length;
+  const saved = app.states.filter((x) => x.saved).length;
+  return saved === n ? `All ${n} scenes saved. Thank you! You can close this tab.` : `${n - saved} scenes are still to do.`;
+}
+
+async function saveHere() {
+  if (app.busy || !started()) return;
+  app.busy = true;
+  try {
+    if (await save()) { refresh(); say(`Saved scene ${scene().scene_id}. ${savedText()}`); }
+  } catch (err) { say(err.message, true); }
+  finally { app.busy = false; }
+}
+
 async function go(delta) {
-  if (app.busy) return;
+  if (app.busy || !started()) return;
   app.busy = true;
   try {
     const st = state();
@@ -315,9 +351,7 @@ async function go(delta) {
     if (!(await save())) return;
     if (moving >= app.config.scenes.length) {
       refresh();
-      const n = app.config.scenes.length;
-      const saved = app.states.filter((x) => x.saved).length;
-      say(saved === n ? `All ${n} scenes saved. Thank you! You can close this tab.` : `Saved. ${n - saved} scenes are still to do.`);
+      say(`Saved. ${savedText()}`);
       return;
     }
     if (moving >= 0) await show(moving);
@@ -335,8 +369,8 @@ function onKey(event) {
   const actions = {
     ArrowRight: () => go(1), PageDown: () => go(1), ArrowLeft: () => go(-1), PageUp: () => go(-1),
     y: () => setRisk(true), n: () => setRisk(false), "0": () => setType("none"),
-    p: () => setTool("polygon"), b: () => setTool("brush"), u: undo, Enter: closePolygon,
-    Escape: () => { app.current = []; draw(); },
+    p: () => setTool("polygon"), b: () => setTool("brush"), u: undo, Enter: closePolygon, s: saveHere,
+    Escape: () => { app.current = []; clearError("corners"); draw(); },
     m: () => { for (const kind of kinds) { const box = $(`model-${kind}`); if (box) { box.checked = !box.checked; box.dispatchEvent(new Event("change")); } } },
   };
   const digit = Number(key);
@@ -361,6 +395,7 @@ async function boot() {
   $("clear").addEventListener("click", clearRegions);
   $("prev").addEventListener("click", () => go(-1));
   $("next").addEventListener("click", () => go(1));
+  $("save").addEventListener("click", saveHere);
   const c = $("canvas");
   c.addEventListener("click", onClick);
   c.addEventListener("mousedown", onDown);
