@@ -133,4 +133,10 @@ def find_annotations(annotations_root: str | Path, value: str | Path) -> Path:
     if path.is_file() or not SET_NAME.match(str(value)):
         return path
     in_set = Path(annotations_root) / str(value) / FILE_NAME
-    return in_set if in_set.is_file() else path
+    if in_set.is_file():
+        return in_set
+    root = Path(annotations_root)
+    sets = sorted(p.parent.name for p in root.glob(f"*/{FILE_NAME}")) if root.is_dir() else []
+    raise UserError(f"Annotation file {value} does not exist, and there is no annotation set {str(value)!r} under {root} ("
+                    + (f"its sets: {', '.join(sets)}" if sets else "it has no set yet")
+                    + f"; collect one with 'homerisk annotate --run RUN --set {value}').")

@@ -159,3 +159,5 @@ def test_evaluate_takes_a_set_name(tmp_path):
     assert out["scenes"] == 1 and out["agreement"]["annotators"] == 2
     missing = CliRunner().invoke(cli, ["evaluate", "--run", "run-1", "--annotations", "no-such-set", "--home", str(tmp_path)])
     assert missing.exit_code == 1 and "Annotation file no-such-set does not exist" in missing.stderr
+    assert "no annotation set 'no-such-set' under" in missing.stderr and "its sets: run-1" in missing.stderr
+    assert len(missing.stderr.strip().splitlines()) == 1

@@ -5,6 +5,7 @@ and quick commands do not pay for torch, OpenCV or Prefect.
 """
 from __future__ import annotations
 
+import difflib
 import importlib
 import sys
 
@@ -25,7 +26,19 @@ COMMANDS = {
 }
 
 
-class LazyGroup(click.Group):
+class SuggestingGroup(click.Group):
+    """A group that answers a mistyped command with the closest one (``homerisk scor`` → ``score``)."""
+
+    def resolve_command(self, ctx, args):
+        name = args[0] if args else None
+        if name and not name.startswith("-") and self.get_command(ctx, name) is None:
+            close = difflib.get_close_matches(name, self.list_commands(ctx), n=1, cutoff=0.6)
+            if close:
+                ctx.fail(f"No such command '{name}' (did you mean '{close[0]}'?)")
+        return super().resolve_command(ctx, args)
+
+
+class LazyGroup(SuggestingGroup):
     """A group whose subcommands are imported only when used."""
 
     def list_commands(self, ctx):

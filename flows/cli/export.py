@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from flows.cli import SuggestingGroup
 from flows.cli.common import command_options, emit
 
 
@@ -17,7 +18,7 @@ def _human(out: dict) -> str:
     return "\n".join(lines)
 
 
-@click.group()
+@click.group(cls=SuggestingGroup)
 def export():
     """Export a score run's risk for other tools."""
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from flows.cli import SuggestingGroup
 from flows.cli.common import command_options, emit
 from warehouse.errors import UserError
 
@@ -53,7 +54,7 @@ def with_selection(func):
     return func
 
 
-@click.group()
+@click.group(cls=SuggestingGroup)
 def priors():
     """Versioned risk priors: build, inspect, compare, verify, evaluate."""
 
