@@ -113,7 +113,11 @@ def read_png(path: Path, *, color: bool = False) -> np.ndarray:
 
 
 def read_label_png(path: Path) -> np.ndarray:
-    """Class ids from a single-channel PNG, or a grey PNG stored as 3 equal channels."""
+    """Class ids from a single-channel PNG, a grey PNG stored as 3 equal channels, or a palette PNG
+    (Pascal-VOC style: the ids are the palette indices, read as such; OpenCV would expand the colours)."""
+    palette = _palette_indices(path)
+    if palette is not None:
+        return palette
     img = read_png(path)
     if img.ndim == 3:
         if not (np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 0], img[..., 2])):
@@ -122,6 +126,17 @@ def read_label_png(path: Path) -> np.ndarray:
     if img.dtype not in (np.uint8, np.uint16):
         raise UserError(f"{path} must be an 8- or 16-bit PNG of class ids.")
     return img
+
+
+def _palette_indices(path: Path) -> np.ndarray | None:
+    """A palette PNG's indices (uint8, H×W), or None for any other image (or a file Pillow cannot read)."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            return np.array(image, dtype=np.uint8) if image.mode == "P" else None
+    except (OSError, UnidentifiedImageError):
+        return None
 
 
 def depth_scale(path: Path, sidecar: dict) -> float:
