@@ -34,6 +34,16 @@ def binary_metrics(truth: Sequence[bool], score: Sequence[float], threshold: flo
     }
 
 
+def constant_call(confusion: dict) -> str | None:
+    """``"risky"`` / ``"not risky"`` when a binary confusion (``tp, fp, fn, tn``) shows one call for
+    every scene (its accuracy is then only the share of scenes of that kind), else None."""
+    if confusion["tn"] + confusion["fn"] == 0 and confusion["tp"] + confusion["fp"] > 0:
+        return "risky"
+    if confusion["tp"] + confusion["fp"] == 0 and confusion["tn"] + confusion["fn"] > 0:
+        return "not risky"
+    return None
+
+
 def roc_auc(truth: np.ndarray, score: np.ndarray) -> float | None:
     """Area under the ROC curve (Mann–Whitney U, ties counted half); None without both classes."""
     y = np.asarray(truth, dtype=bool)

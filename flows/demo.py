@@ -111,9 +111,12 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
         out["evaluation"] = {"primary_mode": modes[0], "binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
                              "per_mode": {m: ev["per_mode"][m]["binary"]["annotated_type"]["accuracy"]
                                           for m in modes if m in ev["per_mode"]},
+                             "decisions": {m: decision_quality(ev["per_mode"][m]["binary"]["annotated_type"])
+                                           for m in modes if m in ev["per_mode"]},
                              "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"],
                              "fitted_thresholds": ev["thresholds_fit"]["thresholds"],
-                             "cross_validated_accuracy": ev["thresholds_fit"]["cross_validated"]["accuracy"]}
+                             "cross_validated_accuracy": ev["thresholds_fit"]["cross_validated"]["accuracy"],
+                             "held_out_calls": held_out_calls(run_dir, annotations, prior.types, ev["thresholds_fit"])}
 
     stage("report")
     from reports.build import write_report
@@ -123,6 +126,43 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     out["report"] = str(report)
     out["prior_quality"] = _quality_summary(report.with_name("quality.json"), prior.manifest)
     return out
+
+
+def held_out_calls(run_dir: Path, annotations, types, fit: dict) -> list[dict]:
+    """The annotated risky scenes that the prior-rule thresholds miss for their annotated type but
+    that every leave-one-scene-out fold's fitted threshold calls risky (so the call holds when the
+    scene's own annotations are left out): ``scene, type, votes, annotators, activation,
+    prior_threshold, fold_max``."""
+    import pandas as pd
+
+    from evaluation.annotations import aggregate, read_annotations
+
+    folds = (fit.get("cross_validated") or {}).get("fold_thresholds") or {}
+    decided = pd.read_parquet(run_dir / "scenes.parquet")
+    decided["scene_id"] = decided["scene_id"].astype(str)
+    rows = decided.set_index(["scene_id", "accident_type"])
+    out = []
+    for sid, ref in aggregate(read_annotations(annotations, types), types).items():
+        key = (sid, ref.type)
+        if not ref.risk or key not in rows.index or ref.type not in folds:
+            continue
+        row = rows.loc[key]
+        if not bool(row["risky"]) and float(row["max_risk"]) > folds[ref.type]["max"]:
+            out.append({"scene": sid, "type": ref.type, "votes": ref.type_votes.get(ref.type, 0),
+                        "annotators": ref.annotators, "activation": float(row["max_risk"]),
+                        "prior_threshold": float(row["threshold"]), "fold_max": float(folds[ref.type]["max"])})
+    return out
+
+
+def decision_quality(binary: dict) -> dict:
+    """A mode's scene decisions against the reference: accuracy, the confusion counts, ROC AUC, and
+    ``constant`` ("risky" / "not risky") when the mode gives every scene the same call, so that its
+    accuracy is only the share of scenes of that kind."""
+    from evaluation.metrics import constant_call
+
+    c = binary["confusion"]
+    return {"accuracy": binary["accuracy"], "tp": c["tp"], "fn": c["fn"], "fp": c["fp"], "tn": c["tn"],
+            "roc_auc": binary.get("roc_auc"), "constant": constant_call(c)}
 
 
 def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic_scenes: bool) -> Path:

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
+from evaluation.metrics import constant_call
 from estimator.decisions import run_thresholds
 from estimator.run_folders import run_source
 from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
@@ -282,7 +283,7 @@ def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: P
 
 # the figures that depend on the decision threshold: hidden when the run's thresholds were fitted on
 # the very annotations it is evaluated against (in-sample); the cross-validated accuracy is shown instead
-THRESHOLD_DEPENDENT = ("accuracy", "precision", "recall", "f1", "accuracy_any", "accuracy_before")
+THRESHOLD_DEPENDENT = ("accuracy", "precision", "recall", "f1", "accuracy_any", "accuracy_before", "constant")
 
 
 def _fit_content(ev: dict) -> dict | None:
@@ -324,6 +325,7 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
             "distance_after": m["centroid_distance"]["after"]["euclidean_px"]["mean"],
             "distance_sq_after": m["centroid_distance"]["after"]["squared_px"]["mean"],
             "iou_before": m["iou"]["before"]["mean"], "iou_after": m["iou"]["after"]["mean"],
+            "constant": constant_call(b["confusion"]),
         })
         if in_sample:
             rows[-1].update({key: None for key in THRESHOLD_DEPENDENT})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -56,6 +57,34 @@ def test_demo_on_generated_data(home):
     assert f"primary {primary})" in text and f"simulated annotators: {primary} " in text and "(primary)" in text
     assert "prior quality (5-fold cross-validation" in text
     assert "scored them for the household: run " in text and "Mia (2) → home-under-5" in text
+    for mode in out["modes"]:                                 # each mode: its confusion counts and its AUC
+        line = next(x for x in text.splitlines() if x.startswith(f"  {mode}: "))
+        assert re.search(r"\(TP \d+, FN \d+, FP \d+, TN \d+\)", line) and "ROC AUC" in line
+    paper = next(x for x in text.splitlines() if x.startswith("  paper: "))
+    assert paper.startswith("  paper: calls every scene risky") and "only the share of risky scenes" in paper
+    assert "calls every scene risky: its accuracy is only the share of such scenes" in html
+    kitchen = [c for c in out["evaluation"]["held_out_calls"] if c["scene"] == "0001"]   # the stove and towel
+    assert [(c["type"], c["votes"]) for c in kitchen] == [("fire", 5)]
+    assert kitchen[0]["fold_max"] < kitchen[0]["activation"] < kitchen[0]["prior_threshold"]
+    assert "scene 0001 (fire for 5 of 5 annotators): fire 0.71 is below the prior-rule threshold" in text
+
+
+def test_the_summary_names_a_constant_call():
+    from flows.demo import decision_quality
+
+    always = decision_quality({"accuracy": 5 / 6, "roc_auc": 0.5, "confusion": {"tp": 5, "fp": 1, "fn": 0, "tn": 0}})
+    skilled = decision_quality({"accuracy": 4 / 6, "roc_auc": 1.0, "confusion": {"tp": 3, "fp": 0, "fn": 2, "tn": 1}})
+    assert always["constant"] == "risky" and skilled["constant"] is None
+    out = {"synthetic": {"neiss": True, "scenes": True, "annotations": True}, "version": "v1", "published": True,
+           "batches": [{"rows_loaded": 10, "rows_rejected": 1}], "scenes": 6, "run": "r1", "report": "/x/index.html",
+           "modes": ["damped", "paper"], "primary_mode": "damped",
+           "evaluation": {"primary_mode": "damped", "per_mode": {"paper": 5 / 6, "damped": 4 / 6},
+                          "decisions": {"paper": always, "damped": skilled}}}
+    lines = render(out).splitlines()
+    assert lines[5] == ("  damped: accuracy 0.67: found 3 of 5 risky scenes, cleared 1 of 1 safe scenes "
+                        "(TP 3, FN 2, FP 0, TN 1); ROC AUC 1.00")
+    assert lines[6] == ("  paper: calls every scene risky (TP 5, FN 0, FP 1, TN 0): its accuracy 0.83 is only the share "
+                        "of risky scenes (5 of 6), no skill (ROC AUC 0.50)")
 
 
 def test_demo_summary_names_the_runs_primary_mode():

@@ -10,6 +10,19 @@ SYNTHETIC_NOTE = ("Note: this demo runs on SYNTHETIC data (a generated NEISS-sty
                   "simulated annotators); its numbers illustrate the method, not real homes.")
 
 
+def _decisions(d: dict) -> str:
+    """One mode's decision quality in words: what it found and missed, its confusion counts, its AUC."""
+    risky, safe = d["tp"] + d["fn"], d["fp"] + d["tn"]
+    auc = "n/a" if d.get("roc_auc") is None else f"{d['roc_auc']:.2f}"
+    counts = f"TP {d['tp']}, FN {d['fn']}, FP {d['fp']}, TN {d['tn']}"
+    if d.get("constant"):
+        share = risky if d["constant"] == "risky" else safe
+        return (f"calls every scene {d['constant']} ({counts}): its accuracy {d['accuracy']:.2f} is only the share "
+                f"of {d['constant']} scenes ({share} of {risky + safe}), no skill (ROC AUC {auc})")
+    return (f"accuracy {d['accuracy']:.2f}: found {d['tp']} of {risky} risky scenes, cleared {d['tn']} of {safe} "
+            f"safe scenes ({counts}); ROC AUC {auc}")
+
+
 def render(out: dict) -> str:
     lines = []
     if any(out["synthetic"].values()):
@@ -36,10 +49,17 @@ def render(out: dict) -> str:
         whose = "the simulated annotators" if out["synthetic"].get("annotations") else "the annotations"
         lines.append(f"binary accuracy against {whose}: "
                      + ", ".join(f"{m} {accuracy(m)}" + (" (primary)" if m == primary else "") for m in order))
+        lines.extend(f"  {m}: {_decisions(ev['decisions'][m])}" for m in order if m in (ev.get("decisions") or {}))
         if ev.get("cross_validated_accuracy") is not None:
             fitted = ", ".join(f"{t} {v:.2f}" for t, v in ev["fitted_thresholds"].items())
             lines.append(f"per-type thresholds fitted to them ({fitted}): leave-one-scene-out cross-validated "
                          f"accuracy {ev['cross_validated_accuracy']:.2f}")
+        for c in ev.get("held_out_calls") or []:
+            lines.append(f"  scene {c['scene']} ({c['type']} for {c['votes']} of {c['annotators']} annotators): "
+                         f"{c['type']} {c['activation']:.2f} is below the prior-rule threshold {c['prior_threshold']:.2f} "
+                         f"(no object can be raised above the riskiest one, so context cannot lift a scene over the "
+                         f"top tenth of single objects) but above every held-out fitted threshold (at most "
+                         f"{c['fold_max']:.2f}): {c['type']} when its own annotations are left out")
     else:
         lines.append(f"no annotations to evaluate against: collect them with `homerisk annotate --run {out['run']}`")
     q = out.get("prior_quality")

@@ -180,7 +180,9 @@ def diff(a, b, population, home, as_json):
 
     def human(o):
         lines = [f"{o['a']} → {o['b']}: {len(o['changed'])} changed, {len(o['added'])} added, {len(o['removed'])} removed rows"]
-        lines += [f"  param {k}: {v['a']} → {v['b']}" for k, v in o["params"].items()]
+        from reports.prior_section import param_text
+
+        lines += [f"  param {k}: {param_text(v['a'])} → {param_text(v['b'])}" for k, v in o["params"].items()]
         for row in o["changed"][:40]:
             key = "/".join(str(row[c]) for c in ("population", "object", "object_a", "object_b", "accident_type") if c in row)
             value = "risk" if "risk" in row["a"] else "phi"
