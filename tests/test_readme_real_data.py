@@ -30,6 +30,7 @@ import pytest
 from conftest import ROOT, shared_file
 
 pytestmark = pytest.mark.slow
+RUN_TIMEOUT_S = 1500          # about 2 minutes alone; 6.5 on this 2-core machine beside five other test runs
 VENV_BIN = Path(sys.executable).parent
 BLOCK = re.compile(r"<!-- readme-check: (run|parse|skip)(?: \(([^)]*)\))? -->\n```(\w*)\n(.*?)```", re.S)
 
@@ -127,6 +128,7 @@ class Session:
         return next(out for line, out in self.outputs if line.startswith(command_start))
 
 
+@pytest.mark.timeout(RUN_TIMEOUT_S)
 def test_the_real_data_section_runs_as_written(tmp_path):
     shared_file("neiss", "neiss_2017_2021_sample_10000.csv")
     shared_file("neiss", "neiss_fmt_codes.csv")
@@ -151,9 +153,11 @@ def test_the_real_data_section_runs_as_written(tmp_path):
     assert first["published"] and not again["published"] and first["version"] == again["version"]
     assert first["reports"] == 10000                                  # the sample alone, nothing synthetic
     assert re.search(r"^knife\s+cut\s+207\s+220\s", session.printed("$H priors show latest --object knife "), re.M)
+    assert "knife cut 207 of 220" in section()
     stove = session.printed("$H priors show latest --object stove")
     line = next(x for x in stove.splitlines() if re.match(r"stove\s+fire\s", x))
-    assert re.match(r"stove\s+fire\s+23\s+41\s", line) and "935 (95% CI" in line and "unstable" in line, line
+    assert re.match(r"stove\s+fire\s+23\s+41\s", line) and "935 (95% CI 479–1,390) unstable" in line, line
+    assert "935 (95% CI 479–1,390) unstable" in section()                # what the README says it prints
     duck = session.printed("python")
     assert sum(1 for x in duck.splitlines() if "│ knife" in x) == 6     # 2 versions × 3 types, population all
     assert sum(bool(re.search(r"│ cut\s+│\s+207 │\s+220 │", x)) for x in duck.splitlines()) == 2
