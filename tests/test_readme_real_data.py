@@ -30,7 +30,7 @@ import pytest
 from conftest import ROOT, shared_file
 
 pytestmark = pytest.mark.slow
-RUN_TIMEOUT_S = 1500          # about 2 minutes alone; 6.5 on this 2-core machine beside five other test runs
+RUN_TIMEOUT_S = 1500          # it took 392 s on the 2-core machine beside five other test runs
 VENV_BIN = Path(sys.executable).parent
 BLOCK = re.compile(r"<!-- readme-check: (run|parse|skip)(?: \(([^)]*)\))? -->\n```(\w*)\n(.*?)```", re.S)
 
