@@ -1,4 +1,4 @@
-# homerisk: `make demo` runs the whole pipeline on embedded data, `make test` runs the suite.
+# homerisk: `make demo` runs the whole pipeline on embedded data (into var/demo), `make test` runs the suite.
 PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
