@@ -70,6 +70,7 @@ def _make_old(db):
     for column in NEW_REPORT_COLUMNS:
         con.execute(f"alter table reports drop column {column}")
     con.execute("alter table batches drop column profile_sha256")
+    con.execute("alter table batches drop column synthetic")
     con.execute("drop table batch_fields")
     con.close()
 
@@ -95,6 +96,7 @@ def test_old_warehouse_is_upgraded_in_place_and_backfilled(tmp_path):
     after = query(old, "select source, report_id, batch_id, line_no, report_date, narrative from reports order by report_id")
     assert after == before and all(v == (None,) * 7 for v in _fields(old).values())
     assert query(old, "select profile_sha256 from batches") == [(None,)]
+    assert query(old, "select synthetic from batches") == [(None,)]        # unknown until backfilled
     out = backfill_fields(old, [path])                       # profile: the batch's own
     assert out[0]["batch_id"] == 1 and out[0]["reports"] == 5 and out[0]["fields"]["age_years"]["invalid"] == 1
     assert _everything(old) == _everything(fresh)            # same ids, counts and now the same fields

@@ -20,11 +20,13 @@ from warehouse.ingest import (MEMORY_LIMIT, _check_readable, _prepare, _resolve_
                               _unique_header, field_sql, record_fields, tally_fields)
 from warehouse.profiles import FIELD_KINDS, Profile, load_profile
 from warehouse.sqlfiles import read_sql, render
+from warehouse.synthetic import is_marked
 
 
 def backfill_fields(db_path, files: Iterable, profile=None, *, lock_timeout: float | None = None) -> list[dict]:
-    """Set the report fields of each file's batch from the file; one summary per file:
-    ``file, sha256, batch_id, profile, reports, fields`` (the per-field tallies, as ingest gives).
+    """Set the report fields of each file's batch from the file (and ``batches.synthetic`` from its
+    header, for batches loaded before that column); one summary per file: ``file, sha256, batch_id,
+    profile, reports, fields`` (the per-field tallies, as ingest gives), ``synthetic``.
 
     Every file is read and checked first (into temp tables); then one transaction writes them all.
     """
@@ -44,7 +46,8 @@ def backfill_fields(db_path, files: Iterable, profile=None, *, lock_timeout: flo
             with transaction(con):
                 con.execute(read_sql("backfill/update_reports.sql"))
                 for out, sha in staged:
-                    con.execute(read_sql("backfill/set_batch_profile.sql"), {"batch_id": out["batch_id"], "profile_sha256": sha})
+                    con.execute(read_sql("backfill/set_batch_profile.sql"), {"batch_id": out["batch_id"], "profile_sha256": sha,
+                                                                            "synthetic": out["synthetic"]})
                     con.execute(read_sql("backfill/clear_batch_fields.sql"), {"batch_id": out["batch_id"]})
                     record_fields(con, out["fields"], out["batch_id"])
         finally:
@@ -88,4 +91,4 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
             finally:
                 con.execute(read_sql("ingest/drop_temp.sql"))
     return ({"file": str(path), "sha256": sha, "batch_id": batch_id, "profile": prof.name,
-             "reports": rows_loaded, "fields": tallies}, prof.sha256 or None)
+             "reports": rows_loaded, "fields": tallies, "synthetic": is_marked(prepared.header)}, prof.sha256 or None)
