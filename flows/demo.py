@@ -60,7 +60,8 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     from estimator.household import HOUSEHOLD_POPULATIONS
 
-    built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS)  # for the household
+    built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS,   # for the household
+                         batches=[b["batch_id"] for b in batches])                      # what it ingested, only
     version = built["version"]
     prior = PriorStore(home.priors).load(version)
     out.update(version=version, published=built["published"], objects=built.get("objects"), pairs=built.get("pairs"))
@@ -88,12 +89,11 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     results = [scorer.score(scene) for scene in scenes]
     source_text = str(sources[0]) if len(sources) == 1 else ", ".join(map(str, sources))
     run_dir = Path(write_run(home.scores, results, prior_version=version,
-                             params={"types": list(prior.types), "demo": True,
-                                     "synthetic": synthetic_neiss or synthetic_scenes},
+                             params={"types": list(prior.types), "demo": True, "synthetic_scenes": synthetic_scenes},
                              source=source_text))
     modes = list(json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["modes"])
     out.update(run=run_dir.name, run_dir=str(run_dir), scenes=len(scenes), modes=modes, primary_mode=modes[0])
-    household_dir = _score_household(home, prior, scenes, version, source_text, synthetic_neiss or synthetic_scenes)
+    household_dir = _score_household(home, prior, scenes, version, source_text, synthetic_scenes)
     meta = json.loads((household_dir / "run.json").read_text(encoding="utf-8"))
     out.update(household_run=household_dir.name, household=meta["household"])
 
@@ -111,21 +111,61 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
         out["evaluation"] = {"primary_mode": modes[0], "binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
                              "per_mode": {m: ev["per_mode"][m]["binary"]["annotated_type"]["accuracy"]
                                           for m in modes if m in ev["per_mode"]},
+                             "decisions": {m: decision_quality(ev["per_mode"][m]["binary"]["annotated_type"])
+                                           for m in modes if m in ev["per_mode"]},
                              "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"],
                              "fitted_thresholds": ev["thresholds_fit"]["thresholds"],
-                             "cross_validated_accuracy": ev["thresholds_fit"]["cross_validated"]["accuracy"]}
+                             "cross_validated_accuracy": ev["thresholds_fit"]["cross_validated"]["accuracy"],
+                             "held_out_calls": held_out_calls(run_dir, annotations, prior.types, ev["thresholds_fit"])}
 
     stage("report")
     from reports.build import write_report
 
     report = write_report(home.priors, version, home.reports, run_dir=run_dir, household_run=household_dir,
-                          synthetic=synthetic_neiss or synthetic_scenes, warehouse=home.warehouse)
+                          warehouse=home.warehouse)     # the notice says what is synthetic (inputs, scenes, annotators)
     out["report"] = str(report)
     out["prior_quality"] = _quality_summary(report.with_name("quality.json"), prior.manifest)
     return out
 
 
-def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic: bool) -> Path:
+def held_out_calls(run_dir: Path, annotations, types, fit: dict) -> list[dict]:
+    """The annotated risky scenes that the prior-rule thresholds miss for their annotated type but
+    that every leave-one-scene-out fold's fitted threshold calls risky (so the call holds when the
+    scene's own annotations are left out): ``scene, type, votes, annotators, activation,
+    prior_threshold, fold_max``."""
+    import pandas as pd
+
+    from evaluation.annotations import aggregate, read_annotations
+
+    folds = (fit.get("cross_validated") or {}).get("fold_thresholds") or {}
+    decided = pd.read_parquet(run_dir / "scenes.parquet")
+    decided["scene_id"] = decided["scene_id"].astype(str)
+    rows = decided.set_index(["scene_id", "accident_type"])
+    out = []
+    for sid, ref in aggregate(read_annotations(annotations, types), types).items():
+        key = (sid, ref.type)
+        if not ref.risk or key not in rows.index or ref.type not in folds:
+            continue
+        row = rows.loc[key]
+        if not bool(row["risky"]) and float(row["max_risk"]) > folds[ref.type]["max"]:
+            out.append({"scene": sid, "type": ref.type, "votes": ref.type_votes.get(ref.type, 0),
+                        "annotators": ref.annotators, "activation": float(row["max_risk"]),
+                        "prior_threshold": float(row["threshold"]), "fold_max": float(folds[ref.type]["max"])})
+    return out
+
+
+def decision_quality(binary: dict) -> dict:
+    """A mode's scene decisions against the reference: accuracy, the confusion counts, ROC AUC, and
+    ``constant`` ("risky" / "not risky") when the mode gives every scene the same call, so that its
+    accuracy is only the share of scenes of that kind."""
+    from evaluation.metrics import constant_call
+
+    c = binary["confusion"]
+    return {"accuracy": binary["accuracy"], "tp": c["tp"], "fn": c["fn"], "fp": c["fp"], "tn": c["tn"],
+            "roc_auc": binary.get("roc_auc"), "constant": constant_call(c)}
+
+
+def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic_scenes: bool) -> Path:
     """The same scenes scored for the demo's household (a toddler and an older adult), with the
     ``all`` baseline beside it: the run the report's household section reads."""
     from demo_data.household import write_demo_household
@@ -137,7 +177,7 @@ def _score_household(home: Home, prior, scenes, version: str, source: str, synth
     scorer = Scorer(prior, household=household)
     results = with_baselines(scorer, scenes, lambda items: (scorer.score(scene) for scene in items))
     return Path(write_run(home.scores, results, prior_version=version, source=source,
-                          params={"types": list(prior.types), "demo": True, "synthetic": synthetic}))
+                          params={"types": list(prior.types), "demo": True, "synthetic_scenes": synthetic_scenes}))
 
 
 def _quality_summary(path: Path, manifest: dict) -> dict | None:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from flows.cli import SuggestingGroup
 from flows.cli.common import command_options, emit
 from warehouse.errors import UserError
 
@@ -34,7 +35,7 @@ def _table(rows: list[dict], columns: list[str]) -> str:
 
 selection = [
     click.option("--batches", default=None, help="Comma-separated warehouse batch ids (default: all)."),
-    click.option("--source", "sources", default=None, help="Comma-separated sources, e.g. neiss (default: all)."),
+    click.option("--sources", "--source", "sources", default=None, help="Comma-separated sources, e.g. neiss (default: all)."),
 ]
 
 
@@ -53,7 +54,7 @@ def with_selection(func):
     return func
 
 
-@click.group()
+@click.group(cls=SuggestingGroup)
 def priors():
     """Versioned risk priors: build, inspect, compare, verify, evaluate."""
 
@@ -65,15 +66,21 @@ def priors():
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
 @click.option("--roles", type=click.Path(dir_okay=False), default=None,
               help="Roles CSV object,role (object|surface; default: the shipped one).")
-@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
-@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
+@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True,
+              help="Single-object priors: laplace (the paper: pulled towards 1/N by k) or empirical-bayes (pulled "
+                   "towards each type's base rate, strength fitted by marginal likelihood; better held-out log-loss, "
+                   "docs/priors.md).")
+@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True,
+              help="Pair priors: laplace (the paper) or shrunk (towards what the two objects' single priors predict).")
+@click.option("--allow-synthetic-mix", is_flag=True,
+              help="Build on generated (synthetic, e.g. the demo's) and real batches together; refused otherwise.")
 @population_options
 @with_selection
 @click.option("--wait", "wait", type=click.FloatRange(min=0), default=None, metavar="SECONDS",
               help="Seconds to wait for an ingest that is writing the warehouse (default: $HOMERISK_LOCK_TIMEOUT, 120).")
 @command_options()
-def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, population, populations_file, batches,
-          sources, wait, home, as_json):
+def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, allow_synthetic_mix, population,
+          populations_file, batches, sources, wait, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
     from priors.build import parse_types
@@ -86,7 +93,8 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, pop
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
                                 batches=_ints(batches), sources=_list(sources),
                                 populations=population, populations_file=populations_file,
-                                **({"roles": roles} if roles else {}), **({"wait": wait} if wait is not None else {}))
+                                **({"roles": roles} if roles else {}), **({"wait": wait} if wait is not None else {}),
+                                **({"allow_synthetic_mix": True} if allow_synthetic_mix else {}))
 
     def human(o):
         text = (f"prior version {o['version']} {'published' if o['published'] else 'already published (nothing new)'}: "
@@ -179,7 +187,9 @@ def diff(a, b, population, home, as_json):
 
     def human(o):
         lines = [f"{o['a']} → {o['b']}: {len(o['changed'])} changed, {len(o['added'])} added, {len(o['removed'])} removed rows"]
-        lines += [f"  param {k}: {v['a']} → {v['b']}" for k, v in o["params"].items()]
+        from reports.prior_section import param_text
+
+        lines += [f"  param {k}: {param_text(v['a'])} → {param_text(v['b'])}" for k, v in o["params"].items()]
         for row in o["changed"][:40]:
             key = "/".join(str(row[c]) for c in ("population", "object", "object_a", "object_b", "accident_type") if c in row)
             value = "risk" if "risk" in row["a"] else "phi"
