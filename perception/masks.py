@@ -15,6 +15,7 @@ import numpy as np
 
 SEPARATION_M = 0.15  # the object's depth and its background's must differ by this much
 MIN_VALID = 0.05     # below this share of valid depth in the box, the mask is the box
+SAMPLE = 4096        # depths the split is found on (a regular subsample of a larger box)
 
 
 def pixel_box(box, width: int, height: int) -> tuple[int, int, int, int]:
@@ -37,15 +38,18 @@ def depth_mask(depth_m: np.ndarray | None, box: tuple[int, int, int, int]) -> tu
     values = d[valid]
     if values.size < max(16, MIN_VALID * h * w):
         return whole, False
-    lo, hi = np.percentile(values, (2, 98))
+    sample = values[::max(1, values.size // SAMPLE)]
+    lo, hi = np.percentile(sample, (2, 98))
     if hi - lo < SEPARATION_M:
         return whole, False
-    levels = np.clip((d - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
-    cut, _ = cv2.threshold(levels[valid].reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    near = valid & (levels <= cut)
-    far = valid & ~near
-    if not near.any() or not far.any() or np.median(d[far]) - np.median(d[near]) < SEPARATION_M:
+    scale = 255.0 / (hi - lo)
+    cut, _ = cv2.threshold(np.clip((sample - lo) * scale, 0, 255).astype(np.uint8).reshape(-1, 1), 0, 255,
+                           cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    split = lo + (cut + 0.5) / scale                     # the threshold back in metres
+    front, back = sample[sample < split], sample[sample >= split]
+    if not front.size or not back.size or np.median(back) - np.median(front) < SEPARATION_M:
         return whole, False
+    near = valid & (d < split)
     centre = np.zeros_like(valid)
     centre[h // 4:max(h - h // 4, h // 4 + 1), w // 4:max(w - w // 4, w // 4 + 1)] = True
     n, labels = cv2.connectedComponents(near.view(np.uint8), connectivity=8)
