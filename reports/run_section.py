@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from evaluation.annotations import aggregate, read_annotations
+from evaluation.metrics import constant_call
 from estimator.decisions import run_thresholds
 from estimator.images import image_size
 from estimator.run_folders import run_source
@@ -235,18 +236,31 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
             pictures.extend([picture] if picture else [])
     content = {
         "id": run.get("run", run_dir.name), "prior_version": run.get("prior_version"), "modes": modes,
-        "primary": primary, "source": run.get("source"),
-        "params": {k: param_text(v) for k, v in (run.get("params") or {}).items() if k not in _SHOWN_ABOVE},
+        "primary": primary, "source": param_text(run.get("source")),
+        "params": {k: param_text(v) for k, v in (run.get("params") or {}).items()
+                   if k not in _SHOWN_ABOVE and v is not None},       # an option not given is no row
         "household": household.residents if household else None,
         "created_at": run.get("created_at"), "types": types, "scenes_total": len(all_ids),
         "scenes": scenes, "image_note": image_note, "evaluation": None,
         "decision": _decision_content(run.get("params") or {}),
         "detector": run.get("detector"),
+        "synthetic": synthetic_parts(run, evaluation),
     }
     if evaluation:
         content["evaluation"], more = _evaluation_content(evaluation)
         pictures.extend(more)
     return content, pictures
+
+
+def synthetic_parts(run: dict, evaluation: dict | None) -> dict:
+    """What of the run is not real: ``scenes`` (generated: run.json's ``synthetic_scenes``, or for an
+    older run a source file named so) and ``annotators`` (the simulated annotators its evaluation read)."""
+    params = run.get("params") or {}
+    scenes = params.get("synthetic_scenes")
+    if scenes is None:
+        scenes = "synthetic" in Path(str(run.get("source") or "")).name.lower()
+    simulated = ((evaluation or {}).get("annotations") or {}).get("simulated") or []
+    return {"scenes": bool(scenes), "annotators": list(simulated)}
 
 
 def _decision_content(params: dict) -> dict:
@@ -292,7 +306,7 @@ def _human_maps(evaluation: dict | None, types, scene_ids: list[str], run_dir: P
 
 # the figures that depend on the decision threshold: hidden when the run's thresholds were fitted on
 # the very annotations it is evaluated against (in-sample); the cross-validated accuracy is shown instead
-THRESHOLD_DEPENDENT = ("accuracy", "precision", "recall", "f1", "accuracy_any", "accuracy_before")
+THRESHOLD_DEPENDENT = ("accuracy", "precision", "recall", "f1", "accuracy_any", "accuracy_before", "constant")
 
 
 def _fit_content(ev: dict) -> dict | None:
@@ -334,6 +348,7 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
             "distance_after": m["centroid_distance"]["after"]["euclidean_px"]["mean"],
             "distance_sq_after": m["centroid_distance"]["after"]["squared_px"]["mean"],
             "iou_before": m["iou"]["before"]["mean"], "iou_after": m["iou"]["after"]["mean"],
+            "constant": constant_call(b["confusion"]),
         })
         if in_sample:
             rows[-1].update({key: None for key in THRESHOLD_DEPENDENT})
