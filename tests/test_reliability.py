@@ -87,9 +87,9 @@ def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_proce
     h = _write_home_with_data(tmp_path / "home")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
     timings = {}
-    for signum, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGKILL, -9)):
-        proc = subprocess.Popen([CLI, "priors", "build", "--home", str(h.root), "--json"], env=env, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for k, (signum, code) in enumerate(((signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGKILL, -9)), start=2):
+        proc = subprocess.Popen([CLI, "priors", "build", "--k", str(k), "--home", str(h.root), "--json"], env=env,
+                                text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)   # a new version each time
         deadline = time.monotonic() + 120
         while not _holds(proc.pid, h.root / hygiene.IN_USE) and time.monotonic() < deadline:
             time.sleep(0.05)  # until it holds the home (then it works on it)
@@ -98,7 +98,9 @@ def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_proce
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=30)
         timings[signum] = time.monotonic() - sent
-        if proc.returncode == 0:  # it finished first: fine, but then it printed its result
+        if proc.returncode in (0, -signum) and out.strip():
+            # it finished first (a one-off command takes about a second), the signal at most reaching the
+            # interpreter's exit after the result was printed: fine, and the result is whole
             assert json.loads(out)["version"]
             continue
         assert proc.returncode == code, err
