@@ -13,8 +13,9 @@ from typing import Sequence
 import numpy as np
 import pyarrow as pa
 
-from priors import smoothing
+from priors import hierarchy, smoothing
 from priors.build import normalise_params, prepare_facts
+from priors.families import Families, load_families
 from priors.inputs import connect_warehouse, register_table, select_inputs
 from priors.populations import ALL, Population, load_populations
 from priors.queries import sql
@@ -24,10 +25,10 @@ from warehouse.errors import UserError
 
 EPS = 1e-6            # predictions are clipped to [EPS, 1-EPS] for log-loss (the raw baseline hits 0 and 1)
 BINS = 10
-OBJECT_MODES = ("laplace", "empirical-bayes", "raw", "base_rate")
-PAIR_MODES = ("laplace", "shrunk", "shrunk/empirical-bayes", "singles", "raw", "base_rate")
+OBJECT_MODES = ("laplace", "empirical-bayes", "hierarchical", "raw", "base_rate")
+PAIR_MODES = ("laplace", "shrunk", "shrunk/empirical-bayes", "hierarchical", "singles", "raw", "base_rate")
 SUPPORT_EDGES = (0, 1, 3, 5, 10, 20, 40, 80, 160)   # bins of an object's training-fold total(o)
-SUPPORT_MODES = ("laplace", "empirical-bayes", "base_rate")
+SUPPORT_MODES = ("laplace", "empirical-bayes", "hierarchical", "base_rate")
 
 
 def load_cases(con, types: tuple[str, ...], folds: int, seed: int):
@@ -74,10 +75,13 @@ def _counts(keys: np.ndarray, y_rows: np.ndarray, size: int) -> tuple[np.ndarray
     return count, total
 
 
-def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, folds: int) -> dict[str, dict]:
+def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, folds: int,
+                   family: np.ndarray | None = None, n_families: int = 0) -> dict[str, dict]:
     """Predictions of every held-out case per mode: ``{"objects": {mode: p[cases, T]}, "pairs": {...},
-    "y_objects": y[cases, T], "y_pairs": ..., "fitted": per fold strengths}``."""
+    "y_objects": y[cases, T], "y_pairs": ..., "fitted": per fold strengths}``. ``family`` [objects]
+    (index, -1 = none) is the product family of each object for ``hierarchical``."""
     n_types = y.shape[1]
+    family = np.full(n_objects, -1, dtype=np.int64) if family is None else family
     pr, pa_, pb = pair_incidence(inc_report, inc_object)
     pair_key = pa_ * max(n_objects, 1) + pb
     uniq_pairs, pair_id = np.unique(pair_key, return_inverse=True) if len(pair_key) else (np.empty(0, np.int64), np.empty(0, np.int64))
@@ -85,6 +89,9 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     out_pair = {m: [] for m in PAIR_MODES}
     y_obj, y_pair, fitted, support = [], [], [], []
     inc_fold, pair_fold = fold[inc_report], fold[pr]
+    pair_a_of = np.zeros(len(uniq_pairs), dtype=np.int64)
+    pair_b_of = np.zeros(len(uniq_pairs), dtype=np.int64)
+    pair_a_of[pair_id], pair_b_of[pair_id] = pa_, pb
     for f in range(folds):
         train, test = inc_fold != f, inc_fold == f
         count, total = _counts(inc_object[train], y[inc_report[train]], n_objects)
@@ -93,13 +100,16 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
         c, n = count[inc_object[test]], total[inc_object[test]][:, None]
         lap = smoothing.smooth(c, n, 1.0 / n_types, k * n_types)
         eb = smoothing.smooth(c, n, base[None, :], strength[None, :])
+        tree = hierarchy.fit_all(count, total, family, n_families)
         out_obj["laplace"].append(lap)
         out_obj["empirical-bayes"].append(eb)
+        out_obj["hierarchical"].append(tree.risk[inc_object[test]])
         out_obj["raw"].append(np.where(n > 0, c / np.maximum(n, 1), base[None, :]))
         out_obj["base_rate"].append(np.broadcast_to(base, c.shape).copy())
         y_obj.append(y[inc_report[test]])
         support.append(total[inc_object[test]])
-        fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist()}
+        fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist(),
+                    "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist()}}
         if len(pair_key):
             ptrain, ptest = pair_fold != f, pair_fold == f
             pcount, ptotal = _counts(pair_id[ptrain], y[pr[ptrain]], len(uniq_pairs))
@@ -118,11 +128,14 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
             out_pair["laplace"].append(smoothing.smooth(pc, pn, 1.0 / n_types, k * n_types))
             out_pair["shrunk"].append(smoothing.smooth(pc, pn, q_lap, s_lap[None, :]))
             out_pair["shrunk/empirical-bayes"].append(smoothing.smooth(pc, pn, q_eb, s_eb[None, :]))
+            pairs_fit = _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_families)
+            out_pair["hierarchical"].append(pairs_fit["risk_of"](pair_id[ptest], pa_[ptest], pb[ptest]))
             out_pair["singles"].append(q_lap)
             out_pair["raw"].append(np.where(pn > 0, pc / np.maximum(pn, 1), base[None, :]))
             out_pair["base_rate"].append(np.broadcast_to(base, pc.shape).copy())
             y_pair.append(y[pr[ptest]])
-            fold_fit.update(pair_strength_shrunk=s_lap.tolist(), pair_strength_shrunk_eb=s_eb.tolist())
+            fold_fit.update(pair_strength_shrunk=s_lap.tolist(), pair_strength_shrunk_eb=s_eb.tolist(),
+                            pair_hierarchical={k: pairs_fit[k].tolist() for k in ("strength", "mix", "tau")})
         fitted.append(fold_fit)
     stack = lambda parts, width: np.concatenate(parts) if parts else np.empty((0, width))
     return {"objects": {m: stack(v, n_types) for m, v in out_obj.items()},
@@ -131,21 +144,69 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
             "support": np.concatenate(support) if support else np.empty(0)}
 
 
-POPULATION_MODES = ("population/empirical-bayes", "population/empirical-bayes-flat", "population/laplace",
-                    "population/raw", "all/empirical-bayes", "all/laplace", "base_rate")
+def _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_families) -> dict:
+    """The hierarchical pair fit on the training pairs ``ids`` (distinct pair ids), with
+    ``risk_of(pair_ids, a, b)``: φ of held-out cases (a pair unseen in training: its prior)."""
+    fitted = hierarchy.fit_pairs(pcount[ids], ptotal[ids], pair_a_of[ids], pair_b_of[ids], tree, total, family, n_families)
+    row = np.full(len(pair_a_of), -1, dtype=np.int64)
+    row[ids] = np.arange(len(ids))
+
+    def risk_of(pair_ids, a, b):
+        unseen = hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :])
+        r = row[pair_ids]
+        return np.where((r >= 0)[:, None], fitted["risk"][np.maximum(r, 0)], unseen)
+
+    return {**fitted, "risk_of": risk_of}
 
 
-def population_cross_validate(inc_report, inc_object, n_objects, fold, y, member, *, k: float, folds: int) -> dict:
-    """Held-out predictions for the (report, object) cases of a population's own reports
-    (``member[report]``), per mode of :data:`POPULATION_MODES`: the population's priors fitted on its
-    training reports only (``empirical-bayes`` = the build's hierarchy: shrunk towards the ``all``
-    empirical-Bayes risk of the object with a strength fitted by marginal likelihood; ``-flat``
+def _population_pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, all_tree, all_pairs) -> dict:
+    """:func:`_pair_fit` for a population below ``all`` (``all_pairs``: ``all``'s :func:`_pair_fit`)."""
+    a, b = pair_a_of[ids], pair_b_of[ids]
+    parent_phi = all_pairs["risk_of"](ids, a, b)
+    fitted = hierarchy.fit_population_pairs(pcount[ids], ptotal[ids], a, b, tree, all_tree, all_pairs, parent_phi)
+    row = np.full(len(pair_a_of), -1, dtype=np.int64)
+    row[ids] = np.arange(len(ids))
+
+    def risk_of(pair_ids, a_test, b_test):
+        unseen = hierarchy.expit(hierarchy.logit(all_pairs["risk_of"](pair_ids, a_test, b_test))
+                                 + hierarchy.logit(hierarchy.combine(tree.risk[a_test], tree.risk[b_test], fitted["mix"][None, :]))
+                                 - hierarchy.logit(hierarchy.combine(all_tree.risk[a_test], all_tree.risk[b_test], fitted["mix"][None, :])))
+        r = row[pair_ids]
+        return np.where((r >= 0)[:, None], fitted["risk"][np.maximum(r, 0)], unseen)
+
+    return {**fitted, "risk_of": risk_of}
+
+
+POPULATION_MODES = ("population/hierarchical", "population/empirical-bayes", "population/empirical-bayes-flat",
+                    "population/laplace", "population/raw", "all/hierarchical", "all/empirical-bayes", "all/laplace",
+                    "base_rate")
+POPULATION_PAIR_MODES = ("population/hierarchical", "population/shrunk/empirical-bayes", "population/laplace",
+                         "all/hierarchical", "all/shrunk/empirical-bayes", "base_rate")
+
+
+def population_cross_validate(inc_report, inc_object, n_objects, fold, y, member, *, k: float, folds: int,
+                              family: np.ndarray | None = None, n_families: int = 0) -> dict:
+    """Held-out predictions for the (report, object) and (report, pair) cases of a population's own
+    reports (``member[report]``), per mode of :data:`POPULATION_MODES` and :data:`POPULATION_PAIR_MODES`:
+    the population's priors fitted on its training reports only (``hierarchical`` = below ``all``'s
+    hierarchy, :func:`priors.hierarchy.fit_population`; ``empirical-bayes`` = shrunk towards the
+    ``all`` empirical-Bayes risk of the object with a strength fitted by marginal likelihood; ``-flat``
     towards the population's own base rate; ``laplace`` = the paper's formula; ``raw``) against the
-    ``all`` priors fitted on every training report. Same folds as :func:`cross_validate`."""
+    ``all`` priors fitted on every training report. Pairs: the population's pairs shrunk towards its
+    own single risks (``shrunk/empirical-bayes``) or by the hierarchy, against ``all``'s pair priors.
+    Same folds as :func:`cross_validate`."""
     n_types = y.shape[1]
+    family = np.full(n_objects, -1, dtype=np.int64) if family is None else family
     out = {m: [] for m in POPULATION_MODES}
-    y_out = []
+    out_pair = {m: [] for m in POPULATION_PAIR_MODES}
+    y_out, y_pair = [], []
     inc_fold, inc_member = fold[inc_report], member[inc_report]
+    pr, pa_, pb = pair_incidence(inc_report, inc_object)
+    pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)[1] if len(pr) else np.empty(0, np.int64)
+    n_pairs = int(pair_id.max()) + 1 if len(pair_id) else 0
+    pair_a_of, pair_b_of = np.zeros(n_pairs, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64)
+    pair_a_of[pair_id], pair_b_of[pair_id] = pa_, pb
+    pair_fold, pair_member = fold[pr], member[pr]
     for f in range(folds):
         train, test = inc_fold != f, (inc_fold == f) & inc_member
         count, total = _counts(inc_object[train], y[inc_report[train]], n_objects)
@@ -157,18 +218,47 @@ def population_cross_validate(inc_report, inc_object, n_objects, fold, y, member
         pbase = np.array([smoothing.pooled_rate(pcount[:, t], ptotal) for t in range(n_types)])
         h_strength = np.array([smoothing.fit_strength(pcount[:, t], ptotal, all_eb[:, t]) for t in range(n_types)])
         f_strength = np.array([smoothing.fit_strength(pcount[:, t], ptotal, pbase[t]) for t in range(n_types)])
+        all_tree = hierarchy.fit_all(count, total, family, n_families)
+        pop_tree = hierarchy.fit_population(pcount, ptotal, family, n_families, all_tree)
+        pop_eb = smoothing.smooth(pcount, ptotal[:, None], all_eb, h_strength[None, :])
         objs = inc_object[test]
         c, n = pcount[objs], ptotal[objs][:, None]
-        out["population/empirical-bayes"].append(smoothing.smooth(c, n, all_eb[objs], h_strength[None, :]))
+        out["population/hierarchical"].append(pop_tree.risk[objs])
+        out["population/empirical-bayes"].append(pop_eb[objs])
         out["population/empirical-bayes-flat"].append(smoothing.smooth(c, n, pbase[None, :], f_strength[None, :]))
         out["population/laplace"].append(smoothing.smooth(c, n, 1.0 / n_types, k * n_types))
         out["population/raw"].append(np.where(n > 0, c / np.maximum(n, 1), all_eb[objs]))
+        out["all/hierarchical"].append(all_tree.risk[objs])
         out["all/empirical-bayes"].append(all_eb[objs])
         out["all/laplace"].append(smoothing.smooth(count[objs], total[objs][:, None], 1.0 / n_types, k * n_types))
         out["base_rate"].append(np.broadcast_to(base, c.shape).copy())
         y_out.append(y[inc_report[test]])
+        if n_pairs:
+            qtrain, qtest = pair_fold != f, (pair_fold == f) & pair_member
+            qptrain = qtrain & pair_member
+            all_pairs = None
+            for scope, chosen, tree, singles, obj_total in (("all", qtrain, all_tree, all_eb, total),
+                                                            ("population", qptrain, pop_tree, pop_eb, ptotal)):
+                qc, qn = _counts(pair_id[chosen], y[pr[chosen]], n_pairs)
+                ids = np.unique(pair_id[chosen])
+                q_ids = (singles[pair_a_of[ids]] + singles[pair_b_of[ids]]) / 2
+                s_eb = np.array([smoothing.fit_strength(qc[ids, t], qn[ids], q_ids[:, t]) for t in range(n_types)])
+                test_ids = pair_id[qtest]
+                q_test = (singles[pa_[qtest]] + singles[pb[qtest]]) / 2
+                out_pair[f"{scope}/shrunk/empirical-bayes"].append(
+                    smoothing.smooth(qc[test_ids], qn[test_ids][:, None], q_test, s_eb[None, :]))
+                fitted = (_pair_fit(qc, qn, ids, pair_a_of, pair_b_of, tree, obj_total, family, n_families)
+                          if scope == "all" else _population_pair_fit(qc, qn, ids, pair_a_of, pair_b_of, tree, all_tree, all_pairs))
+                all_pairs = fitted
+                out_pair[f"{scope}/hierarchical"].append(fitted["risk_of"](test_ids, pa_[qtest], pb[qtest]))
+                if scope == "population":
+                    out_pair["population/laplace"].append(
+                        smoothing.smooth(qc[test_ids], qn[test_ids][:, None], 1.0 / n_types, k * n_types))
+            out_pair["base_rate"].append(np.broadcast_to(base, (int(qtest.sum()), n_types)).copy())
+            y_pair.append(y[pr[qtest]])
     stack = lambda parts: np.concatenate(parts) if parts else np.empty((0, n_types))
-    return {"predictions": {m: stack(v) for m, v in out.items()}, "y": stack(y_out)}
+    return {"predictions": {m: stack(v) for m, v in out.items()}, "y": stack(y_out),
+            "pair_predictions": {m: stack(v) for m, v in out_pair.items()}, "y_pairs": stack(y_pair)}
 
 
 def log_loss(p: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -226,7 +316,8 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                     folds: int = 5, seed: int = 0, k: float = 1.0, types: Sequence[str] = ("cut", "fire", "fall"),
                     vocabulary: str | Path | Vocabulary | None = None,
                     batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
-                    population: str | None = None, populations_file: str | Path | None = None) -> dict:
+                    population: str | None = None, populations_file: str | Path | None = None,
+                    families: str | Path | Families | None = None) -> dict:
     """Cross-validated prior quality. With ``version`` (id or ``latest``), its parameters, input
     batches and stored vocabulary are used; otherwise the given ones over the selected batches.
 
@@ -277,7 +368,10 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
         con.close()
     if len(inc_report) == 0:
         raise UserError("No report of the selected inputs maps to a vocabulary object; nothing to evaluate.")
-    cv = cross_validate(inc_report, inc_object, len(objects), fold, y, k=params["k"], folds=folds)
+    family_table = families if isinstance(families, Families) else load_families(families)
+    family, family_names = family_table.index(objects, vocab)
+    cv = cross_validate(inc_report, inc_object, len(objects), fold, y, k=params["k"], folds=folds,
+                        family=family, n_families=len(family_names))
     obj_scores = scores(cv["objects"], cv["y_objects"], types)
     pair_scores = scores(cv["pairs"], cv["y_pairs"], types)
     out = {
@@ -298,9 +392,13 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
         "fitted": cv["fitted"],
     }
     if population is not None:
-        pcv = population_cross_validate(inc_report, inc_object, len(objects), fold, y, member, k=params["k"], folds=folds)
+        pcv = population_cross_validate(inc_report, inc_object, len(objects), fold, y, member, k=params["k"], folds=folds,
+                                        family=family, n_families=len(family_names))
         pop_scores = scores(pcv["predictions"], pcv["y"], types)
+        pop_pair_scores = scores(pcv["pair_predictions"], pcv["y_pairs"], types)
         out["population"] = {"name": chosen_population.name, "definition": chosen_population.to_dict(),
                              "reports": int(member.sum()), "cases": int(len(pcv["y"])),
-                             "log_loss": pop_scores["log_loss"], "brier": pop_scores["brier"]}
+                             "log_loss": pop_scores["log_loss"], "brier": pop_scores["brier"],
+                             "pair_cases": int(len(pcv["y_pairs"])),
+                             "pairs": {"log_loss": pop_pair_scores["log_loss"], "brier": pop_pair_scores["brier"]}}
     return out

@@ -13,8 +13,8 @@ import pyarrow as pa
 from scipy.optimize import minimize_scalar
 from scipy.special import betaln
 
-OBJECT_MODES = ("laplace", "empirical-bayes")
-PAIR_MODES = ("laplace", "shrunk")
+OBJECT_MODES = ("laplace", "empirical-bayes", "hierarchical")   # hierarchical: priors.hierarchy
+PAIR_MODES = ("laplace", "shrunk", "hierarchical")
 STRENGTH_BOUNDS = (1e-3, 1e6)
 RATE_FLOOR = 1e-6
 
@@ -42,13 +42,26 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
         return float(STRENGTH_BOUNDS[1])
 
     def neg_loglik(log_m: float) -> float:
-        m = np.exp(log_m)
-        a, b = m * q, m * (1 - q)
-        return -float(np.sum(betaln(c + a, n - c + b) - betaln(a, b)))
+        return -_log_marginal(c, n, q, np.exp(log_m))
 
     lo, hi = np.log(STRENGTH_BOUNDS[0]), np.log(STRENGTH_BOUNDS[1])
     res = minimize_scalar(neg_loglik, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})
     return float(np.exp(res.x))
+
+
+def _log_marginal(c: np.ndarray, n: np.ndarray, q: np.ndarray, m: float) -> float:
+    a, b = m * q, m * (1 - q)
+    return float(np.sum(betaln(c + a, n - c + b) - betaln(a, b)))
+
+
+def log_marginal(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float, strength: float) -> float:
+    """Σ log BB(count | total, m·prior, m·(1−prior)) up to the binomial coefficients (which do not
+    depend on the prior): what :func:`fit_strength` maximises, to compare priors."""
+    count = np.asarray(count, dtype=np.float64)
+    total = np.asarray(total, dtype=np.float64)
+    prior = np.clip(np.broadcast_to(np.asarray(prior, dtype=np.float64), count.shape), RATE_FLOOR, 1 - RATE_FLOOR)
+    keep = total > 0
+    return _log_marginal(count[keep], total[keep], prior[keep], strength)
 
 
 def object_priors(types: tuple[str, ...], k: float, mode: str, counts: pa.Table | None = None) -> dict[str, dict]:
