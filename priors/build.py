@@ -14,6 +14,8 @@ import numpy as np
 import pyarrow as pa
 
 from priors import smoothing
+from priors.families import Families, load_families
+from priors.hierarchical_build import HierarchicalBuild, empty_pair_rows
 from priors.inputs import connect_warehouse, register_table, select_inputs
 from priors.populations import ALL, Population, from_manifest, load_populations, names_of
 from priors.queries import sql
@@ -45,9 +47,10 @@ def parse_types(types: str | Sequence[str]) -> tuple[str, ...]:
 
 
 def normalise_params(k: float, min_share: float, types: str | Sequence[str], smoothing_mode: str, pair_mode: str,
-                     populations: Sequence[Population] | None = None) -> dict:
+                     populations: Sequence[Population] | None = None, families_sha: str | None = None) -> dict:
     """Checked, canonical build parameters (what the version id and manifest record); ``populations``
-    (default ``[all]``) is recorded as the list of their definitions."""
+    (default ``[all]``) is recorded as the list of their definitions; a hierarchical build records
+    the sha256 of its family table (``families``), so that the table is in the version id."""
     types = parse_types(types)
     if not (k > 0 and np.isfinite(k)):
         raise UserError(f"--k must be a positive number, not {k}.")
@@ -59,9 +62,15 @@ def normalise_params(k: float, min_share: float, types: str | Sequence[str], smo
         raise UserError(f"--smoothing must be one of {', '.join(smoothing.OBJECT_MODES)}, not '{smoothing_mode}'.")
     if pair_mode not in smoothing.PAIR_MODES:
         raise UserError(f"--pair-smoothing must be one of {', '.join(smoothing.PAIR_MODES)}, not '{pair_mode}'.")
-    return {"k": float(k), "min_share": float(min_share), "types": list(types),
-            "smoothing": smoothing_mode, "pair_smoothing": pair_mode,
-            "populations": [p.to_dict() for p in (populations or load_populations())]}
+    if pair_mode == "hierarchical" and smoothing_mode != "hierarchical":
+        raise UserError("--pair-smoothing hierarchical needs --smoothing hierarchical (its pairs start from "
+                        "the hierarchy's single risks).")
+    params = {"k": float(k), "min_share": float(min_share), "types": list(types),
+              "smoothing": smoothing_mode, "pair_smoothing": pair_mode,
+              "populations": [p.to_dict() for p in (populations or load_populations())]}
+    if smoothing_mode == "hierarchical":
+        params["families"] = families_sha or load_families().sha256
+    return params
 
 
 def version_id(inputs: list[dict], vocabulary_sha: str, params: dict, roles_sha: str | None = None) -> str:
@@ -195,7 +204,8 @@ def _object_priors(counts: pa.Table, types: tuple[str, ...], k: float, mode: str
 
 
 def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
-                   populations: Sequence[Population] | None = None) -> tuple[pa.Table, pa.Table, dict]:
+                   populations: Sequence[Population] | None = None, vocabulary: Vocabulary | None = None,
+                   families: Families | None = None) -> tuple[pa.Table, pa.Table, dict]:
     """Object and pair tables (every population, ``all`` first) from the temp tables of
     :func:`priors.inputs.select_inputs`, plus the smoothing record: ``{mode, types, pairs,
     missing_phi}`` of ``all`` with ``populations: {name: the same keys}``."""
@@ -212,7 +222,11 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     con.execute("create or replace temp table object_counts as " + sql("object_counts"))
     counts = con.sql("select population, object, accident_type, count, total from object_counts "
                      "order by population_position, object, position").to_arrow_table()
-    priors_table, obj_records = _object_priors(counts, types, k, params["smoothing"], names)
+    tree = HierarchicalBuild(families or load_families(), vocabulary, types) if "families" in params else None
+    if tree is not None and params["smoothing"] == "hierarchical":
+        priors_table, obj_records = tree.object_priors(counts, names)
+    else:
+        priors_table, obj_records = _object_priors(counts, types, k, params["smoothing"], names)
     register_table(con, "object_priors", priors_table)
     _national(con, "object_cells", "national_objects")
     con.execute(sql("unstable"))                        # the macros both tables flag with
@@ -232,9 +246,16 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     pair_pop = np.asarray(pair_rows.column("population").to_pylist(), dtype=object)
     pair_prior = pair_rows.column("prior").to_numpy(zero_copy_only=False)
     pair_records, prior_rows = {}, []
+    row_priors = empty_pair_rows()
+    if params["pair_smoothing"] == "hierarchical":
+        row_priors, hierarchical_pairs = tree.pair_priors(con.sql(
+            "select population, object_a, object_b, accident_type, count, total from pair_counts "
+            "order by population_position, object_a, object_b, position").to_arrow_table(), names)
+    register_table(con, "pair_row_priors", row_priors)
     for name in names:
         sel = pair_pop == name
-        fitted = smoothing.pair_priors(types, k, params["pair_smoothing"], pair_rows.filter(pa.array(sel)), pair_prior[sel])
+        fitted = (hierarchical_pairs[name] if params["pair_smoothing"] == "hierarchical" else
+                  smoothing.pair_priors(types, k, params["pair_smoothing"], pair_rows.filter(pa.array(sel)), pair_prior[sel]))
         pair_records[name] = fitted
         prior_rows += [{"population": name, "accident_type": t, "prior_mean": fitted[t]["prior_mean"],
                         "strength": fitted[t]["strength"], "shrink_to_objects": fitted[t]["shrink_to_objects"]} for t in types]
@@ -257,6 +278,8 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
             "missing_phi": {t: (k / (k * len(types)) if params["pair_smoothing"] == "laplace" else obj[t]["prior_mean"])
                             for t in types},
         }
+        if tree is not None and name in obj_records and "families" in obj_records[name]:
+            out["families"] = obj_records[name]["families"]
 
     out = record(ALL)
     out["populations"] = {name: record(name) for name in names if name != ALL}
@@ -285,7 +308,8 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                  smoothing: str = "laplace", pair_smoothing: str = "laplace",
                  batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
                  roles: str | Path | Roles | None = None,
-                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None) -> dict:
+                 populations: str | Sequence[str] | None = None, populations_file: str | Path | None = None,
+                 families: str | Path | Families | None = None) -> dict:
     """Compute and publish one version: ``{version, published, objects, pairs, reports, mapped_reports,
     created_at, warnings, populations}``. ``types`` is a sequence or a comma-separated string (:func:`parse_types`);
     ``warnings`` lists low coverage and requested types that no input report carries. ``roles``:
@@ -298,7 +322,10 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
     already published nothing is written and ``published`` is False.
     """
     chosen = load_populations(populations, populations_file)
-    params = normalise_params(k, min_share, types, smoothing, pair_smoothing, chosen)
+    family_table = (families if isinstance(families, Families) else load_families(families)) \
+        if smoothing == "hierarchical" else None
+    params = normalise_params(k, min_share, types, smoothing, pair_smoothing, chosen,
+                              family_table.sha256 if family_table else None)
     vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
     role_table = roles if isinstance(roles, Roles) else load_roles(roles)
     con = connect_warehouse(db_path)
@@ -320,7 +347,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
             mapped = con.execute("select count(*) from (select distinct source, report_id from report_objects)").fetchall()[0][0]
             return _result(priors_dir, version, False, mapped, warnings(mapped))
         # a damaged version of these inputs is recomputed and republished whole by publish()
-        object_risk, pair_risk, record = compute_tables(con, params, chosen)
+        object_risk, pair_risk, record = compute_tables(con, params, chosen, vocab, family_table)
         national = national_summary(con)
     finally:
         con.close()
@@ -343,6 +370,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         "reports": int(reports),
         "vocabulary": {"sha256": vocab.sha256, "path": str(vocab.path), "rows": len(vocab.rows), "objects": n_objects},
         "roles": role_table.record(),
+        **({"families": family_table.record()} if family_table else {}),
         "code_version": code_version(),
         "algorithm": ALGORITHM,
     }

@@ -672,7 +672,10 @@ class PriorVersion:
         smoothing = ((manifest.get("populations") or {}).get(population) or {}).get("smoothing") \
             or manifest.get("smoothing", {})
         self._missing = np.array([float(smoothing.get("missing_phi", {}).get(ty, 1.0 / t)) for ty in self.types])
-        self._shrunk = smoothing.get("pairs", {}).get("mode") == "shrunk"
+        pairs = smoothing.get("pairs", {})
+        self._shrunk = pairs.get("mode") in ("shrunk", "hierarchical")
+        # hierarchical pairs combine the two single risks as mix·max + (1 − mix)·mean (priors.hierarchy.combine)
+        self._mix = np.array([float((pairs.get("types", {}).get(ty) or {}).get("mix", 0.0)) for ty in self.types])
         # pairs: key = index(a) * n + index(b), sorted, with a T-wide row of phi
         if len(pair_risk):
             ka = pair_risk["object_a"].map(self._object_index).to_numpy(dtype=np.int64)
@@ -762,6 +765,8 @@ class PriorVersion:
         if self._shrunk:   # unseen pair: the mean of the two single risks (the shrunk prior itself)
             r = self.risk_matrix(labels)
             fallback = (r[:, None, :] + r[None, :, :]) / 2
+            if self._mix.any():      # hierarchical: the pair prior without its family-pair level
+                fallback = self._mix * np.maximum(r[:, None, :], r[None, :, :]) + (1 - self._mix) * fallback
             fallback = np.where(np.isnan(fallback), self._missing, fallback)
             out[:] = fallback
         else:

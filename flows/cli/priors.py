@@ -65,13 +65,17 @@ def priors():
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
 @click.option("--roles", type=click.Path(dir_okay=False), default=None,
               help="Roles CSV object,role (object|surface; default: the shipped one).")
-@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True)
-@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True)
+@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes", "hierarchical"]), default="laplace",
+              show_default=True, help="hierarchical: object → product family → base rate (docs/priors.md).")
+@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk", "hierarchical"]), default="laplace",
+              show_default=True, help="hierarchical (with --smoothing hierarchical): rare pairs borrow from their family pair.")
+@click.option("--families", type=click.Path(dir_okay=False), default=None,
+              help="Product family CSV code_from,code_to,family for --smoothing hierarchical (default: the shipped one).")
 @population_options
 @with_selection
 @command_options()
-def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, population, populations_file, batches,
-          sources, home, as_json):
+def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, families, population, populations_file,
+          batches, sources, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
 
@@ -79,7 +83,7 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, pop
                                 vocabulary=vocabulary, smoothing=smoothing, pair_smoothing=pair_smoothing,
                                 batches=_ints(batches), sources=_list(sources),
                                 populations=population, populations_file=populations_file,
-                                **({"roles": roles} if roles else {}))
+                                **({"roles": roles} if roles else {}), **({"families": families} if families else {}))
 
     def human(o):
         text = (f"prior version {o['version']} {'published' if o['published'] else 'already published (nothing new)'}: "
