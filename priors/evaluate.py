@@ -291,7 +291,8 @@ def by_support(predictions: dict[str, np.ndarray], y: np.ndarray, support: np.nd
         if not chosen.any():
             continue
         out.append({"total_from": int(low), "total_below": None if high is None else int(high), "cases": int(chosen.sum()),
-                    "log_loss": {m: float(log_loss(predictions[m][chosen], y[chosen]).mean()) for m in SUPPORT_MODES}})
+                    "log_loss": {m: float(log_loss(predictions[m][chosen], y[chosen]).mean())
+                                     for m in SUPPORT_MODES if m in predictions}})
     return out
 
 

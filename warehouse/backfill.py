@@ -3,7 +3,8 @@ were loaded before the warehouse kept them, from their original files.
 
 ``homerisk ingest --backfill FILE... [--profile NAME]``: each file must be a loaded batch (same
 sha256); its records are read again with the profile (default: the one the batch was loaded with),
-and only the report fields of that batch's reports are set, in one transaction for all the
+and only the report fields of that batch's reports are set (and the raw values of the rule columns
+that ``ingest --reclassify`` reads, ``report_rule_values``), in one transaction for all the
 files, under the writers' lock. Report ids, counts, products and types do not change; a file
 that does not match its batch record for record is refused and nothing is written.
 """
@@ -16,7 +17,7 @@ from typing import Iterable
 from warehouse.db import connect, scratch, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
-from warehouse.ingest import (MEMORY_LIMIT, _check_readable, _prepare, _resolve_columns, _stage_and_classify,
+from warehouse.ingest import (MEMORY_LIMIT, _check_readable, _column, _prepare, _resolve_columns, _stage_and_classify,
                               _unique_header, field_sql, record_fields, tally_fields)
 from warehouse.profiles import FIELD_KINDS, Profile, load_profile
 from warehouse.sqlfiles import read_sql, render
@@ -40,21 +41,26 @@ def backfill_fields(db_path, files: Iterable, profile=None, *, lock_timeout: flo
         con = connect(db_path, memory_limit=MEMORY_LIMIT)
         try:
             con.execute(read_sql("backfill/create_values.sql"))
+            con.execute(read_sql("backfill/create_rule_values.sql"))
             staged = [_stage_one(con, path, profile) for path in paths]
             with transaction(con):
                 con.execute(read_sql("backfill/update_reports.sql"))
-                for out, sha in staged:
+                for out, sha, kept in staged:
                     con.execute(read_sql("backfill/set_batch_profile.sql"), {"batch_id": out["batch_id"], "profile_sha256": sha})
                     con.execute(read_sql("backfill/clear_batch_fields.sql"), {"batch_id": out["batch_id"]})
                     record_fields(con, out["fields"], out["batch_id"])
+                    for name in ("delete_rule_values", "insert_rule_values"):
+                        con.execute(read_sql(f"backfill/{name}.sql"), {"batch_id": out["batch_id"]})
+                    con.execute(read_sql("ingest/set_rule_columns.sql"), {"batch_id": out["batch_id"], "columns": kept})
         finally:
             con.close()
-    return [out for out, _ in staged]
+    return [out for out, _, _ in staged]
 
 
-def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
-    """Read one file's report fields for its batch into backfill_values (nothing written to the
-    warehouse); its summary and the profile's sha256."""
+def _stage_one(con, path: Path, profile) -> tuple[dict, str | None, list[str]]:
+    """Read one file's report fields for its batch into backfill_values, and its kept rule columns
+    into backfill_rule_values (nothing written to the warehouse); its summary, the profile's sha256
+    and the kept columns."""
     sha = sha256_file(path)
     row = con.execute(read_sql("backfill/batch_for_backfill.sql"), {"sha256": sha}).fetchone()
     if row is None:
@@ -65,8 +71,10 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
     if prof.source != source:
         raise UserError(f"Profile '{prof.name}' reads source '{prof.source}', but batch {batch_id} ({path}) "
                         f"is of source '{source}'.")
-    if not prof.fields:
-        raise UserError(f"Profile '{prof.name}' maps no report field ([fields]); there is nothing to backfill.")
+    rule_columns = prof.kept_rule_columns()
+    if not prof.fields and not rule_columns:
+        raise UserError(f"Profile '{prof.name}' maps no report field ([fields]) and keeps no rule column; "
+                        "there is nothing to backfill.")
     with tempfile.TemporaryDirectory(prefix="homerisk-backfill-") as tmp:
         prepared = _prepare(path, prof, Path(tmp))
         header = _unique_header(prepared.header)
@@ -79,6 +87,10 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
                 if kept != rows_loaded:
                     raise UserError(f"File {path} gives {kept:,} of the {rows_loaded:,} reports of batch {batch_id} "
                                     f"with profile '{prof.name}'; nothing was backfilled.")
+                if rule_columns:
+                    con.execute(render("backfill/stage_rule_values.sql",
+                                       values=", ".join(_column(fields, c) for c in rule_columns)),
+                                {"batch_id": batch_id, "source": source, "columns": rule_columns})
                 fs = field_sql(prof, fields, cols)
                 values = ", ".join(fs.values.get(name, "null") for name in FIELD_KINDS)
                 if fs.mapped:
@@ -88,4 +100,4 @@ def _stage_one(con, path: Path, profile) -> tuple[dict, str | None]:
             finally:
                 con.execute(read_sql("ingest/drop_temp.sql"))
     return ({"file": str(path), "sha256": sha, "batch_id": batch_id, "profile": prof.name,
-             "reports": rows_loaded, "fields": tallies}, prof.sha256 or None)
+             "reports": rows_loaded, "fields": tallies, "rule_columns": rule_columns}, prof.sha256 or None, rule_columns)

@@ -434,6 +434,7 @@ def _load(con, path: Path, prof: Profile, prepared: Prepared, header: list[str],
         field_counts = _count_fields(con, fs, batch_id)
         con.execute(read_sql("ingest/insert_products.sql"), {"source": prof.source})
         _insert_types(con, prof, fields)
+        insert_rule_values(con, prof, fields, batch_id)
         con.execute(read_sql("ingest/quarantine.sql"), {"batch_id": batch_id, "file": summary["file"]})
         without_code = con.execute(read_sql("ingest/products_without_code.sql"), {"batch_id": batch_id}).fetchone()[0]
         con.execute(read_sql("ingest/set_products_without_code.sql"), {"n": without_code, "batch_id": batch_id})
@@ -636,6 +637,16 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
         params[f"type_{t}"] = accident_type
         type_rules.append(f"struct_pack(accident_type := $type_{t}, rule := case {' '.join(cases)} end)")
     con.execute(read_sql("ingest/insert_types.sql").format(type_rules=", ".join(type_rules)), params)
+
+
+def insert_rule_values(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int) -> None:
+    """report_rule_values for the batch's new reports (the profile's kept rule columns, from
+    ``classified``) and the batch's ``rule_columns``."""
+    kept = prof.kept_rule_columns()
+    if kept:
+        con.execute(read_sql("ingest/insert_rule_values.sql").format(values=", ".join(_column(fields, c) for c in kept)),
+                    {"source": prof.source, "columns": kept})
+    con.execute(read_sql("ingest/set_rule_columns.sql"), {"batch_id": batch_id, "columns": kept})
 
 
 def _sql_body(text: str) -> str:

@@ -91,6 +91,16 @@ class Profile:
                 names.append(name)
         return names
 
+    def kept_rule_columns(self) -> list[str]:
+        """The rule columns whose raw values the warehouse keeps (``report_rule_values``), so that
+        ``ingest --reclassify`` can apply new rules without the file: every column a rule reads but
+        the report's one text column, which ``reports.narrative`` holds."""
+        narrative = self.text_columns[0] if len(self.text_columns) == 1 else None
+        out: list[str] = []
+        for rule in self.rules:
+            out += [c for c in rule.columns if c != narrative and c not in out]
+        return out
+
     def dialect(self, file: Path) -> tuple[str, str]:
         """(delimiter, quote) for a file; ``auto`` means tab and no quoting for .tsv, else comma and '"'."""
         tsv = file.suffix.lower() == ".tsv"

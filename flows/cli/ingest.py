@@ -25,6 +25,13 @@ def _field_lines(fields: dict) -> list[str]:
             f"{f['missing']:,} missing" for name, f in fields.items() if f["invalid"]]
 
 
+def _reclassified(payload: dict) -> str:
+    def types(d: dict) -> str:
+        return ", ".join(f"{t} {n:,}" for t, n in sorted(d.items())) or "none"
+    return "\n".join(f"reclassified batch {b['batch_id']} ({b['file']}, profile {b['profile']}): {b['reports']:,} reports; "
+                     f"types {types(b['types_after'])} (before: {types(b['types_before'])})" for b in payload["batches"])
+
+
 def _backfilled(payload: dict) -> str:
     lines = []
     for b in payload["batches"]:
@@ -47,8 +54,13 @@ def _backfilled(payload: dict) -> str:
               help="Instead of loading: fill the report fields (age, sex, location, weight, stratum, PSU, ...) "
                    "of already loaded batches from their original FILE(s), in one transaction "
                    "(--profile defaults to the one each batch was loaded with).")
+@click.option("--reclassify", is_flag=True, default=False,
+              help="Instead of loading: type the loaded batches again with their profile's current rules (or "
+                   "--profile's), from what the warehouse keeps, in one transaction; --batch ID (repeatable) "
+                   "chooses batches (default: all).")
+@click.option("--batch", "batch_ids", type=int, multiple=True, metavar="ID", help="With --reclassify: only batch ID.")
 @command_options()
-def ingest(files, profile, codes, home, as_json, drop_batch, backfill):
+def ingest(files, profile, codes, home, as_json, drop_batch, backfill, reclassify, batch_ids):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
     from warehouse.errors import UserError
     from flows import commands
@@ -60,6 +72,14 @@ def ingest(files, profile, codes, home, as_json, drop_batch, backfill):
             raise UserError("--drop-batch takes no FILE, --profile or --codes.")
         emit(drop(home.warehouse, drop_batch), as_json,
              lambda d: f"dropped  batch {d['batch_id']} ({d['file']}, profile {d['profile']}): {d['removed']['reports']:,} reports")
+        return
+    if batch_ids and not reclassify:
+        raise UserError("--batch is for --reclassify.")
+    if reclassify:
+        from warehouse.reclassify import reclassify_batches
+        if files or codes or backfill:
+            raise UserError("--reclassify takes no FILE, --codes or --backfill (it reads what the warehouse keeps).")
+        emit({"batches": reclassify_batches(home.warehouse, profile, list(batch_ids) or None)}, as_json, _reclassified)
         return
     if backfill:
         from warehouse.backfill import backfill_fields

@@ -86,3 +86,17 @@ CREATE TABLE IF NOT EXISTS batch_fields (
     invalid   BIGINT NOT NULL,
     example   VARCHAR                -- one invalid raw value, null when none
 );
+
+-- one row per (report, rule column) whose raw value the reports table does not keep otherwise (e.g.
+-- NEISS Diagnosis; a rule on the narrative reads reports.narrative), empty values left out: what
+-- `homerisk ingest --reclassify` applies a profile's current rules to, without the file.
+-- Key (source, report_id, "column").
+CREATE TABLE IF NOT EXISTS report_rule_values (
+    source    VARCHAR NOT NULL,
+    report_id VARCHAR NOT NULL,
+    "column"  VARCHAR NOT NULL,     -- the profile's logical column, e.g. 'diagnosis'
+    value     VARCHAR NOT NULL
+);
+-- the logical rule columns whose values report_rule_values keeps for a batch; null for batches
+-- loaded before it existed (`ingest --backfill FILE` fills them)
+ALTER TABLE batches ADD COLUMN IF NOT EXISTS rule_columns VARCHAR[];
