@@ -326,7 +326,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         if smoothing == "hierarchical" else None
     params = normalise_params(k, min_share, types, smoothing, pair_smoothing, chosen,
                               family_table.sha256 if family_table else None)
-    vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
+    vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary, params["types"])
     role_table = roles if isinstance(roles, Roles) else load_roles(roles)
     con = connect_warehouse(db_path)
     try:
@@ -368,7 +368,8 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
                     "profile": b["profile"], "profile_sha256": b.get("profile_sha256"),
                     "rows_loaded": b["rows_loaded"]} for b in inputs],
         "reports": int(reports),
-        "vocabulary": {"sha256": vocab.sha256, "path": str(vocab.path), "rows": len(vocab.rows), "objects": n_objects},
+        "vocabulary": {"sha256": vocab.sha256, "path": str(vocab.path), "rows": len(vocab.rows), "objects": n_objects,
+                       **({"parts": [str(p) for p in vocab.parts]} if vocab.parts else {})},
         "roles": role_table.record(),
         **({"families": family_table.record()} if family_table else {}),
         "code_version": code_version(),

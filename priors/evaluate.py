@@ -345,7 +345,7 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                 chosen_population = Population.from_dict(stored[population])
     params = normalise_params(k, 0.0, types, "laplace", "laplace")
     types = tuple(params["types"])
-    vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary)
+    vocab = vocabulary if isinstance(vocabulary, Vocabulary) else load_vocabulary(vocabulary, types)
     con = connect_warehouse(db_path)
     try:
         if chosen_sha is not None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pyarrow as pa
@@ -17,6 +17,11 @@ import pyarrow as pa
 from warehouse.errors import UserError
 
 DEFAULT_PATH = Path(__file__).resolve().parent / "data" / "vocabulary.csv"
+# Objects and entries for the hazards beyond cut, fire and fall (medicine, batteries, cleaning products,
+# ...): joined to the default vocabulary only when a build's types name one of HAZARD_TYPES, so that
+# the default build (cut, fire, fall) keeps its vocabulary, its version ids and its tables.
+HAZARDS_PATH = DEFAULT_PATH.parent / "vocabulary_hazards.csv"
+HAZARD_TYPES = ("tipover", "poisoning", "choking", "drowning", "shock")
 MATCH_KINDS = ("product_code", "product_keyword", "narrative_keyword")
 HEADER = ["object", "match", "value"]
 
@@ -29,6 +34,7 @@ class Vocabulary:
     sha256: str
     content: bytes
     rows: tuple[tuple[str, str, str], ...]
+    parts: tuple[Path, ...] = ()      # the shipped files joined into it (default + hazards), if any
 
     @property
     def objects(self) -> list[str]:
@@ -69,11 +75,20 @@ def csv_records(content: bytes, path: Path, what: str, header: list[str]):
             yield line_no, record
 
 
-def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
-    """Read and validate a vocabulary CSV (the default one when ``path`` is None).
+def load_vocabulary(path: str | Path | None = None, types=None) -> Vocabulary:
+    """Read and validate a vocabulary CSV (the default one when ``path`` is None; with ``types``
+    naming one of :data:`HAZARD_TYPES`, the default joined with ``vocabulary_hazards.csv``: one
+    content, one sha256, as if it were one file).
 
     Raises :class:`UserError` naming the file and line for any problem.
     """
+    if path is None and types is not None and set(types) & set(HAZARD_TYPES):
+        base, extra = (read_csv_bytes(p, "Vocabulary") for p in (DEFAULT_PATH, HAZARDS_PATH))
+        parse_vocabulary(extra, HAZARDS_PATH)                     # its own lines named in any message
+        body = extra.split(b"\n", 1)[1] if b"\n" in extra else b""
+        joined = base if base.endswith(b"\n") else base + b"\n"
+        vocab = parse_vocabulary(joined + body, HAZARDS_PATH)
+        return replace(vocab, path=DEFAULT_PATH, parts=(DEFAULT_PATH, HAZARDS_PATH))
     path = Path(path) if path is not None else DEFAULT_PATH
     content = read_csv_bytes(path, "Vocabulary")
     return parse_vocabulary(content, path)
