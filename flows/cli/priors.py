@@ -119,14 +119,26 @@ def list_(home, as_json):
 @click.argument("version")
 @click.option("--object", "object_", default=None, help="Only this object's rows (and its pairs).")
 @click.option("--population", "population", default="all", show_default=True, help="Which population's rows.")
+@click.option("--type", "accident_type", default=None, help="Only this accident type's rows.")
+@click.option("--top", type=click.IntRange(min=1), default=None,
+              help="With --type: the N objects most prone to it (highest risk, excluded objects left out).")
 @command_options()
-def show(version, object_, population, home, as_json):
+def show(version, object_, population, accident_type, top, home, as_json):
     """One version's manifest and rows: counts, risks, national estimates with 95 % CI and CPSC's flag."""
     from priors.national import with_intervals
     from priors.store import PriorStore
 
+    if top is not None and accident_type is None:
+        raise UserError("--top ranks the objects of one accident type: give --type too.")
     prior = PriorStore(home.priors).load(version).population(population)
     rows = with_intervals(prior.object_risk)
+    if accident_type is not None:
+        if accident_type not in prior.types:
+            raise UserError(f"Accident type '{accident_type}' is not in prior version {prior.version} "
+                            f"(its types: {', '.join(prior.types)}).")
+        rows = rows[rows["accident_type"] == accident_type]
+        if top is not None:
+            rows = rows[~rows["excluded"]].sort_values(["risk", "object"], ascending=[False, True]).head(top)
     pairs = with_intervals(prior.pair_risk)
     if object_ is not None:
         rows = rows[rows["object"] == object_]
