@@ -270,7 +270,7 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
 
     def record(name: str) -> dict:
         obj = obj_records[name]["types"]
-        return {
+        out = {
             "mode": params["smoothing"],
             "types": obj,
             "pairs": {"mode": params["pair_smoothing"], "types": pair_records[name]},
@@ -278,8 +278,9 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
             "missing_phi": {t: (k / (k * len(types)) if params["pair_smoothing"] == "laplace" else obj[t]["prior_mean"])
                             for t in types},
         }
-        if tree is not None and name in obj_records and "families" in obj_records[name]:
+        if "families" in obj_records[name]:           # hierarchical: each family's smoothed rate per type
             out["families"] = obj_records[name]["families"]
+        return out
 
     out = record(ALL)
     out["populations"] = {name: record(name) for name in names if name != ALL}

@@ -1,0 +1,162 @@
+"""``--smoothing hierarchical``: the family table, the hierarchy's fits, the build and evaluate."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from priors import hierarchy, smoothing
+from priors.build import build_priors
+from priors.evaluate import evaluate_priors
+from priors.families import load_families
+from priors.store import PriorStore
+from priors.vocabulary import load_vocabulary
+from test_priors_support import make_warehouse, write_vocabulary
+from warehouse.errors import UserError
+
+
+def test_shipped_family_table_gives_every_coded_object_a_family():
+    fams = load_families()
+    vocab = load_vocabulary()
+    of = fams.of_objects(vocab)
+    coded = {o for o, m, _ in vocab.rows if m == "product_code"}
+    assert coded == set(of)
+    assert of["knife"] == "cutlery" and of["stove"] == of["oven"] == of["microwave"]
+    assert of["stairs"] == "stairs and steps" and of["chair"] == of["sofa"] == "seating"
+
+
+def test_object_family_is_the_majority_of_its_codes_ties_to_the_first(tmp_path):
+    fams = tmp_path / "f.csv"
+    fams.write_text("code_from,code_to,family\n1,9,a\n10,19,b\n", encoding="utf-8")
+    vocab = load_vocabulary(write_vocabulary(tmp_path / "v.csv", [
+        ("x", "product_code", "12"), ("x", "product_code", "3"), ("x", "product_code", "4"),
+        ("y", "product_code", "15"), ("y", "product_code", "2"), ("z", "product_code", "77"),
+        ("w", "product_keyword", "W")]))
+    assert load_families(fams).of_objects(vocab) == {"x": "a", "y": "b"}
+
+
+@pytest.mark.parametrize("text, message", [
+    ("from,to,family\n1,2,a\n", "header"),
+    ("code_from,code_to,family\n1,x,a\n", "line 2: code_from and code_to must be integers"),
+    ("code_from,code_to,family\n5,2,a\n", "line 2: code_from 5 is above code_to 2"),
+    ("code_from,code_to,family\n1,5,a\n4,9,b\n", "line 3: codes 4–9 overlap 1–5"),
+    ("code_from,code_to,family\n1,5,\n", "line 2: the family name is empty"),
+    ("code_from,code_to,family\n", "no ranges"),
+])
+def test_a_bad_family_table_is_a_user_error(tmp_path, text, message):
+    path = tmp_path / "f.csv"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(UserError, match=message):
+        load_families(path)
+
+
+def test_a_rare_object_borrows_from_its_family_not_from_the_base_rate():
+    """Family 0: cutlery-like (cut rate ~0.9), family 1: furniture-like (~0.05). A rare object of
+    family 0 must get a prior near 0.9 (the base rate is far lower); an object alone in its family
+    falls back to the base rate (leave-one-out), and so does one without family."""
+    rng = np.random.default_rng(0)
+    totals = np.array([200, 150, 120, 2, 300, 250, 180, 3, 40, 5])
+    family = np.array([0, 0, 0, 0, 1, 1, 1, 1, 2, -1])
+    rates = np.array([0.9, 0.85, 0.92, 0.9, 0.05, 0.04, 0.06, 0.05, 0.3, 0.3])
+    count = rng.binomial(totals, rates).astype(float)[:, None]
+    fit = hierarchy.fit_all(count, totals.astype(float), family, 3)
+    base = smoothing.pooled_rate(count[:, 0], totals)
+    assert fit.prior[3, 0] > 0.8 and fit.prior[7, 0] < 0.1
+    assert fit.prior[8, 0] == pytest.approx(base) and fit.prior[9, 0] == pytest.approx(base)
+    # leave-one-out: object 0's prior is its family's rate without its own reports
+    others = count[1:4, 0].sum(), totals[1:4].sum()
+    m = fit.family_strength[0]
+    assert fit.prior[0, 0] == pytest.approx((others[0] + m * base) / (others[1] + m))
+    assert fit.risk[3, 0] == pytest.approx(smoothing.smooth(count[3, 0], totals[3], fit.prior[3, 0], fit.strength[0]))
+
+
+def test_a_population_moves_all_by_its_family_difference():
+    """A population whose family 0 has a much higher rate than all's: its objects of family 0 are
+    pulled up from all's risk even with few reports of their own; family 1 stays with all."""
+    totals = np.array([100.0, 100.0, 100.0, 100.0])
+    family = np.array([0, 0, 1, 1])
+    count = np.array([[20.0], [20.0], [50.0], [50.0]])
+    parent = hierarchy.fit_all(count, totals, family, 2)
+    p_total = np.array([30.0, 1.0, 30.0, 1.0])
+    p_count = np.array([[27.0], [1.0], [15.0], [0.0]])
+    pop = hierarchy.fit_population(p_count, p_total, family, 2, parent)
+    assert pop.prior[1, 0] > parent.risk[1, 0] + 0.3
+    assert abs(pop.prior[3, 0] - parent.risk[3, 0]) < 0.1
+
+
+def test_pairs_of_rare_objects_follow_their_family_pair():
+    """Many pairs of one family pair with a rate far from their objects' risks: rare pairs get
+    the family pair's rate (tau finite), a pair of another family pair keeps its objects' mean."""
+    n = 40
+    count = np.r_[np.full(n, 4.0), [0.0]][:, None]
+    total = np.r_[np.full(n, 5.0), [5.0]]
+    risk = np.full((n + 1, 1), 0.1)
+    out = hierarchy.pair_priors(count, total, risk, risk, np.full(n + 1, 1.0), np.r_[np.zeros(n, int), [7]])
+    assert out["tau"][0] is not None and out["prior"][0, 0] > 0.5
+    assert out["prior"][-1, 0] == pytest.approx(0.1)
+
+
+@pytest.fixture
+def family_home(tmp_path):
+    """Two families: knives 1–3 (cut) and chairs 10–13 (fall); knife3 and chair13 are rare."""
+    reports, i = [], 0
+    def add(code, types, n):
+        nonlocal i
+        for _ in range(n):
+            i += 1
+            reports.append({"id": i, "products": [code], "types": types})
+    for code in (1, 2):
+        add(code, ["cut"], 30); add(code, ["fall"], 3)
+    add(3, ["cut"], 1)
+    for code in (10, 11, 12):
+        add(code, ["fall"], 30); add(code, ["cut"], 2)
+    add(13, ["fall"], 1)
+    for n in range(6):
+        i += 1
+        reports.append({"id": i, "products": [1, 10], "types": ["cut"]})
+    db = tmp_path / "w.duckdb"
+    make_warehouse(db, reports)
+    vocab = write_vocabulary(tmp_path / "v.csv", [(f"knife{c}", "product_code", str(c)) for c in (1, 2, 3)]
+                             + [(f"chair{c}", "product_code", str(c)) for c in (10, 11, 12, 13)])
+    fams = tmp_path / "f.csv"
+    fams.write_text("code_from,code_to,family\n1,9,cutlery\n10,19,seating\n", encoding="utf-8")
+    return db, vocab, fams, tmp_path / "priors"
+
+
+def test_build_hierarchical_publishes_the_hierarchy_and_hashes_the_family_table(family_home, tmp_path):
+    db, vocab, fams, priors = family_home
+    out = build_priors(db, priors, vocabulary=vocab, smoothing="hierarchical", pair_smoothing="hierarchical",
+                       families=fams, min_share=0.0)
+    version = PriorStore(priors).load(out["version"])
+    assert version.risk("knife3", "cut") > 0.6 > version.risk("chair13", "cut")
+    m = version.manifest
+    assert m["params"]["families"] == load_families(fams).sha256 == m["families"]["sha256"]
+    assert m["smoothing"]["families"]["cutlery"]["cut"] > 0.7
+    rows = version.object_risk.set_index(["object", "accident_type"])
+    t = m["smoothing"]["types"]["cut"]
+    assert t["prior"] == "product family" and t["strength"] > 0
+    assert version.phi("knife1", "chair10", "cut") > 0.5
+    # another family table is another version; the default build records no family table at all
+    other = tmp_path / "g.csv"
+    other.write_text("code_from,code_to,family\n1,19,everything\n", encoding="utf-8")
+    assert build_priors(db, priors, vocabulary=vocab, smoothing="hierarchical", families=other,
+                        min_share=0.0)["version"] != out["version"]
+    plain = PriorStore(priors).manifest(build_priors(db, priors, vocabulary=vocab)["version"])
+    assert "families" not in plain["params"] and "families" not in plain
+    assert rows.loc[("knife3", "cut"), "count"] == 1
+
+
+def test_pair_hierarchical_needs_object_hierarchical(family_home):
+    db, vocab, fams, priors = family_home
+    with pytest.raises(UserError, match="--pair-smoothing hierarchical needs --smoothing hierarchical"):
+        build_priors(db, priors, vocabulary=vocab, smoothing="empirical-bayes", pair_smoothing="hierarchical")
+
+
+def test_evaluate_compares_hierarchical_for_objects_pairs_and_populations(family_home):
+    db, vocab, fams, _ = family_home
+    out = evaluate_priors(db, vocabulary=vocab, families=fams, folds=3, population="all")
+    assert {"laplace", "empirical-bayes", "hierarchical"} <= set(out["log_loss"])
+    assert "hierarchical" in out["pairs"]["log_loss"]
+    assert out["log_loss"]["hierarchical"]["overall"] < out["log_loss"]["empirical-bayes"]["overall"]
+    pop = out["population"]
+    assert {"population/hierarchical", "all/hierarchical"} <= set(pop["log_loss"])
+    assert pop["pair_cases"] == out["pair_cases"] and "population/shrunk/empirical-bayes" in pop["pairs"]["log_loss"]
