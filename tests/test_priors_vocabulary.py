@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from priors.coverage import vocabulary_coverage
-from priors.vocabulary import DEFAULT_PATH, load_vocabulary
+from priors.vocabulary import DEFAULT_PATH, HAZARD_TYPES, HAZARDS_PATH, load_vocabulary
 from test_priors_support import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
 
@@ -112,10 +112,11 @@ def _official_labels(neiss_codes) -> dict[int, str]:
                 for r in csv.DictReader(f) if r["Format name"].strip() == "PROD"}
 
 
-def test_each_product_keyword_maps_to_its_own_object_only(tmp_path):
+@pytest.mark.parametrize("types", [None, HAZARD_TYPES], ids=["default", "with-hazards"])
+def test_each_product_keyword_maps_to_its_own_object_only(tmp_path, types):
     """One object per product, for names: a keyword never sits under two objects, and a product
     named exactly like a keyword maps to that keyword's object alone (nested labels included)."""
-    vocab = load_vocabulary()
+    vocab = load_vocabulary(types=types)
     keywords: dict[str, set[str]] = {}
     for o, m, v in vocab.rows:
         if m == "product_keyword":
@@ -139,9 +140,10 @@ def test_longer_keyword_wins_over_the_one_it_contains(tmp_path):
                       "KNIVES AND FORKS": {"fork", "knife"}}
 
 
-def test_every_code_has_its_official_label_under_the_same_object(neiss_codes):
+@pytest.mark.parametrize("types", [None, HAZARD_TYPES], ids=["default", "with-hazards"])
+def test_every_code_has_its_official_label_under_the_same_object(neiss_codes, types):
     labels = _official_labels(neiss_codes)
-    vocab = load_vocabulary()
+    vocab = load_vocabulary(types=types)
     keywords = {(o, v.lower()) for o, m, v in vocab.rows if m == "product_keyword"}
     codes = {(o, int(v)) for o, m, v in vocab.rows if m == "product_code"}
     assert not [(o, c, labels[c]) for o, c in codes if (o, labels[c].lower()) not in keywords]
@@ -153,11 +155,12 @@ def test_every_code_has_its_official_label_under_the_same_object(neiss_codes):
     assert not stray, "a keyword that is an official label must belong to a code mapped to the same object"
 
 
-def test_official_labels_alone_map_every_product_as_its_code_does(tmp_path, neiss_codes):
+@pytest.mark.parametrize("types", [None, HAZARD_TYPES], ids=["default", "with-hazards"])
+def test_official_labels_alone_map_every_product_as_its_code_does(tmp_path, neiss_codes, types):
     """What a decoded export ingested without --codes gets: each official label, as a name, maps to
     the object of its code and nothing else; labels of unmapped codes map to nothing."""
     labels = _official_labels(neiss_codes)
-    vocab = load_vocabulary()
+    vocab = load_vocabulary(types=types)
     code_object = {int(v): o for o, m, v in vocab.rows if m == "product_code"}
     expected: dict[str, set[str]] = {}
     for code, label in labels.items():
@@ -202,3 +205,22 @@ def test_any_term_pattern_matches_exactly_the_texts_that_contain_a_term(terms, t
     got = [bool(r[0]) for r in con.execute("select regexp_matches(t, $p) from unnest($texts) as u(t)",
                                            {"p": pattern, "texts": texts}).fetchall()]
     assert got == [any(term in text for term in terms) for text in texts]
+
+
+def test_hazard_objects_join_only_when_a_build_names_a_new_type():
+    """The default vocabulary (cut, fire, fall) stays what it was, bytes and sha256; naming a hazard
+    type joins vocabulary_hazards.csv: medicine, batteries, more cleaning products, narrative
+    keywords for buckets, blind cords, TVs and dressers, with every code still mapping one object."""
+    default = load_vocabulary()
+    assert load_vocabulary(types=("cut", "fire", "fall")) == default
+    joined = load_vocabulary(types=("cut", "fire", "fall", "poisoning"))
+    assert joined.sha256 != default.sha256 and joined.parts == (DEFAULT_PATH, HAZARDS_PATH)
+    assert set(default.rows) < set(joined.rows)
+    assert {"medicine", "battery"} <= set(joined.objects) - set(default.objects)
+    assert {("medicine", "product_code", "1931"), ("battery", "product_code", "884"), ("cleaner", "product_code", "929"),
+            ("blinds", "narrative_keyword", "BLIND CORD"), ("television", "narrative_keyword", "TV FELL")} <= set(joined.rows)
+    by_code: dict[str, set] = {}
+    for o, m, v in joined.rows:
+        if m == "product_code":
+            by_code.setdefault(v, set()).add(o)
+    assert all(len(objs) == 1 for objs in by_code.values())
