@@ -160,3 +160,26 @@ def test_evaluate_compares_hierarchical_for_objects_pairs_and_populations(family
     pop = out["population"]
     assert {"population/hierarchical", "all/hierarchical"} <= set(pop["log_loss"])
     assert pop["pair_cases"] == out["pair_cases"] and "population/shrunk/empirical-bayes" in pop["pairs"]["log_loss"]
+
+
+def test_show_ranks_the_objects_most_prone_to_a_type(family_home, tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from flows.cli import cli
+
+    db, vocab, fams, _ = family_home
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "warehouse.duckdb").write_bytes(db.read_bytes())
+    version = build_priors(home / "warehouse.duckdb", home / "priors", vocabulary=vocab, min_share=0.0)["version"]
+    res = CliRunner().invoke(cli, ["priors", "show", version, "--type", "cut", "--top", "2", "--home", str(home), "--json"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.output)["rows"]
+    assert [r["object"] for r in rows] == ["knife1", "knife2"]     # laplace: 37/41 and 31/35 above knife3's 2/3
+    assert all(r["accident_type"] == "cut" for r in rows) and rows[0]["risk"] >= rows[1]["risk"]
+    bad = CliRunner().invoke(cli, ["priors", "show", version, "--top", "2", "--home", str(home)])
+    assert bad.exit_code != 0 and "give --type too" in bad.output
+    other = CliRunner().invoke(cli, ["priors", "show", version, "--type", "poison", "--home", str(home)])
+    assert other.exit_code != 0 and "not in prior version" in other.output
