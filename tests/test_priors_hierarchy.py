@@ -135,6 +135,10 @@ def test_build_hierarchical_publishes_the_hierarchy_and_hashes_the_family_table(
     t = m["smoothing"]["types"]["cut"]
     assert t["prior"] == "product family" and t["strength"] > 0
     assert version.phi("knife1", "chair10", "cut") > 0.5
+    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks, mix as fitted
+    mix = m["smoothing"]["pairs"]["types"]["cut"]["mix"]
+    a, b = version.risk("knife3", "cut"), version.risk("chair13", "cut")
+    assert version.phi("knife3", "chair13", "cut") == pytest.approx(mix * max(a, b) + (1 - mix) * (a + b) / 2)
     # another family table is another version; the default build records no family table at all
     other = tmp_path / "g.csv"
     other.write_text("code_from,code_to,family\n1,19,everything\n", encoding="utf-8")
