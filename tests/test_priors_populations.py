@@ -212,7 +212,8 @@ def test_evaluate_population_and_cli(warehouse, tmp_path):
     assert pop["name"] == "65-plus" and pop["reports"] == 18 and pop["cases"] == 18
     assert set(pop["log_loss"]) == {"population/empirical-bayes", "population/empirical-bayes-flat",
                                     "population/laplace", "population/raw", "all/empirical-bayes",
-                                    "all/laplace", "base_rate"}
+                                    "all/laplace", "base_rate",
+                                    "population/hierarchical", "all/hierarchical"}   # issue 26 adds the hierarchy
     home = tmp_path / "home"
     home.mkdir()
     shutil.copy(warehouse, home / "warehouse.duckdb")

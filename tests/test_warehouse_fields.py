@@ -70,6 +70,8 @@ def _make_old(db):
     for column in NEW_REPORT_COLUMNS:
         con.execute(f"alter table reports drop column {column}")
     con.execute("alter table batches drop column profile_sha256")
+    con.execute("alter table batches drop column rule_columns")      # kept rule values came later still
+    con.execute("drop table report_rule_values")
     con.execute("drop table batch_fields")
     con.close()
 
