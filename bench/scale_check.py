@@ -1,7 +1,8 @@
 """Measure ingest (and prior build) time and peak memory on large synthetic NEISS yearly files.
 
     python -m bench.scale_check [--rows 250000,1000000] [--dir /tmp/homerisk-scale]
-                                [--build [--populations all,home,65-plus,under-5] [--types cut,fire,fall,...]]
+                                [--build [--populations all,home,65-plus,under-5] [--types cut,fire,fall,...]
+                                         [--smoothing hierarchical --pair-smoothing hierarchical]]
                                 [--code DIR]
 
 For each size it writes (once) a yearly-style export with :func:`write_neiss_export`, then ingests it
@@ -38,6 +39,7 @@ if sys.argv[3] != "-":
     extra = {"populations": sys.argv[3]} if sys.argv[3] else {}
     if sys.argv[5]:
         extra["types"] = sys.argv[5]
+    extra["smoothing"], extra["pair_smoothing"] = sys.argv[6], sys.argv[7]
     built = build_priors(sys.argv[1], sys.argv[4], **extra)
     batch["build_seconds"] = time.perf_counter() - start
     batch["populations"] = [p["name"] for p in built.get("populations", [{"name": "all"}])]
@@ -45,9 +47,11 @@ print(json.dumps(batch))
 """
 
 
-def measure(rows: int, folder: Path, build: str | None = None, code: Path | None = None, types: str = "") -> dict:
+def measure(rows: int, folder: Path, build: str | None = None, code: Path | None = None, types: str = "",
+            smoothing: str = "laplace", pair_smoothing: str = "laplace") -> dict:
     """``build``: None (ingest only), "" (build the default populations) or a comma-separated list;
-    ``types``: the build's accident types ("" = the default cut, fire, fall)."""
+    ``types``: the build's accident types ("" = the default cut, fire, fall); ``smoothing``,
+    ``pair_smoothing``: the build's modes."""
     """Ingest a ``rows``-record file in a child process; its wall time and peak RSS."""
     export = folder / f"neiss_synthetic_{rows}.csv"
     if not export.exists():
@@ -60,7 +64,7 @@ def measure(rows: int, folder: Path, build: str | None = None, code: Path | None
     before, cpu_before = usage.ru_maxrss, usage.ru_utime + usage.ru_stime
     env = dict(os.environ, PYTHONPATH=str(code)) if code else None
     done = subprocess.run([sys.executable, "-c", CHILD, str(home / "warehouse.duckdb"), str(export),
-                           "-" if build is None else build, str(home / "priors"), types],
+                           "-" if build is None else build, str(home / "priors"), types, smoothing, pair_smoothing],
                           capture_output=True, text=True, env=env, cwd=str(code) if code else None)
     if done.returncode:
         raise SystemExit(f"ingest of {export} failed:\n{done.stderr[-2000:]}")
@@ -74,7 +78,8 @@ def measure(rows: int, folder: Path, build: str | None = None, code: Path | None
             "rows_loaded": batch["rows_loaded"], "rows_rejected": batch["rows_rejected"],
             "rows_duplicate": batch["rows_duplicate"], "ingest_seconds": round(batch["ingest_seconds"], 2),
             **({"build_seconds": round(batch["build_seconds"], 2), "populations": batch["populations"],
-                "types": types or "cut,fire,fall"} if "build_seconds" in batch else {}),
+                "types": types or "cut,fire,fall", "smoothing": f"{smoothing}/{pair_smoothing}"}
+               if "build_seconds" in batch else {}),
             "code": str(code) if code else "this checkout"}
 
 
@@ -85,6 +90,8 @@ def main(argv=None) -> None:
     parser.add_argument("--build", action="store_true", help="also build a prior version in the same child")
     parser.add_argument("--populations", default="", help="with --build: comma-separated populations (default: all only)")
     parser.add_argument("--types", default="", help="with --build: comma-separated accident types (default cut,fire,fall)")
+    parser.add_argument("--smoothing", default="laplace", help="with --build: the object smoothing mode")
+    parser.add_argument("--pair-smoothing", default="laplace", help="with --build: the pair smoothing mode")
     parser.add_argument("--code", default=None, help="run the child on the packages of this checkout (before/after figures)")
     args = parser.parse_args(argv)
     folder = Path(args.dir)
@@ -92,7 +99,8 @@ def main(argv=None) -> None:
     # sizes in increasing order: RUSAGE_CHILDREN keeps the largest child's peak so far
     for rows in sorted(int(r) for r in args.rows.split(",")):
         print(json.dumps(measure(rows, folder, args.populations if args.build else None,
-                                 Path(args.code).resolve() if args.code else None, args.types)), flush=True)
+                                 Path(args.code).resolve() if args.code else None, args.types,
+                                 args.smoothing, args.pair_smoothing)), flush=True)
 
 
 if __name__ == "__main__":
