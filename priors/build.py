@@ -208,7 +208,9 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
                    families: Families | None = None) -> tuple[pa.Table, pa.Table, dict]:
     """Object and pair tables (every population, ``all`` first) from the temp tables of
     :func:`priors.inputs.select_inputs`, plus the smoothing record: ``{mode, types, pairs,
-    missing_phi}`` of ``all`` with ``populations: {name: the same keys}``."""
+    missing_phi}`` of ``all`` with ``populations: {name: the same keys}`` (hierarchical: also
+    ``families``). ``vocabulary`` and ``families`` (default the shipped table) are what a
+    hierarchical build assigns objects to families with."""
     types = tuple(params["types"])
     k = params["k"]
     populations = list(populations or from_manifest(params))
@@ -222,8 +224,9 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
     con.execute("create or replace temp table object_counts as " + sql("object_counts"))
     counts = con.sql("select population, object, accident_type, count, total from object_counts "
                      "order by population_position, object, position").to_arrow_table()
-    tree = HierarchicalBuild(families or load_families(), vocabulary, types) if "families" in params else None
-    if tree is not None and params["smoothing"] == "hierarchical":
+    tree = (HierarchicalBuild(families or load_families(), vocabulary, types)
+            if params["smoothing"] == "hierarchical" else None)
+    if tree is not None:
         priors_table, obj_records = tree.object_priors(counts, names)
     else:
         priors_table, obj_records = _object_priors(counts, types, k, params["smoothing"], names)

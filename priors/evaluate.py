@@ -148,31 +148,34 @@ def _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_
     """The hierarchical pair fit on the training pairs ``ids`` (distinct pair ids), with
     ``risk_of(pair_ids, a, b)``: φ of held-out cases (a pair unseen in training: its prior)."""
     fitted = hierarchy.fit_pairs(pcount[ids], ptotal[ids], pair_a_of[ids], pair_b_of[ids], tree, total, family, n_families)
-    row = np.full(len(pair_a_of), -1, dtype=np.int64)
-    row[ids] = np.arange(len(ids))
-
-    def risk_of(pair_ids, a, b):
-        unseen = hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :])
-        r = row[pair_ids]
-        return np.where((r >= 0)[:, None], fitted["risk"][np.maximum(r, 0)], unseen)
-
-    return {**fitted, "risk_of": risk_of}
+    return _held_out(fitted, ids, len(pair_a_of),
+                     lambda pair_ids, a, b: hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :]))
 
 
 def _population_pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, all_tree, all_pairs) -> dict:
     """:func:`_pair_fit` for a population below ``all`` (``all_pairs``: ``all``'s :func:`_pair_fit`)."""
     a, b = pair_a_of[ids], pair_b_of[ids]
-    parent_phi = all_pairs["risk_of"](ids, a, b)
-    fitted = hierarchy.fit_population_pairs(pcount[ids], ptotal[ids], a, b, tree, all_tree, all_pairs, parent_phi)
-    row = np.full(len(pair_a_of), -1, dtype=np.int64)
+    fitted = hierarchy.fit_population_pairs(pcount[ids], ptotal[ids], a, b, tree, all_tree, all_pairs,
+                                            all_pairs["risk_of"](ids, a, b))
+    mix = fitted["mix"][None, :]
+
+    def unseen(pair_ids, a_test, b_test):
+        return hierarchy.expit(hierarchy.logit(all_pairs["risk_of"](pair_ids, a_test, b_test))
+                               + hierarchy.logit(hierarchy.combine(tree.risk[a_test], tree.risk[b_test], mix))
+                               - hierarchy.logit(hierarchy.combine(all_tree.risk[a_test], all_tree.risk[b_test], mix)))
+
+    return _held_out(fitted, ids, len(pair_a_of), unseen)
+
+
+def _held_out(fitted: dict, ids: np.ndarray, n_pairs: int, unseen) -> dict:
+    """``fitted`` (rows = the training pairs ``ids``) with ``risk_of(pair_ids, a, b)``: the fitted φ of
+    a training pair, ``unseen(pair_ids, a, b)`` for the others."""
+    row = np.full(n_pairs, -1, dtype=np.int64)
     row[ids] = np.arange(len(ids))
 
-    def risk_of(pair_ids, a_test, b_test):
-        unseen = hierarchy.expit(hierarchy.logit(all_pairs["risk_of"](pair_ids, a_test, b_test))
-                                 + hierarchy.logit(hierarchy.combine(tree.risk[a_test], tree.risk[b_test], fitted["mix"][None, :]))
-                                 - hierarchy.logit(hierarchy.combine(all_tree.risk[a_test], all_tree.risk[b_test], fitted["mix"][None, :])))
+    def risk_of(pair_ids, a, b):
         r = row[pair_ids]
-        return np.where((r >= 0)[:, None], fitted["risk"][np.maximum(r, 0)], unseen)
+        return np.where((r >= 0)[:, None], fitted["risk"][np.maximum(r, 0)], unseen(pair_ids, a, b))
 
     return {**fitted, "risk_of": risk_of}
 
