@@ -19,7 +19,8 @@ def test_three_real_samples_every_row_accounted_for(tmp_path, neiss_10000, neiss
     assert 100 <= batches[0]["products_without_code"] <= 200
     assert query(db, "select count(*) from report_products where product_code = 464")[0][0] > 0
     types = dict(query(db, "select accident_type, count(*) from report_types group by 1"))
-    assert set(types) == {"cut", "fire", "fall"} and types["fall"] > types["cut"] > types["fire"] > 0
+    assert set(types) == {"cut", "fire", "fall", "tipover", "poisoning", "choking", "drowning", "shock"} \
+        and types["fall"] > types["cut"] > types["fire"] > 0          # issue 26: five hazard types
     # laceration/puncture/amputation is exactly the cut rule
     cut_labels = query(db, "select count(*) from report_types where accident_type = 'cut'")[0][0]
     assert cut_labels >= 1618 + 107 + 22        # LACERATION + PUNCTURE + AMPUTATION in the 10,000 sample
