@@ -31,7 +31,8 @@ def test_counts_types_products_and_quarantine(tmp_path, db):
     assert (batch["rows_loaded"], batch["rows_rejected"], batch["rows_duplicate"]) == (4, 4, 1)
     assert batch["skipped"] is False and batch["source"] == "neiss" and batch["profile"] == "neiss"
     types = dict(((r, t), rule) for r, t, rule in query(db, "select report_id, accident_type, rule from report_types"))
-    assert set(types) == {("1", "cut"), ("2", "fire"), ("4", "fall")}   # the TV that fell on the patient is no fall
+    assert set(types) == {("1", "cut"), ("2", "fire"), ("4", "fall"),   # the TV that fell on the patient is no fall:
+                          ("3", "tipover")}                            # it is a tipover (issue 26)
     assert types[("2", "fire")] == "diagnosis in (46,47,48,49,51)"      # the first rule for a type is recorded
     products = query(db, "select report_id, position, product_code from report_products order by all")
     assert products == [("1", 1, 464), ("1", 2, 1864), ("2", 1, 666), ("2", 2, 279), ("3", 1, 4056),
@@ -83,7 +84,7 @@ def test_fall_rule_excludes_objects_falling_on_the_patient(tmp_path, db, narrati
 
 
 @pytest.mark.parametrize("diagnosis, fire, expected", [
-    ("50", "0", {"cut"}), ("63", "0", {"cut"}), ("46", "0", {"fire"}), ("49", "0", {"fire"}),
+    ("50", "0", {"cut"}), ("63", "0", {"cut"}), ("46", "0", {"fire", "shock"}), ("49", "0", {"fire"}),  # 46: electrical burn
     ("57", "2", {"fire"}), ("57", "3", {"fire"}), ("59", "1", {"cut", "fire"}), ("72", "0", set()),
 ])
 def test_diagnosis_and_fire_rules(tmp_path, db, diagnosis, fire, expected):
@@ -117,7 +118,7 @@ def test_custom_profile_with_a_fourth_type(tmp_path, db):
     from warehouse.profiles import PROFILE_DIR
 
     base = (PROFILE_DIR / "neiss.toml").read_text(encoding="utf-8")
-    base = base.replace('types = ["cut", "fire", "fall"]', 'types = ["cut", "fire", "fall", "poisoning"]')
+    assert '"poisoning"' in base.split("[columns]")[0]     # the profile's types include it (issue 26)
     text.write_text(base.replace('name = "neiss"', 'name = "neiss-poison"') + '''
 [[rules]]
 type = "poisoning"
@@ -136,7 +137,7 @@ def test_rules_over_two_columns(tmp_path, db):
     from warehouse.profiles import PROFILE_DIR
 
     base = (PROFILE_DIR / "neiss.toml").read_text(encoding="utf-8")
-    base = base.replace('types = ["cut", "fire", "fall"]', 'types = ["cut", "fire", "fall", "poisoning", "burn"]')
+    base = base.replace('types = ["cut", "fire", "fall", "tipover", "poisoning", "choking", "drowning", "shock"]', 'types = ["cut", "fire", "fall", "tipover", "poisoning", "choking", "drowning", "shock", "burn"]')
     text = tmp_path / "two.toml"
     text.write_text(base.replace('name = "neiss"', 'name = "neiss-two"') + '''
 [[rules]]
