@@ -23,6 +23,8 @@ CASES = [   # (diagnosis code, narrative, the new types it must get)
     ("57", "4 YOM - DRESSER FELL ON PTS HEAD. DX NASAL FX", {"tipover"}),
     ("57", "3 YOF FLAT SCREEN TV FELL ONTO LOWER LEG DX TIBIA FRACTURE", {"tipover"}),
     ("59", "35YOF LAC FOOT- CHILD PULLED DRESSER DOWN ONTO PT FOOT", {"tipover"}),
+    ("53", "4YOM HAD TV AND DRESSER FALL ONTOP OF HIM WHILE PLAYING UPSTAIRS", {"tipover"}),
+    ("59", "67 YO F DROPPED A TELEVISION ON HER RT LOWER LEG DX LAC LEG", set()),
     ("57", "75 YOM STANDING ON A BENCH TO GET A GLASS ON HIGH SHELF AND FELL ONTO LEG DX FX FEMUR", set()),
     ("53", "50 YO M CHEST PAIN AFTER FALLING ON A CHAIR", set()),
     ("68", "2 YOF FOUND WITH BOTTLE OF PILLS DX INGESTION", {"poisoning"}),
@@ -90,7 +92,7 @@ def test_reclassify_gives_what_a_fresh_ingest_gives_and_records_the_profile(tmp_
     ingest_files(fresh, [data], "neiss")
     rules = "select report_id, accident_type, rule from report_types order by all"
     assert query(re_db, rules) == query(fresh, rules)
-    assert out[0]["types_after"]["tipover"] == 3 and "tipover" not in out[0]["types_before"]
+    assert out[0]["types_after"]["tipover"] == 4 and "tipover" not in out[0]["types_before"]
     assert query(re_db, "select profile, profile_sha256 from batches") == [("neiss", load_profile("neiss").sha256)]
 
 
@@ -134,6 +136,6 @@ def test_real_sample_counts_per_new_type(tmp_path):
     db = tmp_path / "w.duckdb"
     ingest_files(db, [SAMPLE], "neiss-decoded")
     counts = dict(query(db, "select accident_type, count(*) from report_types group by all"))
-    assert {t: counts.get(t, 0) for t in NEW_TYPES} == {"tipover": 19, "poisoning": 134, "choking": 126,
+    assert {t: counts.get(t, 0) for t in NEW_TYPES} == {"tipover": 21, "poisoning": 134, "choking": 126,
                                                         "drowning": 10, "shock": 9}
     assert (counts["cut"], counts["fire"], counts["fall"]) == (1747, 191, 4842)
