@@ -187,3 +187,11 @@ def test_show_ranks_the_objects_most_prone_to_a_type(family_home, tmp_path):
     assert bad.exit_code != 0 and "give --type too" in bad.output
     other = CliRunner().invoke(cli, ["priors", "show", version, "--type", "poison", "--home", str(home)])
     assert other.exit_code != 0 and "not in prior version" in other.output
+
+
+def test_evaluate_of_a_version_uses_its_family_table(family_home):
+    db, vocab, fams, priors = family_home
+    version = build_priors(db, priors, vocabulary=vocab, smoothing="hierarchical", families=fams, min_share=0.0)["version"]
+    with_version = evaluate_priors(db, priors_dir=priors, version=version, folds=3)
+    assert with_version["log_loss"]["hierarchical"] == evaluate_priors(db, vocabulary=vocab, families=fams, folds=3)["log_loss"]["hierarchical"]
+    assert with_version["log_loss"]["hierarchical"] != evaluate_priors(db, vocabulary=vocab, folds=3)["log_loss"]["hierarchical"]

@@ -246,19 +246,22 @@ def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
 @click.option("--k", "k", type=float, default=1.0, show_default=True, help="Laplace k (without VERSION).")
 @click.option("--types", default="cut,fire,fall", show_default=True, help="Accident types (without VERSION).")
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (without VERSION).")
+@click.option("--families", type=click.Path(dir_okay=False), default=None,
+              help="Product family CSV for the hierarchical mode (default: VERSION's, else the shipped one).")
 @click.option("--population", "population", default=None,
               help="Also score this population's own held-out reports: its priors against the all-reports priors.")
 @click.option("--populations", "populations_file", type=click.Path(dir_okay=False), default=None,
               help="TOML file declaring --population (when it is not built in or in VERSION).")
 @with_selection
 @command_options()
-def evaluate(version, folds, seed, k, types, vocabulary, population, populations_file, batches, sources, home, as_json):
+def evaluate(version, folds, seed, k, types, vocabulary, families, population, populations_file, batches, sources,
+             home, as_json):
     """Cross-validated prior quality: log-loss, Brier and calibration per mode and baseline."""
     from priors.evaluate import evaluate_priors
 
     out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
                           types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources),
-                          population=population, populations_file=populations_file)
+                          population=population, populations_file=populations_file, families=families)
 
     def human(o):
         types_ = o["params"]["types"]
