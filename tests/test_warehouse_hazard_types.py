@@ -139,3 +139,31 @@ def test_real_sample_counts_per_new_type(tmp_path):
     assert {t: counts.get(t, 0) for t in NEW_TYPES} == {"tipover": 21, "poisoning": 134, "choking": 126,
                                                         "drowning": 10, "shock": 9}
     assert (counts["cut"], counts["fire"], counts["fall"]) == (1747, 191, 4842)
+
+
+@pytest.mark.parametrize("profile", ["nite", "jikojoho"])
+def test_japanese_keyword_rules_for_the_new_types(tmp_path, profile):
+    from test_warehouse_formats import NITE_HEADER
+
+    header = NITE_HEADER if profile == "nite" else ["商品名", "危害の程度", "事故概要"]
+    accounts = [("テレビ台", "テレビが倒れてきて子どもが下敷きになった。", {"tipover"}),
+                ("洗剤", "子どもが洗剤を誤飲した。", {"choking"}),
+                ("ガス給湯器", "一酸化炭素中毒の症状が出た。", {"poisoning"}),
+                ("浴槽", "乳児が浴槽で溺れた。", {"drowning"}),
+                ("延長コード", "コードに触れて感電した。", {"shock"}),
+                ("椅子", "椅子から転倒した。", {"fall"})]
+    rows = []
+    for product, account, _ in accounts:
+        if profile == "nite":
+            rows.append([product, "家庭用品", "軽傷", account, "不明", "G1", "なし"])
+        else:
+            rows.append([product, "軽傷", account])
+    path = tmp_path / "jp.csv"
+    path.write_bytes(("\r\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\r\n").encode("cp932"))
+    db = tmp_path / "w.duckdb"
+    ingest_files(db, [path], profile)
+    got: dict[str, set[str]] = {}
+    for name, kind in query(db, "select p.product_name, t.accident_type from report_types t "
+                                "join report_products p using (source, report_id)"):
+        got.setdefault(name, set()).add(kind)
+    assert {p: got.get(p, set()) for p, _, _ in accounts} == {p: e for p, _, e in accounts}
