@@ -380,7 +380,7 @@ def build_priors(db_path: str | Path, priors_dir: str | Path, *, k: float = 1.0,
         "algorithm": ALGORITHM,
     }
     published = publish(priors_dir, manifest, {"object_risk": object_risk, "pair_risk": pair_risk}, vocab.content,
-                        roles_bytes=role_table.content)
+                        roles_bytes=role_table.content, families_bytes=family_table.content if family_table else None)
     return _result(priors_dir, version, published, mapped, warnings(mapped))
 
 

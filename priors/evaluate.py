@@ -328,8 +328,7 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
     ``population`` (a built-in name, one of the version's, or one of ``populations_file``) adds
     ``population``: log-loss and Brier on that population's own held-out reports, its priors
     against the ``all`` priors (:func:`population_cross_validate`). ``families``: the product family
-    table of the ``hierarchical`` modes (default: the version's, when its file is still there with its
-    sha256, else the shipped one)."""
+    table of the ``hierarchical`` modes (default: the version's stored copy, else the shipped one)."""
     if not (isinstance(folds, int) and folds >= 2):
         raise UserError(f"--folds must be an integer of at least 2, not {folds}.")
     chosen_sha = None
@@ -344,10 +343,9 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
         if vocabulary.sha256 != manifest["vocabulary"]["sha256"]:
             raise UserError(f"The vocabulary of prior version {version} is not stored in {store.dir / 'vocabularies'}.")
         chosen_sha = [i["sha256"] for i in manifest["inputs"]]
-        recorded = manifest.get("families") or {}
-        if families is None and recorded.get("path") and Path(recorded["path"]).is_file():
-            candidate = load_families(recorded["path"])
-            families = candidate if candidate.sha256 == recorded.get("sha256") else None
+        stored = store.families_path(version)
+        if families is None and stored is not None and stored.is_file():
+            families = load_families(stored)
         if population is not None and populations_file is None:
             stored = {d["name"]: d for d in manifest["params"].get("populations") or []}
             if population in stored:

@@ -9,6 +9,7 @@ Layout under the priors folder (the public paths of DESIGN §3 are symbolic link
     .generations/<G>/                    <- one complete, immutable state of the store
     vocabularies/<sha256>.csv            <- the exact vocabulary each version was built with
     roles/<sha256>.csv                   <- the exact roles table (object | surface) of each version
+    families/<sha256>.csv                <- the product family table of each hierarchical version
     latest.json                          <- what ``latest`` means: the last build (see PriorStore.resolve)
     .staging/  .publish.lock  .damaged/  <- private to publishers
 
@@ -176,7 +177,7 @@ def read_key_metadata(path: Path) -> dict[str, str]:
 
 
 def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table], vocabulary_bytes: bytes,
-            roles_bytes: bytes | None = None) -> bool:
+            roles_bytes: bytes | None = None, families_bytes: bytes | None = None) -> bool:
     """Atomically publish one version; False (nothing written) when it is already published intact.
 
     ``manifest`` lacks ``created_at`` and ``tables``; both are filled in here. A version that is
@@ -218,6 +219,8 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
             _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
             if roles_bytes is not None:
                 _store_vocabulary(priors_dir, manifest["roles"]["sha256"], roles_bytes, folder="roles")
+            if families_bytes is not None:     # a hierarchical version's product family table
+                _store_vocabulary(priors_dir, manifest["families"]["sha256"], families_bytes, folder="families")
             if damaged:
                 _set_aside(priors_dir, version)
             faults.reached("publish:staged")
@@ -501,6 +504,11 @@ class PriorStore:
         sha = self.manifest(version)["vocabulary"]["sha256"]
         return self.dir / "vocabularies" / f"{sha}.csv"
 
+    def families_path(self, version: str) -> Path | None:
+        """The stored copy of a hierarchical version's product family table (None for other versions)."""
+        sha = (self.manifest(version).get("families") or {}).get("sha256")
+        return self.dir / "families" / f"{sha}.csv" if sha else None
+
     def load(self, version: str = "latest") -> "PriorVersion":
         """Load one version's tables, checking each file's sha256 against the manifest."""
         version = self.resolve(version)
@@ -563,6 +571,10 @@ class PriorStore:
         roles = self.dir / "roles" / f"{roles_sha}.csv"
         if roles_sha and roles.exists() and sha256_file(roles) != roles_sha:
             problems.append(f"roles/{roles.name} does not match its sha256")
+        families_sha = (manifest.get("families") or {}).get("sha256")
+        families = self.dir / "families" / f"{families_sha}.csv"
+        if families_sha and families.exists() and sha256_file(families) != families_sha:
+            problems.append(f"families/{families.name} does not match its sha256")
         return {"version": version, "ok": not problems, "problems": problems}
 
     def diff(self, a: str, b: str, population: str | None = None) -> dict:

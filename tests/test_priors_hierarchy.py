@@ -192,6 +192,12 @@ def test_show_ranks_the_objects_most_prone_to_a_type(family_home, tmp_path):
 def test_evaluate_of_a_version_uses_its_family_table(family_home):
     db, vocab, fams, priors = family_home
     version = build_priors(db, priors, vocabulary=vocab, smoothing="hierarchical", families=fams, min_share=0.0)["version"]
+    table = load_families(fams)
+    stored = PriorStore(priors).families_path(version)
+    assert stored.read_bytes() == table.content and PriorStore(priors).verify(version)["ok"]
+    fams.unlink()                                   # the store keeps its own copy
     with_version = evaluate_priors(db, priors_dir=priors, version=version, folds=3)
-    assert with_version["log_loss"]["hierarchical"] == evaluate_priors(db, vocabulary=vocab, families=fams, folds=3)["log_loss"]["hierarchical"]
+    assert with_version["log_loss"]["hierarchical"] == evaluate_priors(db, vocabulary=vocab, families=table, folds=3)["log_loss"]["hierarchical"]
+    stored.write_text("code_from,code_to,family\n1,99,x\n", encoding="utf-8")
+    assert any("families/" in p for p in PriorStore(priors).verify(version)["problems"])
     assert with_version["log_loss"]["hierarchical"] != evaluate_priors(db, vocabulary=vocab, folds=3)["log_loss"]["hierarchical"]
