@@ -219,23 +219,23 @@ def pair_risk(report_objects: pl.DataFrame, report_types: pl.DataFrame, types: t
     return table.select("object_a", "object_b", "accident_type", "count", "total", "phi").to_pandas()
 
 
-def build(csv, profile, vocabulary, codes, *, k: float, min_share: float,
+def build(csv, profile, vocabulary, codes, *, k: float, min_share: float, types: tuple[str, ...],
           populations=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Both prior tables from one export: ``(object_risk, pair_risk)`` as pandas frames (for the
-    comparison; the conversion of a few thousand rows is part of the timed work). With
+    comparison; the conversion of a few thousand rows is part of the timed work), for ``types``. With
     ``populations`` (``priors.populations.Population`` objects) each is computed within its
     population and the tables carry a ``population`` column."""
     export = read_export(csv, profile, codes)
     objects = report_objects(export, vocabulary.rows)
     if populations is None:
-        singles = object_risk(objects, export["types"], export["reports"].height, profile.types, k=k,
+        singles = object_risk(objects, export["types"], export["reports"].height, types, k=k,
                               min_share=min_share, objects=vocabulary.objects)
-        return singles, pair_risk(objects, export["types"], profile.types, k=k)
+        return singles, pair_risk(objects, export["types"], types, k=k)
     singles, pairs = [], []
     for population in populations:
         ids = export["fields"].filter(in_population(population)).select("report_id")
         ro, rt = objects.join(ids, on="report_id", how="semi"), export["types"].join(ids, on="report_id", how="semi")
-        singles.append(object_risk(ro, rt, ids.height, profile.types, k=k, min_share=min_share,
+        singles.append(object_risk(ro, rt, ids.height, types, k=k, min_share=min_share,
                                    objects=vocabulary.objects).assign(population=population.name))
-        pairs.append(pair_risk(ro, rt, profile.types, k=k).assign(population=population.name))
+        pairs.append(pair_risk(ro, rt, types, k=k).assign(population=population.name))
     return pd.concat(singles, ignore_index=True), pd.concat(pairs, ignore_index=True)
