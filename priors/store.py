@@ -9,6 +9,7 @@ Layout under the priors folder (the public paths of DESIGN §3 are symbolic link
     .generations/<G>/                    <- one complete, immutable state of the store
     vocabularies/<sha256>.csv            <- the exact vocabulary each version was built with
     roles/<sha256>.csv                   <- the exact roles table (object | surface) of each version
+    families/<sha256>.csv                <- the product family table of each hierarchical version
     latest.json                          <- what ``latest`` means: the last build (see PriorStore.resolve)
     .staging/  .publish.lock  .damaged/  <- private to publishers
 
@@ -121,7 +122,7 @@ def read_key_metadata(path: Path) -> dict[str, str]:
 
 
 def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table], vocabulary_bytes: bytes,
-            roles_bytes: bytes | None = None) -> bool:
+            roles_bytes: bytes | None = None, families_bytes: bytes | None = None) -> bool:
     """Atomically publish one version; False (nothing written) when it is already published intact.
 
     ``manifest`` lacks ``created_at`` and ``tables``; both are filled in here. A version that is
@@ -163,6 +164,8 @@ def publish(priors_dir: str | Path, manifest: dict, tables: dict[str, pa.Table],
             _store_vocabulary(priors_dir, manifest["vocabulary"]["sha256"], vocabulary_bytes)
             if roles_bytes is not None:
                 _store_vocabulary(priors_dir, manifest["roles"]["sha256"], roles_bytes, folder="roles")
+            if families_bytes is not None:     # a hierarchical version's product family table
+                _store_vocabulary(priors_dir, manifest["families"]["sha256"], families_bytes, folder="families")
             if damaged:
                 _set_aside(priors_dir, version)
             faults.reached("publish:staged")
@@ -401,6 +404,11 @@ class PriorStore(Manifests):
         sha = self.manifest(version)["vocabulary"]["sha256"]
         return self.dir / "vocabularies" / f"{sha}.csv"
 
+    def families_path(self, version: str) -> Path | None:
+        """The stored copy of a hierarchical version's product family table (None for other versions)."""
+        sha = (self.manifest(version).get("families") or {}).get("sha256")
+        return self.dir / "families" / f"{sha}.csv" if sha else None
+
     def load(self, version: str = "latest") -> "PriorVersion":
         """Load one version's tables, checking each file's sha256 against the manifest."""
         version = self.resolve(version)
@@ -463,6 +471,10 @@ class PriorStore(Manifests):
         roles = self.dir / "roles" / f"{roles_sha}.csv"
         if roles_sha and roles.exists() and sha256_file(roles) != roles_sha:
             problems.append(f"roles/{roles.name} does not match its sha256")
+        families_sha = (manifest.get("families") or {}).get("sha256")
+        families = self.dir / "families" / f"{families_sha}.csv"
+        if families_sha and families.exists() and sha256_file(families) != families_sha:
+            problems.append(f"families/{families.name} does not match its sha256")
         return {"version": version, "ok": not problems, "problems": problems}
 
     def diff(self, a: str, b: str, population: str | None = None) -> dict:
@@ -568,7 +580,10 @@ class PriorVersion:
         smoothing = ((manifest.get("populations") or {}).get(population) or {}).get("smoothing") \
             or manifest.get("smoothing", {})
         self._missing = np.array([float(smoothing.get("missing_phi", {}).get(ty, 1.0 / t)) for ty in self.types])
-        self._shrunk = smoothing.get("pairs", {}).get("mode") == "shrunk"
+        pairs = smoothing.get("pairs", {})
+        self._shrunk = pairs.get("mode") in ("shrunk", "hierarchical")
+        # hierarchical pairs combine the two single risks as mix·max + (1 − mix)·mean (priors.hierarchy.combine)
+        self._mix = np.array([float((pairs.get("types", {}).get(ty) or {}).get("mix", 0.0)) for ty in self.types])
         # pairs: key = index(a) * n + index(b), sorted, with a T-wide row of phi
         if len(pair_risk):
             ka = pair_risk["object_a"].map(self._object_index).to_numpy(dtype=np.int64)
@@ -658,6 +673,8 @@ class PriorVersion:
         if self._shrunk:   # unseen pair: the mean of the two single risks (the shrunk prior itself)
             r = self.risk_matrix(labels)
             fallback = (r[:, None, :] + r[None, :, :]) / 2
+            if self._mix.any():      # hierarchical: the pair prior without its family-pair level
+                fallback = self._mix * np.maximum(r[:, None, :], r[None, :, :]) + (1 - self._mix) * fallback
             fallback = np.where(np.isnan(fallback), self._missing, fallback)
             out[:] = fallback
         else:

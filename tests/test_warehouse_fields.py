@@ -71,6 +71,8 @@ def _make_old(db):
         con.execute(f"alter table reports drop column {column}")
     con.execute("alter table batches drop column profile_sha256")
     con.execute("alter table batches drop column synthetic")
+    con.execute("alter table batches drop column rule_columns")      # kept rule values came later still
+    con.execute("drop table report_rule_values")
     con.execute("drop table batch_fields")
     con.close()
 

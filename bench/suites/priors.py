@@ -18,6 +18,8 @@ from bench.references import priors_pandas, priors_polars, profile_pandas
 from bench.suites import PROJECT, REFERENCE, Workload, require, scratch_dir, timed
 from bench.workloads import neiss
 
+from priors.build import DEFAULT_TYPES as BUILT_TYPES   # what the project side builds (the profiles know more types)
+
 K, MIN_SHARE = 1.0, 0.005
 POLARS = "polars"
 SIDES = (REFERENCE, POLARS, PROJECT)     # pandas first, the project last
@@ -59,11 +61,11 @@ def pandas_build(csv, profile, vocabulary, codes, populations=None):
     export = profile_pandas.read_export(csv, profile, codes)
     objects = profile_pandas.report_objects(export, vocabulary.rows)
     if populations is not None:
-        return priors_pandas.by_population(objects, export["types"], export["fields"], populations, profile.types,
+        return priors_pandas.by_population(objects, export["types"], export["fields"], populations, BUILT_TYPES,
                                            k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
-    singles = priors_pandas.object_risk(objects, export["types"], len(export["reports"]), profile.types,
+    singles = priors_pandas.object_risk(objects, export["types"], len(export["reports"]), BUILT_TYPES,
                                         k=K, min_share=MIN_SHARE, objects=vocabulary.objects)
-    pairs = priors_pandas.pair_risk(objects, export["types"], profile.types, k=K)
+    pairs = priors_pandas.pair_risk(objects, export["types"], BUILT_TYPES, k=K)
     return singles, pairs
 
 
@@ -91,10 +93,10 @@ def prepare(size) -> Workload:
 
     populations = load_populations(REBUILD_POPULATIONS)
     sides = {REFERENCE: lambda: pandas_build(csv, profile, vocabulary, codes),
-             POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE),
+             POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE, types=BUILT_TYPES),
              PROJECT: project,
              REBUILD_PANDAS: lambda: pandas_build(csv, profile, vocabulary, codes, populations),
-             REBUILD_POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE,
+             REBUILD_POLARS: lambda: priors_polars.build(csv, profile, vocabulary, codes, k=K, min_share=MIN_SHARE, types=BUILT_TYPES,
                                                          populations=populations),
              REBUILD: lambda: project(REBUILD_POPULATIONS)}
     facts = {"reports": size.reports, "seed": source.origin, "profile": source.profile,

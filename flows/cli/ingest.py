@@ -36,6 +36,13 @@ def _verified(out: dict) -> str:
     return "\n".join(lines)
 
 
+def _reclassified(payload: dict) -> str:
+    def types(d: dict) -> str:
+        return ", ".join(f"{t} {n:,}" for t, n in sorted(d.items())) or "none"
+    return "\n".join(f"reclassified batch {b['batch_id']} ({b['file']}, profile {b['profile']}): {b['reports']:,} reports; "
+                     f"types {types(b['types_after'])} (before: {types(b['types_before'])})" for b in payload["batches"])
+
+
 def _backfilled(payload: dict) -> str:
     lines = []
     for b in payload["batches"]:
@@ -63,8 +70,13 @@ def _backfilled(payload: dict) -> str:
                    "and say whether anything is damaged.")
 @click.option("--wait", "wait", type=click.FloatRange(min=0), default=None, metavar="SECONDS",
               help="Seconds to wait for another process using the warehouse (default: $HOMERISK_LOCK_TIMEOUT, 120).")
+@click.option("--reclassify", is_flag=True, default=False,
+              help="Instead of loading: type the loaded batches again with their profile's current rules (or "
+                   "--profile's), from what the warehouse keeps, in one transaction; --batch ID (repeatable) "
+                   "chooses batches (default: all).")
+@click.option("--batch", "batch_ids", type=int, multiple=True, metavar="ID", help="With --reclassify: only batch ID.")
 @command_options()
-def ingest(files, profile, codes, home, as_json, drop_batch, backfill, verify, wait):
+def ingest(files, profile, codes, home, as_json, drop_batch, backfill, verify, wait, reclassify, batch_ids):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
     from warehouse.errors import UserError
     from flows import commands
@@ -82,6 +94,14 @@ def ingest(files, profile, codes, home, as_json, drop_batch, backfill, verify, w
             raise UserError("--drop-batch takes no FILE, --profile or --codes.")
         emit(drop(home.warehouse, drop_batch), as_json,
              lambda d: f"dropped  batch {d['batch_id']} ({d['file']}, profile {d['profile']}): {d['removed']['reports']:,} reports")
+        return
+    if batch_ids and not reclassify:
+        raise UserError("--batch is for --reclassify.")
+    if reclassify:
+        from warehouse.reclassify import reclassify_batches
+        if files or codes or backfill:
+            raise UserError("--reclassify takes no FILE, --codes or --backfill (it reads what the warehouse keeps).")
+        emit({"batches": reclassify_batches(home.warehouse, profile, list(batch_ids) or None)}, as_json, _reclassified)
         return
     if backfill:
         from warehouse.backfill import backfill_fields

@@ -66,12 +66,17 @@ def priors():
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (default: the shipped one).")
 @click.option("--roles", type=click.Path(dir_okay=False), default=None,
               help="Roles CSV object,role (object|surface; default: the shipped one).")
-@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes"]), default="laplace", show_default=True,
-              help="Single-object priors: laplace (the paper: pulled towards 1/N by k) or empirical-bayes (pulled "
-                   "towards each type's base rate, strength fitted by marginal likelihood; better held-out log-loss, "
-                   "docs/priors.md).")
-@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk"]), default="laplace", show_default=True,
-              help="Pair priors: laplace (the paper) or shrunk (towards what the two objects' single priors predict).")
+@click.option("--smoothing", type=click.Choice(["laplace", "empirical-bayes", "hierarchical"]), default="laplace",
+              show_default=True,
+              help="Single-object priors: laplace (the paper: pulled towards 1/N by k), empirical-bayes (pulled "
+                   "towards each type's base rate, strength fitted by marginal likelihood; better held-out log-loss) "
+                   "or hierarchical (object → product family → base rate); docs/priors.md.")
+@click.option("--pair-smoothing", type=click.Choice(["laplace", "shrunk", "hierarchical"]), default="laplace",
+              show_default=True,
+              help="Pair priors: laplace (the paper), shrunk (towards what the two objects' single priors predict) or "
+                   "hierarchical (with --smoothing hierarchical: rare pairs borrow from their family pair).")
+@click.option("--families", type=click.Path(dir_okay=False), default=None,
+              help="Product family CSV code_from,code_to,family for --smoothing hierarchical (default: the shipped one).")
 @click.option("--allow-synthetic-mix", is_flag=True,
               help="Build on generated (synthetic, e.g. the demo's) and real batches together; refused otherwise.")
 @population_options
@@ -79,7 +84,7 @@ def priors():
 @click.option("--wait", "wait", type=click.FloatRange(min=0), default=None, metavar="SECONDS",
               help="Seconds to wait for an ingest that is writing the warehouse (default: $HOMERISK_LOCK_TIMEOUT, 120).")
 @command_options()
-def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, allow_synthetic_mix, population,
+def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, families, allow_synthetic_mix, population,
           populations_file, batches, sources, wait, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
     from flows import commands
@@ -94,7 +99,8 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, all
                                 batches=_ints(batches), sources=_list(sources),
                                 populations=population, populations_file=populations_file,
                                 **({"roles": roles} if roles else {}), **({"wait": wait} if wait is not None else {}),
-                                **({"allow_synthetic_mix": True} if allow_synthetic_mix else {}))
+                                **({"allow_synthetic_mix": True} if allow_synthetic_mix else {}),
+                                **({"families": families} if families else {}))
 
     def human(o):
         text = (f"prior version {o['version']} {'published' if o['published'] else 'already published (nothing new)'}: "
@@ -130,14 +136,26 @@ def list_(home, as_json):
 @click.argument("version")
 @click.option("--object", "object_", default=None, help="Only this object's rows (and its pairs).")
 @click.option("--population", "population", default="all", show_default=True, help="Which population's rows.")
+@click.option("--type", "accident_type", default=None, help="Only this accident type's rows.")
+@click.option("--top", type=click.IntRange(min=1), default=None,
+              help="With --type: the N objects most prone to it (highest risk, excluded objects left out).")
 @command_options()
-def show(version, object_, population, home, as_json):
+def show(version, object_, population, accident_type, top, home, as_json):
     """One version's manifest and rows: counts, risks, national estimates with 95 % CI and CPSC's flag."""
     from priors.national import with_intervals
     from priors.store import PriorStore
 
+    if top is not None and accident_type is None:
+        raise UserError("--top ranks the objects of one accident type: give --type too.")
     prior = PriorStore(home.priors).load(version).population(population)
     rows = with_intervals(prior.object_risk)
+    if accident_type is not None:
+        if accident_type not in prior.types:
+            raise UserError(f"Accident type '{accident_type}' is not in prior version {prior.version} "
+                            f"(its types: {', '.join(prior.types)}).")
+        rows = rows[rows["accident_type"] == accident_type]
+        if top is not None:
+            rows = rows[~rows["excluded"]].sort_values(["risk", "object"], ascending=[False, True]).head(top)
     pairs = with_intervals(prior.pair_risk)
     if object_ is not None:
         rows = rows[rows["object"] == object_]
@@ -247,19 +265,22 @@ def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
 @click.option("--k", "k", type=float, default=1.0, show_default=True, help="Laplace k (without VERSION).")
 @click.option("--types", default="cut,fire,fall", show_default=True, help="Accident types (without VERSION).")
 @click.option("--vocabulary", type=click.Path(dir_okay=False), default=None, help="Vocabulary CSV (without VERSION).")
+@click.option("--families", type=click.Path(dir_okay=False), default=None,
+              help="Product family CSV for the hierarchical mode (default: VERSION's, else the shipped one).")
 @click.option("--population", "population", default=None,
               help="Also score this population's own held-out reports: its priors against the all-reports priors.")
 @click.option("--populations", "populations_file", type=click.Path(dir_okay=False), default=None,
               help="TOML file declaring --population (when it is not built in or in VERSION).")
 @with_selection
 @command_options()
-def evaluate(version, folds, seed, k, types, vocabulary, population, populations_file, batches, sources, home, as_json):
+def evaluate(version, folds, seed, k, types, vocabulary, families, population, populations_file, batches, sources,
+             home, as_json):
     """Cross-validated prior quality: log-loss, Brier and calibration per mode and baseline."""
     from priors.evaluate import evaluate_priors
 
     out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
                           types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources),
-                          population=population, populations_file=populations_file)
+                          population=population, populations_file=populations_file, families=families)
 
     def human(o):
         types_ = o["params"]["types"]
