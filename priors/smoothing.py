@@ -38,10 +38,8 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
     c, n, q = count[keep], total[keep], prior[keep]
     if c.size == 0:
         return float(STRENGTH_BOUNDS[1])
-    # imported here: scipy.optimize and scipy.special cost ~1.5 s of every `priors build` otherwise,
-    # and only an empirical-Bayes or shrunk fit needs them
+    # imported here: scipy.optimize costs ~1 s of every `priors build` otherwise, and only a fit needs it
     from scipy.optimize import minimize_scalar
-    from scipy.special import betaln
 
     def neg_loglik(log_m: float) -> float:
         return -_log_marginal(c, n, q, np.exp(log_m))
@@ -52,6 +50,8 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
 
 
 def _log_marginal(c: np.ndarray, n: np.ndarray, q: np.ndarray, m: float) -> float:
+    from scipy.special import betaln   # imported here: scipy.special costs ~0.5 s of every build; only fits need it
+
     a, b = m * q, m * (1 - q)
     return float(np.sum(betaln(c + a, n - c + b) - betaln(a, b)))
 
