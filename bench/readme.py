@@ -56,14 +56,15 @@ def _detect_rows(results: dict) -> list[str]:
     if not detect or results.get("detect_score_fps") is None:
         return []
     med, cpu, frames = detect["timing"]["median_s"], detect["timing"].get("median_cpu_s", {}), detect["facts"]["frames"]
-    model, one = detect["facts"]["model"], detect["detect_ms_per_frame"]["one_core"]
+    model, two = detect["facts"]["model"], detect["detect_ms_per_frame"]["two_threads"]
     size = "x".join(map(str, model["input_size"]))
     return [f"| Detecting objects in a real 640×480 frame ({model['name']} at {size}, {detect['facts']['frames_from'].split(' (')[0]}), "
-            f"both cores: OpenCV DNN's forward pass against homerisk's letterbox + ONNX Runtime + decode + NMS | "
+            f"one thread each: OpenCV DNN's forward pass against homerisk's letterbox + ONNX Runtime + decode + NMS | "
             f"{_fmt(1000 * med['reference'] / frames)} ms per frame (CPU {_fmt(1000 * cpu.get('reference', float('nan')) / frames)}) | "
             f"{_fmt(1000 * med['project'] / frames)} ms per frame (CPU {_fmt(1000 * cpu.get('project', float('nan')) / frames)}; "
-            f"one core {_fmt(one['wall_ms'])} ms) | **{_fmt(detect['timing']['ratio'], 2)}×** | |",
-            f"| Detect + fuse + score a real frame, frames per second, both cores | | "
+            f"ONNX Runtime on two threads {_fmt(two['wall_ms'])} ms) | **{_fmt(detect['timing']['ratio'], 2)}×** | |",
+            f"| Detect + fuse + score real frames, frames per second, both cores (the next frame detected "
+            f"while this one is scored) | | "
             f"**{_fmt(results['detect_score_fps'])}** | | {_target(results, 'detect_score_fps', ' fps')} |"]
 
 

@@ -46,9 +46,9 @@ LIMITS = {
     "rebuild_peak_rss_mb": ("priors", lambda r: _rebuild_peak(r), 1024.0),
 }
 BESIDE = {  # figures shown next to a headline (no target of their own)
-    "detect_ms_per_frame": ("detect", lambda r: r["detect_ms_per_frame"]["both_cores"]["wall_ms"]),
-    "detect_cpu_ms_per_frame": ("detect", lambda r: r["detect_ms_per_frame"]["both_cores"]["cpu_ms"]),
-    "detect_ms_per_frame_one_core": ("detect", lambda r: r["detect_ms_per_frame"]["one_core"]["wall_ms"]),
+    "detect_ms_per_frame": ("detect", lambda r: r["detect_ms_per_frame"]["one_thread"]["wall_ms"]),
+    "detect_cpu_ms_per_frame": ("detect", lambda r: r["detect_ms_per_frame"]["one_thread"]["cpu_ms"]),
+    "detect_ms_per_frame_two_threads": ("detect", lambda r: r["detect_ms_per_frame"]["two_threads"]["wall_ms"]),
     "frames_per_second_one_core_synthetic": ("score", lambda r: r["frames_per_second"][PROJECT]),
     "frames_per_second_one_core_source": ("score", lambda r: r["facts"].get("real_frames")),
     "score_speedup_vs_reference_real_frames": ("score", lambda r: (r.get("real") or {}).get("timing", {}).get("ratio")),

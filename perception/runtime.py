@@ -14,6 +14,7 @@ from .models import ModelFile
 
 DEFAULT_INPUT = (640, 640)   # for models whose input size is not fixed
 NMS_IOU = 0.45
+THREADS = 1                  # ONNX Runtime threads: detection runs beside fusion and scoring (perception.scenes)
 
 
 def open_session(model_path: str | Path, threads: int | None = None):
@@ -22,9 +23,8 @@ def open_session(model_path: str | Path, threads: int | None = None):
 
     options = ort.SessionOptions()
     options.log_severity_level = 3
-    if threads:
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
+    options.intra_op_num_threads = threads or THREADS
+    options.inter_op_num_threads = 1
     try:
         return ort.InferenceSession(str(model_path), options, providers=["CPUExecutionProvider"])
     except Exception as err:  # onnxruntime raises its own (unexported) error types for any bad file
@@ -50,7 +50,8 @@ class Detector:
         from .classes import model_classes
 
         self.model = model
-        self.session = open_session(model.path, threads)
+        self.threads = threads or THREADS
+        self.session = open_session(model.path, self.threads)
         inputs = self.session.get_inputs()
         if len(inputs) != 1:
             raise UserError(f"{model.path} takes {len(inputs)} inputs; a detector takes one image.")
@@ -90,7 +91,7 @@ class Detector:
         """What ``run.json`` records of the detector (DESIGN §6)."""
         return {"name": self.model.name, "sha256": self.model.sha256, "classes_sha256": self.classes_sha256,
                 "threshold": self.threshold, "input_size": list(self.input_size), "layout": self.layout,
-                "nms_iou": self.nms_iou, "runtime": "onnxruntime", **({"source": self.model.source} if self.model.source else {})}
+                "nms_iou": self.nms_iou, "runtime": "onnxruntime", "threads": self.threads, **({"source": self.model.source} if self.model.source else {})}
 
     def detect(self, rgb: np.ndarray, where: str = "frame") -> list[Detection]:
         """Detections in one RGB frame, best first, after the threshold and per-class NMS."""

@@ -54,11 +54,30 @@ def robot_frame(rgb: np.ndarray, depth_m: np.ndarray | None, intrinsics=None, sc
 
 
 def detect_scenes(scenes: Iterable[Scene], detector: Detector, class_map: ClassMap, *,
-                  min_area: int = MIN_AREA) -> Iterator[Scene]:
-    """Each scene with the detector's objects fused in (perception.fusion)."""
-    for scene in scenes:
-        detections = detector.detect(scene.rgb, where=f"Scene {scene.scene_id}")
-        yield fuse(scene, detections, class_map, min_area=min_area)
+                  min_area: int = MIN_AREA, ahead: bool = True) -> Iterator[Scene]:
+    """Each scene with the detector's objects fused in (perception.fusion).
+
+    ``ahead``: the next frame is detected on a second thread while the caller works on this one
+    (ONNX Runtime releases the GIL), so detection and fusion + scoring run on two cores at once."""
+    def detect(scene: Scene):
+        return detector.detect(scene.rgb, where=f"Scene {scene.scene_id}")
+
+    if not ahead:
+        for scene in scenes:
+            yield fuse(scene, detect(scene), class_map, min_area=min_area)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    frames = iter(scenes)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="homerisk-detect") as pool:
+        scene = next(frames, None)
+        pending = pool.submit(detect, scene) if scene is not None else None
+        while scene is not None:
+            following = next(frames, None)
+            found = pending.result()
+            pending = pool.submit(detect, following) if following is not None else None
+            yield fuse(scene, found, class_map, min_area=min_area)
+            scene = following
 
 
 def summary(scenes: list[dict]) -> dict:

@@ -132,3 +132,27 @@ def test_scene_json_from_fusion_scores_exactly_like_the_scene_in_memory(tmp_path
         np.testing.assert_array_equal(a.primary.heatmaps[t], b.primary.heatmaps[t])
     with pytest.raises(UserError, match="must name a .json file"):
         write_scene_json([fused], tmp_path / "x.txt", detector={}, class_map=class_map(tmp_path))
+
+
+def test_detecting_ahead_on_a_second_thread_gives_the_same_scenes_in_the_same_order(tmp_path):
+    from perception.scenes import detect_scenes
+
+    class Fake:
+        def __init__(self):
+            self.seen = []
+
+        def detect(self, rgb, where="frame"):
+            self.seen.append(where)
+            return [Detection("oven", 0.8, (8, 12, 38, 48))] if "s2" in where else []
+
+    scenes = []
+    for k in range(4):
+        s = labelled_scene()
+        s.scene_id = f"s{k}"
+        scenes.append(s)
+    table = class_map(tmp_path)
+    ahead = list(detect_scenes(scenes, Fake(), table, ahead=True))
+    plain = list(detect_scenes(scenes, Fake(), table, ahead=False))
+    assert [s.scene_id for s in ahead] == [s.scene_id for s in plain] == ["s0", "s1", "s2", "s3"]
+    assert [[o.label for o in s.objects] for s in ahead] == [[o.label for o in s.objects] for s in plain]
+    assert "stove" in [o.label for o in ahead[2].objects]

@@ -1,15 +1,18 @@
 """Detection on a robot's 640×480 frames: the shipped model through ONNX Runtime against OpenCV's DNN.
 
 Both sides run the same converted ONNX file (``perception.models`` default, 416×416 input) on the
-same letterboxed tensors, on both cores (each runtime's own thread pool): the reference is what
-a competent OpenCV user writes (``cv2.dnn.readNetFromONNX``, ``setInput``, ``forward``), the
-project is ``perception.runtime.Detector.detect`` (letterbox, ONNX Runtime, decode, NMS), so the
-reference does less. ``timing.ratio`` = OpenCV time / project time.
+same frames, each on one thread: the reference is what a competent OpenCV user writes
+(``cv2.dnn.readNetFromONNX``, ``setInput``, ``forward`` on tensors letterboxed beforehand, with
+``cv2.setNumThreads(1)``), the project is ``perception.runtime.Detector.detect`` (letterbox, ONNX
+Runtime on its default one thread, decode, NMS), so the reference does less. ``timing.ratio`` =
+OpenCV time / project time.
 
 Beside it, the keys a robot needs:
-- ``detect_ms_per_frame``: the project's detection per frame, wall and CPU time, both cores and one;
-- ``detect_score_fps``: detect + fuse + score (damped, final maps) per second on both cores;
-  the target is 10 frames per second, the rate a robot's risk layer needs.
+- ``detect_ms_per_frame``: the project's detection per frame, wall and CPU time (one thread, the
+  default), and with ONNX Runtime on two threads;
+- ``detect_score_fps``: detect + fuse + score (damped, final maps) per second on both cores, as
+  ``perception.scenes.detect_scenes`` runs it (the next frame detected while this one is fused and
+  scored); the target is 10 frames per second, the rate a robot's risk layer needs.
 Frames: the real NYU frames (``../shared/data/nyu/frames``, their labels fused as in ``score
 --detector``), repeated; where they are absent, the demo's rendered scenes, and ``facts.frames_from``
 says so.
@@ -47,7 +50,7 @@ def prepare(size) -> Workload:
     from estimator.scoring import Scorer
     from perception.classes import load_class_map
     from perception.detect import make_detector
-    from perception.fusion import fuse
+    from perception.scenes import detect_scenes
 
     scratch = scratch_dir("detect")
     prior, source = project_prior.build(scratch)
@@ -59,37 +62,37 @@ def prepare(size) -> Workload:
     scorer = Scorer(prior, modes=("damped",), maps="final")
 
     def opencv():
-        for t in tensors:
-            net.setInput(t)
-            net.forward()
+        before = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            for t in tensors:
+                net.setInput(t)
+                net.forward()
+        finally:
+            cv2.setNumThreads(before)
 
     def project():
         for f in frames:
             detector.detect(f.rgb)
 
     def detect_score():
-        for f in frames:
-            scorer.score(fuse(f, detector.detect(f.rgb), table))
+        for scene in detect_scenes(frames, detector, table):
+            scorer.score(scene)
 
-    one = None
+    two = None
 
-    def one_core():   # a detector on one ONNX Runtime thread, OpenCV on one thread (letterboxing)
-        nonlocal one
+    def two_threads():   # ONNX Runtime on two threads, for comparison
+        nonlocal two
         from perception.runtime import Detector
 
-        one = one or Detector(detector.model, threads=1)
-        before = cv2.getNumThreads()
-        cv2.setNumThreads(1)
-        try:
-            for f in frames:
-                one.detect(f.rgb)
-        finally:
-            cv2.setNumThreads(before)
+        two = two or Detector(detector.model, threads=2)
+        for f in frames:
+            two.detect(f.rgb)
 
     facts = {"frames": len(frames), "frames_from": origin, "frame_size": f"{frames[0].width}x{frames[0].height}",
              "model": detector.lineage(), "prior_from": source.origin, "cores": os.cpu_count(),
-             "reference_side": "cv2.dnn forward on the same letterboxed tensors (no decoding, no NMS)"}
-    return Workload(sides={REFERENCE: opencv, PROJECT: project, "detect_score": detect_score, "one_core": one_core},
+             "reference_side": "cv2.dnn forward on one thread, on the same tensors letterboxed beforehand (no decoding, no NMS)"}
+    return Workload(sides={REFERENCE: opencv, PROJECT: project, "detect_score": detect_score, "two_threads": two_threads},
                     facts=facts, scratch=scratch)
 
 
@@ -118,11 +121,11 @@ def run(size) -> dict:
         frames = workload.facts["frames"]
         detect = _cpu_and_wall(workload.sides[PROJECT], frames, size.score_repetitions)
         both = _cpu_and_wall(workload.sides["detect_score"], frames, size.score_repetitions)
-        single = _cpu_and_wall(workload.sides["one_core"], frames, size.score_repetitions)
+        double = _cpu_and_wall(workload.sides["two_threads"], frames, size.score_repetitions)
     finally:
         workload.close()
     fps = 1000.0 / both["wall_ms"]
     return {"facts": workload.facts, "timing": timing,
-            "detect_ms_per_frame": {"both_cores": detect, "one_core": single},
+            "detect_ms_per_frame": {"one_thread": detect, "two_threads": double},
             "detect_score_ms_per_frame": both, "detect_score_fps": fps, "target_fps": TARGET_FPS,
-            "threads": {REFERENCE: cv2.getNumThreads(), PROJECT: "onnxruntime default (one per core)"}}
+            "threads": {"detect_score": "2: detection beside fusion + scoring"}}
