@@ -260,20 +260,24 @@ def test_timing_counts_cpu_of_every_thread_and_the_threads_that_worked():
     import threading
     import time
 
-    def spin(seconds):
+    import hashlib
+
+    block = b"x" * 4_000_000
+
+    def spin(seconds):   # CPU work that releases the GIL (hashing a large buffer), so the watcher runs too
         end = time.thread_time() + seconds
         while time.thread_time() < end:
-            pass
+            hashlib.sha256(block).digest()
 
     def two_threads():
-        worker = threading.Thread(target=spin, args=(0.15,))
+        worker = threading.Thread(target=spin, args=(0.4,))
         worker.start()
-        spin(0.15)
+        spin(0.4)
         worker.join()
 
-    summary = interleave(("one", lambda: spin(0.15)), ("two", two_threads), repetitions=1, warmup=0).summary()
+    summary = interleave(("one", lambda: spin(0.4)), ("two", two_threads), repetitions=1, warmup=0).summary()
     assert summary["threads"] == {"one": 1, "two": 2}
-    assert summary["median_cpu_s"]["two"] > 1.6 * summary["median_cpu_s"]["one"] > 0.2
+    assert summary["median_cpu_s"]["two"] > 1.6 * summary["median_cpu_s"]["one"] > 0.5
 
 
 def test_one_cpu_pins_every_thread_and_gives_the_affinity_back():
