@@ -125,6 +125,9 @@ def read_png(path: Path, *, color: bool = False) -> np.ndarray:
 def read_label_png(path: Path) -> np.ndarray:
     """Class ids from a single-channel PNG, a grey PNG stored as 3 equal channels, or a palette PNG
     (Pascal-VOC style: the ids are the palette indices, read as such; OpenCV would expand the colours)."""
+    if not path.is_file():
+        raise UserError(f"Image {path} does not exist.")
+    image_size(path)                     # bounded from its header before Pillow or OpenCV decode it
     palette = _palette_indices(path)
     if palette is not None:
         return palette

@@ -159,8 +159,9 @@ def test_the_real_data_section_runs_as_written(tmp_path):
     assert re.match(r"stove\s+fire\s+23\s+41\s", line) and "935 (95% CI 479–1,390) unstable" in line, line
     assert "935 (95% CI 479–1,390) unstable" in section()                # what the README says it prints
     duck = session.printed("python")
-    assert sum(1 for x in duck.splitlines() if "│ knife" in x) == 6     # 2 versions × 3 types, population all
-    assert sum(bool(re.search(r"│ cut\s+│\s+207 │\s+220 │", x)) for x in duck.splitlines()) == 2
+    # 2 versions × 3 types and the eight-type (hazards) version × 8, population all
+    assert sum(1 for x in duck.splitlines() if "│ knife" in x) == 2 * 3 + 8
+    assert sum(bool(re.search(r"│ cut\s+│\s+207 │\s+220 │", x)) for x in duck.splitlines()) == 3
     report = json.loads(session.printed("$H score ../shared/data/nyu/frames --prior latest --json"))
     assert report["scenes"] == 2
     household = session.outputs[-1][1]

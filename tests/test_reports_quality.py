@@ -70,8 +70,8 @@ def test_calibration_chart_has_one_line_per_mode_and_the_diagonal(built):
     finally:
         plt.Axes.plot = original
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    assert calls == ["perfect calibration", "laplace (this version)", "empirical-bayes", "raw (baseline)",
-                     "base_rate (baseline)"]
+    assert calls == ["perfect calibration", "laplace (this version)", "empirical-bayes", "hierarchical",
+                     "raw (baseline)", "base_rate (baseline)"]
 
 
 def test_quality_figures_of_another_version_are_refused(tmp_path):

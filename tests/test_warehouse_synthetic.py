@@ -155,7 +155,8 @@ def test_mix_matches_the_real_sample(tmp_path, neiss_10000, neiss_codes):
     ingest_files(db, [neiss_10000], "neiss-decoded", codes=neiss_codes)
     rows = query(db, "select p.product_code, list(distinct t.accident_type) filter (where t.accident_type is not null) "
                      "from (select distinct source, report_id, product_code from report_products) p "
-                     "left join report_types t using (source, report_id) group by p.source, p.report_id, p.product_code")
+                     "left join (select * from report_types where accident_type in ('cut', 'fire', 'fall')) t "   # the mix's types
+                     "using (source, report_id) group by p.source, p.report_id, p.product_code")
     by_code: dict = {}
     for code, types in rows:
         by_code.setdefault(code, []).append("+".join(sorted(types or ())) or "none")
@@ -179,6 +180,7 @@ def test_the_profile_rules_give_back_the_outcome_drawn(tmp_path, monkeypatch, st
     db = tmp_path / "w.duckdb"
     ingest_files(db, [path], profile)
     got = query(db, "select coalesce(string_agg(distinct t.accident_type, '+' order by t.accident_type), 'none') "
-                    "from reports r left join report_types t using (source, report_id) group by r.line_no order by r.line_no")
+                    "from reports r left join (select * from report_types where accident_type in ('cut', 'fire', 'fall')) t "
+                    "using (source, report_id) group by r.line_no order by r.line_no")   # the generator draws these three
     assert len(got) == len(drawn) == 1500
     assert [g for (g,) in got] == ["+".join(sorted(o.split("+"))) for o in drawn]
