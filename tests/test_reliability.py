@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from bench.tools.processes import processes_naming
 from flows import hygiene
 from flows.cli import cli
 from flows.cli.common import describe_error
@@ -107,22 +108,8 @@ def test_signals_end_work_commands_within_two_seconds_and_kill_9_leaves_no_proce
         if signum != signal.SIGKILL:
             assert err.strip() == MESSAGE
             assert timings[signum] < 2.0, timings
-    assert _processes_naming(h.root) == [], "a process of a command outlived it"
+    assert processes_naming(h.root) == [], "a process of a command outlived it"
     assert not (h.prefect / "prefect.db").exists()             # no Prefect server ran for the home
-
-
-def _processes_naming(text) -> list[str]:
-    """Command lines of live processes (not this one) that name ``text``."""
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit() and int(entry) != os.getpid():
-            try:
-                cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if str(text) in cmd:
-                found.append(cmd)
-    return found
 
 
 def _holds(pid: int, path: Path) -> bool:

@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.tools.processes import processes_naming
+
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT.parent / "shared" / "data" / "neiss" / "neiss_2014_2023_sample_1000.csv"
 TARGETS_S = {"score /nonexistent": 1.0, "ingest (first, 1,000 reports)": 2.0, "priors build": 2.0, "priors list": 0.7}
@@ -37,19 +39,6 @@ def _timed(code: Path, args: list[str], env: dict) -> dict:
             "stderr": done.stderr.strip().splitlines()[-1][:200] if done.stderr.strip() else ""}
 
 
-def _left(home: Path) -> list[str]:
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit() and int(entry) != os.getpid():
-            try:
-                cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if str(home) in cmd:
-                found.append(cmd[:200])
-    return found
-
-
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.tools.command_times")
     parser.add_argument("--code", type=Path, default=ROOT, help="the checkout to run (default: this one)")
@@ -65,7 +54,7 @@ def main(argv=None) -> None:
     for name, command in steps.items():
         out["commands"][name] = {**_timed(args.code, [*command, "--home", str(home)], env), "target_s": TARGETS_S[name]}
     time.sleep(1.0)
-    left = _left(home)
+    left = [c[:200] for c in processes_naming(home)]
     out.update(load_average_end=os.getloadavg()[0], processes_left=len(left), left=left)
     print(json.dumps(out, indent=1))
 

@@ -33,6 +33,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.tools.processes import processes_naming
+
 KINDS = ("ingest", "priors build", "score", "report", "evaluate")
 SIGNAL_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGKILL: -9}
 
@@ -266,29 +268,15 @@ class Stress:
         if after:
             problems.append(f"staging left after a command on the quiet home: {after}")
         deadline = time.monotonic() + 20
-        while (read_record(h.prefect) or _processes_naming(self.home)) and time.monotonic() < deadline:
+        while (read_record(h.prefect) or processes_naming(self.home)) and time.monotonic() < deadline:
             time.sleep(0.5)
-        record, left = read_record(h.prefect), _processes_naming(self.home)
+        record, left = read_record(h.prefect), processes_naming(self.home)
         if record:
             problems.append(f"serve's Prefect server (pid {record['pid']}) still runs 20 s after serve stopped")
         if left:
             problems.append(f"{len(left)} process(es) of the commands still run: {left[0][:200]}")
         return {"stale_staging_cleaned": len(before), "staging_left": len(after), "server_left": bool(record),
                 "processes_left": len(left)}
-
-
-def _processes_naming(home: Path) -> list[str]:
-    """Command lines of live processes (not this one) that name the stress home."""
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit() and int(entry) != os.getpid():
-            try:
-                cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if str(home) in cmd:
-                found.append(cmd)
-    return found
 
 
 def main(argv=None) -> None:
