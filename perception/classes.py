@@ -38,9 +38,13 @@ def read_classes_file(path: str | Path) -> list[str]:
 
 def model_classes(model_path: str | Path) -> list[str] | None:
     """The class names an ONNX model's metadata carries, or None."""
-    import onnxruntime as ort
+    from .runtime import open_session
 
-    meta = _metadata(ort, model_path)
+    return classes_from_metadata(dict(open_session(model_path).get_modelmeta().custom_metadata_map), model_path)
+
+
+def classes_from_metadata(meta: dict, model_path) -> list[str] | None:
+    """Class names from a model's metadata: ``names`` (Ultralytics: ``{0: 'person', …}``) or ``classes``."""
     if "names" in meta:
         try:
             names = ast.literal_eval(meta["names"])
@@ -61,12 +65,6 @@ def model_classes(model_path: str | Path) -> list[str] | None:
             names = [n.strip() for n in meta["classes"].splitlines() if n.strip()]
         return [str(n) for n in names]
     return None
-
-
-def _metadata(ort, model_path) -> dict:
-    from .runtime import open_session
-
-    return dict(open_session(model_path).get_modelmeta().custom_metadata_map)
 
 
 @dataclass(frozen=True)

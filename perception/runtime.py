@@ -47,7 +47,7 @@ class Detector:
     def __init__(self, model: ModelFile, *, classes: list[str] | None = None, threshold: float | None = None,
                  input_size: tuple[int, int] | None = None, layout: str | None = None, threads: int | None = None,
                  nms_iou: float = NMS_IOU):
-        from .classes import model_classes
+        from .classes import classes_from_metadata
 
         self.model = model
         self.threads = threads or THREADS
@@ -60,7 +60,7 @@ class Detector:
         self.input_size = _input_size(fixed, input_size or model.input_size, model.path)
         self._uint8 = "uint8" in self._input.type
         meta = dict(self.session.get_modelmeta().custom_metadata_map)
-        self.classes = list(classes) if classes is not None else model_classes(model.path)
+        self.classes = list(classes) if classes is not None else classes_from_metadata(meta, model.path)
         if self.classes is None:
             raise UserError(f"{model.path} carries no class names in its metadata; pass --classes FILE (one name a line).")
         self.classes_sha256 = hashlib.sha256("\n".join(self.classes).encode("utf-8")).hexdigest()
