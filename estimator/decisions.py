@@ -77,6 +77,22 @@ def calibrated(score: float, threshold: float) -> float:
     return 0.5 + 0.5 * (score - t) / (1.0 - t) if t < 1 else 1.0
 
 
+def risky_types(scores: Mapping[str, float], thresholds: Mapping[str, float], types: Sequence[str]) -> list[str]:
+    """The types whose score exceeds its own threshold, largest margin first (:func:`largest_margin`)."""
+    above = [t for t in types if t in scores and float(scores[t]) > float(thresholds[t])]
+    margin = {t: calibrated(scores[t], thresholds[t]) - 0.5 for t in above}
+    return sorted(above, key=lambda t: -margin[t])        # stable: equal margins keep the type order
+
+
+def largest_margin(scores: Mapping[str, float], thresholds: Mapping[str, float], types: Sequence[str]) -> str | None:
+    """A scene's type when per-type thresholds decide: among the types above their own threshold, the
+    one furthest above it on the calibrated scale (``calibrated(score, t) - 0.5``: a score 0.05 over
+    a threshold of 0.95 is as far as it can go, 0.05 over 0.5 is a tenth of the way); ties go to
+    the first in type order. None when no type is above its threshold."""
+    above = risky_types(scores, thresholds, types)
+    return above[0] if above else None
+
+
 def write_thresholds(path, thresholds: dict[str, float], **facts) -> None:
     """A thresholds file (JSON: ``kind``, ``thresholds`` per type, plus ``facts``), written atomically."""
     import json

@@ -36,7 +36,7 @@ import pandas as pd
 from evaluation import metrics
 from warehouse import faults
 from evaluation.annotations import NONE, agreement, aggregate, read_annotations
-from estimator.decisions import calibrated, highest_activation, map_mean, write_thresholds
+from estimator.decisions import calibrated, highest_activation, map_mean, risky_types, write_thresholds
 from estimator.decisions import run_thresholds as decided_by
 from evaluation import thresholds as fitting
 from estimator.runs import heatmap_name
@@ -87,6 +87,8 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, i
         for r in mode_rows:
             r["mode"] = name
         per_mode[name] = _mode_metrics(mode_rows, types, decision_level, iou_threshold)
+        if fit_thresholds:
+            per_mode[name]["held_out"] = _held_out(mode, present, references, types, run_thresholds)
         rows.extend(mode_rows)
     annotations_record = {"path": str(Path(annotations_path).resolve()), "sha256": sha256_file(Path(annotations_path)),
                           "simulated": sorted({a.annotator for a in annotations if a.simulated})}
@@ -141,6 +143,34 @@ def _fit(run, run_dir: Path, primary: "RunMode", present, references, types, sta
     except OSError as err:
         raise UserError(f"Cannot write the thresholds file {path} ({err.strerror}).") from None
     return {"path": str(path.resolve()), "thresholds": fit["thresholds"], "in_sample": False, **facts}
+
+
+def _held_out(mode: "RunMode", present, references, types, start) -> dict:
+    """The mode's scene decisions by thresholds fitted to the annotations, held out: each scene is
+    decided by the thresholds fitted on the other scenes (``evaluation.thresholds``), on the
+    calibrated scale (its fold's threshold at 0.5; risky above it, the fit's rule), so that its
+    accuracy, confusion and ROC AUC compare with the run's own thresholds'. Per scene: the fold's thresholds, the types above
+    them (largest margin first) and the scene's type by the largest margin
+    (``estimator.decisions.largest_margin``)."""
+    scores = {t: [mode.max_risk(s, t, "after") for s in present] for t in types}
+    refs = [references[s] for s in present]
+    folds = fitting.held_out_thresholds(scores, [r.risk for r in refs], [r.type if r.risk else None for r in refs],
+                                        types, start)
+    annotated, anyone, scenes = [], [], []
+    for i, (sid, ref, th) in enumerate(zip(present, refs, folds)):
+        raw = {t: scores[t][i] for t in types}
+        cal = {t: calibrated(raw[t], th[t]) for t in types}
+        anyone.append(max(cal.values()))
+        annotated.append(cal[ref.type] if ref.type in cal else anyone[-1])
+        above = risky_types(raw, th, types)
+        scenes.append({"scene_id": sid, "human_risk": ref.risk, "human_type": ref.type, "annotators": ref.annotators,
+                       "risk_votes": ref.risk_votes, "type_votes": ref.type_votes.get(ref.type, 0), "activation": raw,
+                       "thresholds": th, "risky_for": above, "type": above[0] if above else None})
+    truth = [r.risk for r in refs]
+    return {"method": "leave-one-scene-out", "start": dict(start), "rule": fitting.RULE,
+            "binary": {"annotated_type": metrics.binary_metrics(truth, annotated, 0.5, strict=True),
+                       "any_type": metrics.binary_metrics(truth, anyone, 0.5, strict=True)},
+            "scenes": scenes}
 
 
 def _fit_record_of_run(run: dict, annotations_record: dict) -> dict | None:

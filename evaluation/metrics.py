@@ -11,11 +11,12 @@ def _ratio(num: float, den: float) -> float | None:
     return float(num / den) if den else None
 
 
-def binary_metrics(truth: Sequence[bool], score: Sequence[float], threshold: float) -> dict:
-    """Accuracy, confusion, precision/recall/F1 at ``score >= threshold``, and ROC AUC over all thresholds."""
+def binary_metrics(truth: Sequence[bool], score: Sequence[float], threshold: float, *, strict: bool = False) -> dict:
+    """Accuracy, confusion, precision/recall/F1 at ``score >= threshold`` (``strict``: ``score >
+    threshold``, the scorer's and the threshold fit's rule), and ROC AUC over all thresholds."""
     y = np.asarray(truth, dtype=bool)
     s = np.asarray(score, dtype=np.float64)
-    pred = s >= threshold
+    pred = s > threshold if strict else s >= threshold
     tp = int(np.sum(pred & y)); fp = int(np.sum(pred & ~y))
     fn = int(np.sum(~pred & y)); tn = int(np.sum(~pred & ~y))
     precision, recall = _ratio(tp, tp + fp), _ratio(tp, tp + fn)

@@ -54,6 +54,18 @@ def decide(scores: Mapping[str, np.ndarray], thresholds: Mapping[str, float], ty
     return np.any([np.asarray(scores[t]) > thresholds[t] for t in types], axis=0)
 
 
+def held_out_thresholds(scores: Mapping[str, Sequence[float]], risk: Sequence[bool], kinds: Sequence[str | None],
+                        types: Sequence[str], start: Mapping[str, float]) -> list[dict[str, float]]:
+    """Per scene, the thresholds fitted on every *other* scene (leave-one-scene-out): no scene's own
+    annotations set the thresholds that decide it. One scene alone keeps ``start``."""
+    s = {t: np.asarray(scores[t], dtype=np.float64) for t in types}
+    y = np.asarray(risk, dtype=bool)
+    k = np.asarray([x if x is not None else "" for x in kinds], dtype=object)
+    n = len(y)
+    keep = [np.arange(n) != i for i in range(n)]
+    return [fit({t: s[t][m] for t in types}, y[m], k[m], types, start) if m.any() else dict(start) for m in keep]
+
+
 def fit_cross_validated(scores: Mapping[str, Sequence[float]], risk: Sequence[bool], kinds: Sequence[str | None],
                         types: Sequence[str], start: Mapping[str, float]) -> dict:
     """Fit on all scenes, and judge the fit by leave-one-scene-out cross-validation.
@@ -70,11 +82,8 @@ def fit_cross_validated(scores: Mapping[str, Sequence[float]], risk: Sequence[bo
     n = len(y)
     held = np.zeros(n, dtype=bool)
     held_type = {t: np.zeros(n, dtype=bool) for t in types}
-    folds = []
-    for i in range(n):
-        keep = np.arange(n) != i
-        th = fit({t: s[t][keep] for t in types}, y[keep], k[keep], types, start) if keep.any() else dict(start)
-        folds.append(th)
+    folds = held_out_thresholds(s, y, k, types, start)
+    for i, th in enumerate(folds):
         held[i] = decide({t: s[t][i:i + 1] for t in types}, th, types)[0]
         for t in types:
             held_type[t][i] = s[t][i] > th[t]

@@ -116,7 +116,8 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
                              "type_accuracy": ev["type_accuracy"], "fleiss_kappa_type": ev["agreement"]["fleiss_kappa_type"],
                              "fitted_thresholds": ev["thresholds_fit"]["thresholds"],
                              "cross_validated_accuracy": ev["thresholds_fit"]["cross_validated"]["accuracy"],
-                             "held_out_calls": held_out_calls(run_dir, annotations, prior.types, ev["thresholds_fit"])}
+                             "held_out_calls": held_out_calls(run_dir, annotations, prior.types, ev["thresholds_fit"]),
+                             **headline(ev, run_dir, modes)}
 
     stage("report")
     from reports.build import write_report
@@ -126,6 +127,36 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     out["report"] = str(report)
     out["prior_quality"] = _quality_summary(report.with_name("quality.json"), prior.manifest)
     return out
+
+
+HELD_OUT = "thresholds fitted to the annotations, held out"
+PRIOR_RULE = "the prior rule"
+
+
+def headline(ev: dict, run_dir: Path, modes: Sequence[str]) -> dict:
+    """What the demo headlines when the run has annotations: each mode's decisions by per-type
+    thresholds fitted to them, held out (leave-one-scene-out: no scene's own annotations set the
+    thresholds that decide it), the method's calibrated decision; the prior rule's stay beside
+    them. Per scene of the primary mode: the types it is risky for (largest margin over its own
+    threshold first; the first is its type) and the prior rule's types beside them."""
+    import pandas as pd
+
+    from estimator.decisions import calibrated
+
+    held = {m: decision_quality(ev["per_mode"][m]["held_out"]["binary"]["annotated_type"])
+            for m in modes if "held_out" in ev["per_mode"].get(m, {})}
+    if not held:
+        return {"decided_by": PRIOR_RULE}
+    decided = pd.read_parquet(run_dir / "scenes.parquet")
+    decided = decided[decided["risky"].astype(bool)]
+    prior_risky = decided.groupby(decided["scene_id"].astype(str))["accident_type"].agg(list).to_dict()
+    calls = [{"scene": c["scene_id"], **{k: c[k] for k in ("human_risk", "human_type", "annotators", "risk_votes",
+                                                            "type_votes")},
+              "risky_for": [{"type": t, "activation": c["activation"][t], "threshold": c["thresholds"][t],
+                             "margin": calibrated(c["activation"][t], c["thresholds"][t]) - 0.5} for t in c["risky_for"]],
+              "type": c["type"], "prior_rule_risky_for": prior_risky.get(c["scene_id"], [])}
+             for c in ev["per_mode"][modes[0]]["held_out"]["scenes"]]
+    return {"decided_by": HELD_OUT, "decisions_held_out": held, "scene_calls": calls}
 
 
 def held_out_calls(run_dir: Path, annotations, types, fit: dict) -> list[dict]:

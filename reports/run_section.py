@@ -184,6 +184,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
 
     evaluation = _read_evaluation(run_dir)
     refs = _human_maps(evaluation, types, all_ids, run_dir, annotations)
+    held_out = _held_out_scenes(evaluation, primary)
     # annotated scenes first, so that the human map appears among the scenes shown
     shown = ([s for s in all_ids if s in refs] + [s for s in all_ids if s not in refs])[:MAX_SCENES]
     loaded: dict = {}
@@ -228,6 +229,7 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
                                                 for r in d.itertuples(index=False)]} for m, d in decisions.items()],
             "human": ({"risk": ref.risk, "type": ref.type, "votes": ref.risk_votes, "annotators": ref.annotators}
                       if ref else None),
+            "held_out": held_out.get(sid),
             "household": None,
             "detections": seen,
         })
@@ -327,12 +329,48 @@ def _threshold_text(ev: dict) -> str:
     return f"per type ({levels}; each type's score calibrated so that its threshold is 0.5)"
 
 
+def _held_out_scenes(ev: dict | None, primary: str) -> dict:
+    """Per scene of the primary mode, its decision by the held-out fitted thresholds (when the
+    evaluation fitted them): each type's activation against its threshold, and the scene's type
+    (the largest margin over its own threshold)."""
+    held = (((ev or {}).get("per_mode") or {}).get(primary) or {}).get("held_out")
+    if not held:
+        return {}
+    return {c["scene_id"]: {"cells": [{"type": t, "max_risk": v, "threshold": c["thresholds"][t],
+                                       "risky": t in c["risky_for"]} for t, v in c["activation"].items()],
+                            "type": c["type"]} for c in held["scenes"]}
+
+
+def _decision_rows(ev: dict, order: list[str], primary: str, in_sample: bool) -> list[dict]:
+    """The scene decision of each mode by each threshold rule: the held-out fitted thresholds first
+    (the headline, when the evaluation fitted them), the run's own (the prior rule) beside them."""
+    rules = [("thresholds fitted to the annotations, held out (leave-one-scene-out)", "held_out")] \
+        if any("held_out" in ev["per_mode"][m] for m in order) else []
+    rules.append(("the run's own thresholds" if in_sample else "the prior rule (the run's own thresholds)", None))
+    rows = []
+    for rule, key in rules:
+        for mode in order:
+            m = ev["per_mode"][mode]
+            if key and key not in m:
+                continue
+            b = (m[key] if key else m)["binary"]["annotated_type"]
+            c = b["confusion"]
+            hidden = in_sample and not key
+            rows.append({"rule": rule, "headline": rule == rules[0][0], "mode": mode,
+                         "primary": mode == primary, "roc_auc": b["roc_auc"],
+                         **{k: None if hidden else v for k, v in {"accuracy": b["accuracy"], "tp": c["tp"], "fn": c["fn"],
+                                                                  "fp": c["fp"], "tn": c["tn"],
+                                                                  "constant": constant_call(c)}.items()}})
+    return rows
+
+
 def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
     rows, pictures, curves, panels_by_mode = [], [], {}, {}
     fit = _fit_content(ev)
     in_sample = bool(fit and fit["in_sample"])
     primary = ev.get("primary_mode") or (ev.get("modes") or [None])[0]
     order = [primary, *(k for k in ev["per_mode"] if k != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
+    decisions = _decision_rows(ev, order, primary, in_sample)
     for mode in order:
         m = ev["per_mode"][mode]
         b = m["binary"]["annotated_type"]
@@ -364,7 +402,7 @@ def _evaluation_content(ev: dict) -> tuple[dict, list[Picture]]:
                             "Confusion matrices, one row per mode"))
     if curves:
         pictures.append(Picture("roc", charts.roc_chart(curves), "ROC curves of the scene decision"))
-    content = {"rows": rows, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
+    content = {"rows": rows, "decisions": decisions, "threshold": ev["threshold"], "iou_threshold": ev["iou_threshold"],
                "threshold_text": _threshold_text(ev), "fit": fit,
                "scenes": ev["scenes"], "agreement": ev["agreement"], "missing": len(ev.get("missing_scenes") or []),
                "reference": ev.get("reference"),

@@ -69,6 +69,33 @@ def test_demo_on_generated_data(home):
     assert "scene 0001 (fire for 5 of 5 annotators): fire 0.71 is below the prior-rule threshold" in text
 
 
+def test_the_demo_headlines_the_held_out_fitted_thresholds_and_its_kitchen_is_fire(home):
+    """Where a run has annotations, the headline decision is the held-out fitted thresholds' (no scene's
+    own labels set its threshold); the prior rule's stays beside it. The stove-and-towel kitchen is fire."""
+    from flows.demo import HELD_OUT
+
+    out = _run(["--home", str(home)])
+    ev = out["evaluation"]
+    assert ev["decided_by"] == HELD_OUT and set(ev["decisions_held_out"]) == set(out["modes"])
+    kitchen = next(c for c in ev["scene_calls"] if c["scene"] == "0001")
+    assert kitchen["human_type"] == "fire" and kitchen["type"] == "fire"
+    assert "fire" in [r["type"] for r in kitchen["risky_for"]] and "fire" not in kitchen["prior_rule_risky_for"]
+    assert all(r["activation"] > r["threshold"] for r in kitchen["risky_for"])
+    damped = ev["decisions_held_out"][out["primary_mode"]]
+    assert damped["tp"] + damped["fn"] == 5 and damped["accuracy"] >= ev["decisions"][out["primary_mode"]]["accuracy"]
+    lines = render(out).splitlines()
+    head = next(i for i, x in enumerate(lines) if x.startswith("decided by per-type thresholds fitted to the simulated "
+                                                               "annotators, held out (leave-one-scene-out"))
+    beside = next(i for i, x in enumerate(lines) if x.startswith("beside it, the prior rule"))
+    assert head < beside and lines[head + 1].startswith(f"  {out['primary_mode']}, held out: accuracy ")
+    assert any(x.startswith("  scene 0001 (fire for 5 of 5 annotators): risky for ") and x.endswith(
+        ": fire (the largest margin over its own threshold, calibrated); by the prior rule risky for cut")
+        for x in lines[head:beside])
+    html = Path(out["report"]).read_text()
+    assert "Scene decisions</b>, decided by <b>thresholds fitted to the annotations, held out (leave-one-scene-out)</b>" in html
+    assert "→ <b>fire</b> (the largest margin over its own threshold)" in html
+
+
 def test_the_summary_names_a_constant_call():
     from flows.demo import decision_quality
 

@@ -177,3 +177,12 @@ def test_simulated_annotators_disagree_a_little_but_keep_the_truth():
     assert right >= 27                                       # the majority recovers the truth
     kappa = agreement(sims, ("cut", "fire", "fall"))["fleiss_kappa_type"]
     assert 0.4 < kappa < 0.95                                # they agree, but not perfectly
+
+
+def test_a_strict_decision_leaves_a_score_at_the_threshold_not_risky():
+    from evaluation.metrics import binary_metrics
+
+    at = binary_metrics([True, False], [0.5, 0.5], 0.5)
+    above = binary_metrics([True, False], [0.5, 0.5], 0.5, strict=True)
+    assert (at["confusion"]["tp"], at["confusion"]["fp"]) == (1, 1)
+    assert (above["confusion"]["fn"], above["confusion"]["tn"]) == (1, 1) and above["roc_auc"] == at["roc_auc"]

@@ -65,3 +65,35 @@ def test_evaluate_cli_fit_thresholds(tmp_path):
     lonely = CliRunner().invoke(cli, ["evaluate", "--run", "latest", "--annotations", str(annotations),
                                       "--thresholds-out", str(target), "--home", str(tmp_path)])
     assert lonely.exit_code == 1 and "needs --fit-thresholds" in lonely.stderr
+
+
+def test_held_out_thresholds_are_the_folds_of_the_cross_validation():
+    from evaluation.thresholds import held_out_thresholds
+
+    scores = {"cut": [0.0] * 4, "fire": [0.0] * 4, "fall": [0.9, 0.8, 0.3, 0.85]}
+    risk, kinds = [True, True, False, False], ["fall", "fall", None, None]
+    folds = held_out_thresholds(scores, risk, kinds, TYPES, {t: 0.5 for t in TYPES})
+    # scene i's thresholds come from the other three scenes only (by hand: without 0.3 the risky 0.9 and
+    # 0.8 and the safe 0.85 tie 0.4 against 0.875 at 2 of 3, and 0.4 is closer to the start)
+    assert [f["fall"] for f in folds] == pytest.approx([0.55, 0.875, 0.4, 0.55])
+    assert held_out_thresholds(scores | {t: [0.9] for t in TYPES}, [True], ["fall"], TYPES, {t: 0.5 for t in TYPES}) \
+        == [{t: 0.5 for t in TYPES}]                                       # one scene alone keeps the start
+
+
+def test_evaluate_decides_each_mode_by_its_held_out_thresholds(tmp_path):
+    run_dir, annotations = standard_case(tmp_path)
+    ev = evaluate_run(run_dir, annotations, fit_thresholds=True)
+    for mode, figures in ev["per_mode"].items():
+        held = figures["held_out"]
+        scenes = held["scenes"]
+        b = held["binary"]["annotated_type"]
+        # the confusion is the scenes' own held-out calls on the annotated type, strictly above its fold's threshold
+        called = [(s["human_type"] in s["risky_for"]) if s["human_risk"] else bool(s["risky_for"]) for s in scenes]
+        truth = [s["human_risk"] for s in scenes]
+        c = b["confusion"]
+        assert (c["tp"], c["fn"], c["fp"], c["tn"]) == (sum(t and p for t, p in zip(truth, called)),
+                                                        sum(t and not p for t, p in zip(truth, called)),
+                                                        sum(p and not t for t, p in zip(truth, called)),
+                                                        sum(not (t or p) for t, p in zip(truth, called))), mode
+        assert all(s["type"] == (s["risky_for"][0] if s["risky_for"] else None) for s in scenes)
+    assert "held_out" not in evaluate_run(run_dir, annotations)["per_mode"][next(iter(ev["per_mode"]))]

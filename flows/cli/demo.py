@@ -23,6 +23,22 @@ def _decisions(d: dict) -> str:
             f"safe scenes ({counts}); ROC AUC {auc}")
 
 
+PRIOR_RULE_TEXT = ("the prior rule (each type's threshold the 90th percentile of the version's single-object priors; "
+                   "the decision without annotations)")
+
+
+def _scene_call(c: dict) -> str:
+    """One scene under the held-out thresholds: the types it is risky for, its type, the prior rule's."""
+    human = (f"{c['human_type']} for {c['type_votes']} of {c['annotators']} annotators" if c["human_risk"]
+             else f"no risk for {c['annotators'] - c['risk_votes']} of {c['annotators']} annotators")
+    risky = ", ".join(f"{r['type']} {r['activation']:.2f} > {r['threshold']:.2f} (margin {r['margin']:.2f})"
+                      for r in c["risky_for"])
+    called = (f"risky for {risky}: {c['type']} (the largest margin over its own threshold, calibrated)" if c["risky_for"]
+              else "not risky")
+    prior = f"risky for {', '.join(c['prior_rule_risky_for'])}" if c["prior_rule_risky_for"] else "not risky"
+    return f"  scene {c['scene']} ({human}): {called}; by the prior rule {prior}"
+
+
 def render(out: dict) -> str:
     lines = []
     if any(out["synthetic"].values()):
@@ -47,13 +63,27 @@ def render(out: dict) -> str:
         order = [primary, *(m for m in ev["per_mode"] if m != primary)] if primary in ev["per_mode"] else list(ev["per_mode"])
         accuracy = lambda m: f"{ev['per_mode'][m]:.2f}" if ev["per_mode"][m] is not None else "n/a"
         whose = "the simulated annotators" if out["synthetic"].get("annotations") else "the annotations"
+        held = ev.get("decisions_held_out") or {}
+        fitted = []
+        if ev.get("cross_validated_accuracy") is not None:
+            shown = ", ".join(f"{t} {v:.2f}" for t, v in ev["fitted_thresholds"].items())
+            fitted.append(f"per-type thresholds fitted to them ({shown}" + (" on all scenes, for `homerisk score "
+                          "--thresholds`" if held else "") + "): leave-one-scene-out cross-validated accuracy "
+                          f"{ev['cross_validated_accuracy']:.2f}")
+        if held:
+            lines.append(f"decided by per-type thresholds fitted to {whose}, held out (leave-one-scene-out: no scene's "
+                         f"own annotations set the thresholds that decide it), the method's calibrated decision: "
+                         + ", ".join(f"{m} {held[m]['accuracy']:.2f}" + (" (primary)" if m == primary else "")
+                                     for m in order if m in held))
+            lines.extend(f"  {m}, held out: {_decisions(held[m])}" for m in order if m in held)
+            lines.extend(_scene_call(c) for c in ev.get("scene_calls") or [])
+            lines.extend(fitted)
+            fitted = []
+            lines.append(f"beside it, {PRIOR_RULE_TEXT}:")
         lines.append(f"binary accuracy against {whose}: "
                      + ", ".join(f"{m} {accuracy(m)}" + (" (primary)" if m == primary else "") for m in order))
         lines.extend(f"  {m}: {_decisions(ev['decisions'][m])}" for m in order if m in (ev.get("decisions") or {}))
-        if ev.get("cross_validated_accuracy") is not None:
-            fitted = ", ".join(f"{t} {v:.2f}" for t, v in ev["fitted_thresholds"].items())
-            lines.append(f"per-type thresholds fitted to them ({fitted}): leave-one-scene-out cross-validated "
-                         f"accuracy {ev['cross_validated_accuracy']:.2f}")
+        lines.extend(fitted)
         for c in ev.get("held_out_calls") or []:
             lines.append(f"  scene {c['scene']} ({c['type']} for {c['votes']} of {c['annotators']} annotators): "
                          f"{c['type']} {c['activation']:.2f} is below the prior-rule threshold {c['prior_threshold']:.2f} "
