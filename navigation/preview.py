@@ -1,12 +1,14 @@
 """Top-down pictures of a costmap: the report's colours (``estimator.heatmaps.jet``: red = high
 risk, blue = none), unknown cells grey, keep-out cells outlined in white, the camera a black
-triangle at the point under it looking up the picture (forward); the preview has a scale bar."""
+triangle at the point under it looking up the picture (forward); the preview has a scale bar
+(``estimator.scale_bar``, shared with the report's top-down panels)."""
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
 from estimator.heatmaps import jet
+from estimator.scale_bar import scale_bar
 from navigation.grid import Costmap
 
 UNKNOWN_RGB = (205, 208, 214)
@@ -15,33 +17,15 @@ TITLE_PX = 22
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
-NICE_M = (0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
-BAR_MAX_PX = 160
-
-
 def cell_px(costmap: Costmap, target_px: int = TARGET_PX) -> int:
     """Picture pixels per grid cell (cells are drawn as squares, the longer side at least ``target_px``)."""
     rows, cols = costmap.shape
     return max(1, int(np.ceil(target_px / max(rows, cols))))
 
 
-def bar_length(px_per_m: float, max_px: int = BAR_MAX_PX) -> tuple[float, int]:
-    """The longest round length (``NICE_M``) whose bar fits in ``max_px``: (metres, pixels)."""
-    fits = [m for m in NICE_M if m * px_per_m <= max_px] or [NICE_M[0]]
-    return fits[-1], max(1, int(round(fits[-1] * px_per_m)))
-
-
-def scale_bar(px_per_m: float, width: int) -> np.ndarray:
-    """A white strip ``width`` wide with a black bar of a round length and its label (RGB uint8)."""
-    metres, length = bar_length(px_per_m, min(BAR_MAX_PX, max(1, width - 80)))
-    strip = np.full((22, width, 3), 255, np.uint8)
-    x0, y = 8, 12
-    strip[y - 1:y + 2, x0:x0 + length] = 0
-    strip[y - 5:y + 5, x0:x0 + 2] = 0
-    strip[y - 5:y + 5, x0 + length - 2:x0 + length] = 0
-    text = f"{metres:g} m"
-    cv2.putText(strip, text, (x0 + length + 6, y + 4), FONT, 0.38, (29, 35, 48), 1, cv2.LINE_AA)
-    return strip
+def px_per_m(costmap: Costmap, target_px: int = TARGET_PX) -> float:
+    """Pixels per metre of :func:`topdown`'s pictures."""
+    return cell_px(costmap, target_px) / costmap.resolution
 
 
 def topdown(costmap: Costmap, kind: str, target_px: int = TARGET_PX) -> np.ndarray:
@@ -83,7 +67,7 @@ def preview(costmap: Costmap) -> np.ndarray:
     height = max(t.shape[0] for t in tiles)
     tiles = [np.vstack([t, np.full((height - t.shape[0], t.shape[1], 3), 255, np.uint8)]) for t in tiles]
     body = np.hstack(tiles)
-    bar = scale_bar(cell_px(costmap) / costmap.resolution, body.shape[1])
+    bar = scale_bar(px_per_m(costmap), body.shape[1])
     key = np.full((24, body.shape[1], 3), 255, np.uint8)
     cv2.putText(key, f"{costmap.resolution:g} m cells; grey: unknown, blue: free, red: risk 1; white: keep-out "
                 f"(risk >= {_levels_text(costmap)})", (6, 16), FONT, 0.38, (60, 60, 60), 1, cv2.LINE_AA)

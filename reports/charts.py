@@ -112,6 +112,7 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
 from estimator.heatmaps import jet as _jet  # noqa: E402  (one colour map for every picture)
+from estimator.scale_bar import STRIP_PX, scale_bar  # noqa: E402
 
 
 def overlay(rgb: np.ndarray | None, heat: np.ndarray, alpha: float = 0.55) -> np.ndarray:
@@ -195,26 +196,36 @@ def _legend(width: int) -> np.ndarray:
     return bar
 
 
-def _letterbox(image: np.ndarray) -> np.ndarray:
-    """``image`` scaled to fit one panel without distortion, on white."""
-    w, h = PANEL
+def _letterbox(image: np.ndarray, size: tuple[int, int] = PANEL) -> tuple[np.ndarray, float]:
+    """``image`` scaled to fit ``size`` (width, height) without distortion, on white, and the scale."""
+    w, h = size
     scale = min(w / image.shape[1], h / image.shape[0])
     small = cv2.resize(image, (max(1, int(image.shape[1] * scale)), max(1, int(image.shape[0] * scale))),
                        interpolation=cv2.INTER_NEAREST if scale >= 1 else cv2.INTER_AREA)
     out = np.full((h, w, 3), 255, np.uint8)
     y, x = (h - small.shape[0]) // 2, (w - small.shape[1]) // 2
     out[y:y + small.shape[0], x:x + small.shape[1]] = small
-    return out
+    return out, scale
+
+
+def topdown_panel(picture: np.ndarray, px_per_m: float) -> np.ndarray:
+    """A top-down picture (``px_per_m`` pixels per metre) fitted into one panel above a scale bar in
+    metres, drawn at the fitted picture's own pixels per metre (``estimator.scale_bar``)."""
+    w, h = PANEL
+    fitted, scale = _letterbox(picture, (w, h - STRIP_PX))
+    return np.vstack([fitted, scale_bar(px_per_m * scale, w)])
 
 
 def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarray] | None,
                afters: dict[str, dict[str, np.ndarray] | None], types: Sequence[str],
                human: np.ndarray | None = None, human_title: str = "", boxes: Sequence[tuple] = (),
-               topdown: dict[str, np.ndarray] | None = None, detections: Sequence[tuple] | None = None) -> bytes:
+               topdown: dict[str, np.ndarray] | None = None, detections: Sequence[tuple] | None = None,
+               topdown_px_per_m: float | None = None) -> bytes:
     """A JPEG. Left column: the RGB (with object labels, or ``detections`` as boxes: ``(label, fate, box)``)
     over the human map; then per type a column with
     the map before propagation on top and, below it, the map after propagation in each mode (and,
-    with ``topdown``, the primary map seen from above on the floor: ``navigation.preview.topdown``).
+    with ``topdown``, the primary map seen from above on the floor: ``navigation.preview.topdown``,
+    ``topdown_px_per_m`` pixels per metre, with a scale bar).
 
     Composed with OpenCV (a few ms a scene, against ~1 s with matplotlib) at half resolution."""
     primary = next(m for m in afters.values() if m)
@@ -240,7 +251,9 @@ def scene_grid(scene_id: str, rgb: np.ndarray | None, before: dict[str, np.ndarr
             else:
                 cells.append(_panel(None, f"{kind} - {stage}", "no map"))
         if topdown:
-            cells.append(_panel(_letterbox(topdown[kind]) if kind in topdown else None,
+            top = None if kind not in topdown else (topdown_panel(topdown[kind], topdown_px_per_m) if topdown_px_per_m
+                                                    else _letterbox(topdown[kind])[0])
+            cells.append(_panel(top,
                                 f"{kind} - top-down ({next(iter(afters))})", "no floor map"))
         columns.append(np.vstack(cells))
     return _grid_jpeg(columns)

@@ -79,10 +79,11 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
     return out, None
 
 
-def topdown_maps(scene, maps: dict, types, threshold) -> dict | None:
-    """Per type the top-down picture of the primary mode's map (navigation), None without depth or floor."""
+def topdown_maps(scene, maps: dict, types, threshold) -> tuple[dict, float] | None:
+    """Per type the top-down picture of the primary mode's map (navigation) and the pictures' pixels
+    per metre; None without depth or floor."""
     from navigation.grid import scene_costmap
-    from navigation.preview import topdown
+    from navigation.preview import px_per_m, topdown
     from warehouse.errors import UserError
 
     if scene is None or scene.depth_m is None or scene.intrinsics is None:
@@ -91,7 +92,7 @@ def topdown_maps(scene, maps: dict, types, threshold) -> dict | None:
         grid = scene_costmap(scene, maps, types=[t for t in types if t in maps], keepout_threshold=threshold)
     except UserError:   # no floor to draw on: the scene is shown without its top-down map
         return None
-    return {kind: topdown(grid, kind) for kind in grid.types}
+    return {kind: topdown(grid, kind) for kind in grid.types}, px_per_m(grid)
 
 
 def _names(objects: pd.DataFrame) -> dict:
@@ -209,10 +210,10 @@ def run_content(run_dir: Path, annotations=None, household_run: Path | None = No
         ref = refs.get(sid)
         human_title = (f"human: {ref.type} ({ref.risk_votes}/{ref.annotators} saw a risk)" if ref else "")
         name = f"scene_{_slug(sid)}"
-        top = topdown_maps(loaded.get(sid), afters[primary], types, threshold)
+        top, top_px_per_m = topdown_maps(loaded.get(sid), afters[primary], types, threshold) or (None, None)
         pictures.append(Picture(name, charts.scene_grid(sid, rgb, before, afters, types,
                                                         ref.heatmap if ref else None, human_title, boxes, topdown=top,
-                                                        detections=drawn),
+                                                        detections=drawn, topdown_px_per_m=top_px_per_m),
                                 f"Scene {sid}: heatmaps before and after propagation", kind="jpeg"))
         e = edges[edges["scene_id"] == sid]
         others = {}

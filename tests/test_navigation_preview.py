@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from navigation.grid import scene_costmap
-from navigation.preview import bar_length, cell_px, preview, topdown
+from estimator.scale_bar import bar_length
+from navigation.preview import cell_px, preview, topdown
 from navigation_scenes import box_scene
 
 

@@ -96,3 +96,35 @@ def test_the_lineage_tables_stay_within_the_page(tmp_path):
         assert driver.execute_script("return document.documentElement.scrollWidth <= window.innerWidth")
     finally:
         driver.quit()
+
+
+def test_the_top_down_panels_have_a_scale_bar_in_metres():
+    """The report's top-down panels carry the costmap preview's scale bar, at the panel's own pixels per metre."""
+    import cv2
+    import numpy as np
+
+    from estimator.scale_bar import STRIP_PX, bar_length
+    from navigation_scenes import box_scene
+    from reports.run_section import topdown_maps
+
+    scene = box_scene()
+    heat = np.where(scene.instance_map == 1, 0.8, 0.0).astype(np.float32)
+    pictures, px_per_m = topdown_maps(scene, {"fire": heat}, ["fire"], {"fire": 0.5})
+    picture = pictures["fire"]
+    w, h = charts.PANEL
+    fitted = min(w / picture.shape[1], (h - STRIP_PX) / picture.shape[0])
+    metres, length = bar_length(px_per_m * fitted)
+    assert abs(length - metres * px_per_m * fitted) <= 0.5 and length >= 20
+    panel = charts.topdown_panel(picture, px_per_m)
+    assert panel.shape == (h, w, 3)
+    xs = np.flatnonzero(panel[h - STRIP_PX + 12].max(axis=1) < 60)
+    assert xs.size and xs[0] == 8 and xs[-1] - xs[0] + 1 >= length           # the bar (then its label's dark pixels)
+    assert (panel[h - STRIP_PX + 12, 8:8 + length].max(axis=1) < 60).all()
+    # the scene grid draws it in the top-down cell (below the RGB/human column, the before and after rows)
+    jpeg = charts.scene_grid("box", None, {"fire": heat}, {"damped": {"fire": heat}}, ["fire"], topdown=pictures,
+                             topdown_px_per_m=px_per_m)
+    grid = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    top = 2 * (h + charts.TITLE_PX) + charts.TITLE_PX
+    cell = grid[top:top + h, w + 6:2 * w + 6]
+    assert np.abs(cell.astype(int) - panel.astype(int)).mean() < 6
+    assert (cell[h - STRIP_PX + 12, 8:8 + length].max(axis=1) < 90).all()
