@@ -92,7 +92,8 @@ def test_the_demo_headlines_the_held_out_fitted_thresholds_and_its_kitchen_is_fi
         ": fire (the largest margin over its own threshold, calibrated); by the prior rule risky for cut")
         for x in lines[head:beside])
     html = Path(out["report"]).read_text()
-    assert "Scene decisions</b>, decided by <b>thresholds fitted to the annotations, held out (leave-one-scene-out)</b>" in html
+    assert ("Scene decisions</b>, decided by <b>thresholds fitted to the annotations, held out (leave-one-scene-out)</b> "
+            "(each scene by the thresholds fitted on the other scenes") in html
     assert "→ <b>fire</b> (the largest margin over its own threshold)" in html
 
 

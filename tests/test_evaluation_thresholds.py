@@ -62,6 +62,12 @@ def test_evaluate_cli_fit_thresholds(tmp_path):
                                    "--thresholds-out", str(target), "--home", str(tmp_path)])
     assert res.exit_code == 0, res.output
     assert "cross-validated (leave-one-scene-out, 3 folds) binary accuracy" in res.stdout and target.is_file()
+    modes = json.loads((run_dir / "evaluation.json").read_text())["per_mode"]
+    for mode, m in modes.items():       # each mode's held-out decisions, with their confusion counts
+        k = m["held_out"]["binary"]["annotated_type"]["confusion"]
+        assert (f"[{mode}] held out (each scene by the thresholds fitted on the other scenes): binary accuracy "
+                f"{m['held_out']['binary']['annotated_type']['accuracy']:.3f} (TP {k['tp']}, FN {k['fn']}, FP {k['fp']}, "
+                f"TN {k['tn']})") in res.stdout
     lonely = CliRunner().invoke(cli, ["evaluate", "--run", "latest", "--annotations", str(annotations),
                                       "--thresholds-out", str(target), "--home", str(tmp_path)])
     assert lonely.exit_code == 1 and "needs --fit-thresholds" in lonely.stderr

@@ -29,6 +29,12 @@ def render(out: dict) -> str:
                      f"after {_fmt(c['after']['accuracy'])}; centroid distance after "
                      f"{_fmt(m['centroid_distance']['after']['euclidean_px']['mean'])} px; "
                      f"IoU@{m['iou']['threshold']} after {_fmt(m['iou']['after']['mean'])}")
+        if "held_out" in m:
+            h = m["held_out"]["binary"]["annotated_type"]
+            k = h["confusion"]
+            lines.append(f"  [{mode}] held out (each scene by the thresholds fitted on the other scenes): binary accuracy "
+                         f"{_fmt(h['accuracy'])} (TP {k['tp']}, FN {k['fn']}, FP {k['fp']}, TN {k['tn']}), "
+                         f"ROC AUC {_fmt(h['roc_auc'])}")
     fit = out.get("thresholds_fit")
     if fit and fit.get("cross_validated"):
         cv = fit["cross_validated"]
