@@ -2,14 +2,16 @@
 
 Painting is one table lookup over the instance map (``lut[instance_map]``), never a loop over
 pixels or masked objects; an object without a mask is painted as its bounding box. Maps are
-smoothed with OpenCV's own Gaussian (``cv2.sepFilter2D`` with ``cv2.getGaussianKernel``, σ = 3 px,
-kernel size from σ: the filter ``cv2.GaussianBlur`` applies, on every platform OpenCV runs on) and
+smoothed with OpenCV's own Gaussian (``cv2.getGaussianKernel``, σ = 3 px, kernel size from σ, applied
+by ``cv2.filter2D`` along the rows, then the columns: the filter ``cv2.GaussianBlur`` applies, on every
+platform OpenCV runs on) and
 normalised per map, either by
 their maximum (``"max"``: the paper's relative maps) or only clipped to [0, 1] (``"none"``:
 absolute maps, so one threshold means the same in every scene).
 """
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 from typing import Sequence
 
@@ -94,25 +96,49 @@ def paint(instance_map: np.ndarray | None, values, *, shape: tuple[int, int] | N
 @lru_cache(maxsize=16)
 def _gaussian_kernel(sigma: float, depth: int) -> np.ndarray:
     """The 1-D kernel ``cv2.GaussianBlur(…, (0, 0), sigma)`` builds for an image of ``depth``
-    (size ``round(8σ + 1) | 1``, coefficients in float32 or float64)."""
+    (size ``round(8σ + 1) | 1``, coefficients in float32 or float64), as a column (size × 1)."""
     size = int(round(sigma * 4 * 2 + 1)) | 1
-    return cv2.getGaussianKernel(size, sigma, max(depth, cv2.CV_32F))
+    kernel = cv2.getGaussianKernel(size, sigma, max(depth, cv2.CV_32F))
+    kernel.flags.writeable = False
+    return kernel
+
+
+_BETWEEN = threading.local()
+
+
+def _between(shape: tuple[int, ...], dtype: np.dtype) -> np.ndarray:
+    """This thread's image between the two passes, kept from map to map (as ``geometry._scratch``)."""
+    buffer = getattr(_BETWEEN, "buffer", None)
+    if buffer is None or buffer.shape != shape or buffer.dtype != dtype:
+        buffer = _BETWEEN.buffer = np.empty(shape, dtype)
+    return buffer
 
 
 def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = None) -> np.ndarray:
     """OpenCV Gaussian blur, σ in pixels, into a new array (or ``dst``).
 
-    The separable filter ``cv2.GaussianBlur(image, (0, 0), σ)`` applies, through ``cv2.sepFilter2D``
-    with the kernel computed once per σ (borders reflected, ``BORDER_REFLECT_101``); within a stated
-    tolerance of a float64 reference in the tests, on any platform; one channel at a time
-    (blurring three types as one 3-channel image and splitting it was measured slower). Along an
-    axis one pixel long the kernel is left out, as ``GaussianBlur`` does.
+    The separable filter ``cv2.GaussianBlur(image, (0, 0), σ)`` applies, with the kernel computed
+    once per σ: OpenCV's ``cv2.filter2D`` along the rows (a 1 × size kernel) into a scratch image
+    of the same depth, then along the columns (size × 1), borders reflected
+    (``BORDER_REFLECT_101``); within a stated tolerance of a float64 reference in the tests, on any
+    platform. Two 1-D ``filter2D`` passes were measured faster than one ``cv2.sepFilter2D``
+    (0.89 against 1.22 ms for a 640×480 float32 map, docs/estimator.md, Speed), and one channel
+    at a time (blurring three types as one 3-channel image and splitting it was measured slower).
+    Along an axis one pixel long the kernel is left out, as ``GaussianBlur`` does.
     """
     depth = cv2.CV_64F if image.dtype == np.float64 else cv2.CV_32F
-    kernel = _gaussian_kernel(float(sigma), depth)
-    one = np.ones((1, 1), kernel.dtype)   # along an axis one pixel long, GaussianBlur leaves the kernel out
-    return cv2.sepFilter2D(image, depth, one if image.shape[1] == 1 else kernel, one if image.shape[0] == 1 else kernel,
-                           dst=dst, borderType=cv2.BORDER_REFLECT_101)
+    column = _gaussian_kernel(float(sigma), depth)
+    height, width = image.shape[:2]
+    if width > 1 and height > 1:
+        across = cv2.filter2D(image, depth, column.T, dst=_between(image.shape, column.dtype),
+                              borderType=cv2.BORDER_REFLECT_101)
+        return cv2.filter2D(across, depth, column, dst=dst, borderType=cv2.BORDER_REFLECT_101)
+    if width > 1 or height > 1:
+        return cv2.filter2D(image, depth, column.T if width > 1 else column, dst=dst, borderType=cv2.BORDER_REFLECT_101)
+    if dst is None:
+        return image.astype(column.dtype, copy=True)
+    dst[...] = image
+    return dst
 
 
 def normalise(heat: np.ndarray, how: str) -> np.ndarray:

@@ -400,7 +400,8 @@ class Scorer:
         status = [self.tables.is_excluded(label) for label in labels]
         excluded = np.array([s[0] for s in status], dtype=bool)
         centroids = _centroids(scene)
-        graph = build_graph(labels, [c if np.isfinite(c).all() else None for c in centroids], self.tables, excluded)
+        located = np.isfinite(centroids).all(axis=1).tolist()   # one call, not one per object
+        graph = build_graph(labels, [c if ok else None for c, ok in zip(centroids, located)], self.tables, excluded)
         weights = {m: graph.weights(m) for m in self.modes}
         whose = self.household.whose(labels) if self.household is not None else None
         surface = self.tables.surface_mask(labels)
