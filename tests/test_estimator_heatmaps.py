@@ -194,3 +194,27 @@ def test_a_canvas_reuses_its_paint_buffer_without_touching_earlier_maps():
         assert peak == float(m.max())
     assert len({id(m) for m, _ in maps}) == 3
 
+
+
+def test_the_blur_scratch_is_per_thread_and_follows_the_image():
+    """Between its two passes the blur keeps one image per thread: images of other sizes and
+    dtypes one after another, and four threads blurring at once, each get their own blur."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from estimator.heatmaps import smooth
+
+    rng = np.random.default_rng(11)
+    images = [rng.random(shape).astype(dtype) for shape, dtype in
+              (((480, 640), np.float32), ((37, 51), np.float64), ((425, 560), np.float32), ((3, 2), np.float32))]
+    wanted = [_reference_blur(image) for image in images]
+    for image, want in zip(images * 2, wanted * 2):
+        assert _close(smooth(image), want)
+
+    same = [rng.random((240, 320), dtype=np.float32) for _ in range(4)]   # one shape: one scratch each
+    same_wanted = [_reference_blur(image) for image in same]
+
+    def blur_often(k: int) -> bool:
+        return all(_close(smooth(same[k]), same_wanted[k]) for _ in range(30))
+
+    with ThreadPoolExecutor(4) as pool:
+        assert all(pool.map(blur_often, range(4)))
