@@ -121,9 +121,10 @@ def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = Non
     once per σ: OpenCV's ``cv2.filter2D`` along the rows (a 1 × size kernel) into a scratch image
     of the same depth, then along the columns (size × 1), borders reflected
     (``BORDER_REFLECT_101``); within a stated tolerance of a float64 reference in the tests, on any
-    platform. Two 1-D ``filter2D`` passes were measured faster than one ``cv2.sepFilter2D``
-    (0.89 against 1.22 ms for a 640×480 float32 map, docs/estimator.md, Speed), and one channel
-    at a time (blurring three types as one 3-channel image and splitting it was measured slower).
+    platform. Two 1-D ``filter2D`` passes were measured faster than one ``cv2.sepFilter2D`` or
+    ``cv2.GaussianBlur`` (0.88 against 1.06 ms a map on the real NYU frames' paint:
+    ``python -m bench.blur_passes``), and one channel at a time (blurring three types as one
+    3-channel image, with either filter, was measured slower).
     Along an axis one pixel long the kernel is left out, as ``GaussianBlur`` does.
     """
     depth = cv2.CV_64F if image.dtype == np.float64 else cv2.CV_32F

@@ -22,9 +22,9 @@ What it does, per frame, with no Python loop over pixels or masks:
 
 Why it is fair: every step is the standard vectorised idiom a reviewer would ask for instead of
 the pure-Python reference (``bench.references.scoring``); OpenCV's blur is the library the
-project itself matches bit for bit. What remains between the two is the project's own work: a
-compiled propagation kernel, centroids by one compiled bucketing pass plus ``np.partition``,
-and a blur that only computes the pixels near an id boundary (``estimator.painted_blur``).
+project itself calls. What remains between the two is the project's own work: a compiled
+propagation kernel, centroids by one compiled bucketing pass plus ``np.partition``, and the same
+Gaussian taps applied by two 1-D ``cv2.filter2D`` passes (``estimator.heatmaps.smooth``).
 The maps equal the project's within :data:`MAP_TOLERANCE` (checked by the score suite and
 ``tests/test_bench_references.py``).
 """
