@@ -25,7 +25,8 @@ def test_timed_reports_the_wall_and_cpu_time_of_the_work():
 
 
 def test_timing_functions_on_a_small_workload():
-    frames = speed.frame_timings(1, objects=6, width=80, height=60, frames=1)
+    # best of 5 on a 160x120 frame: twelve blurred maps against none stays apart under load
+    frames = speed.frame_timings(5, objects=6, width=160, height=120, frames=1)
     assert set(frames) == {"damped, 3 maps after", "paper, 3 maps after", "paper+damped, 12 maps before/after",
                            "paper+damped, propagation only"}
     assert all(v["best_ms"] > 0 for v in frames.values())
