@@ -109,7 +109,8 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
         y_obj.append(y[inc_report[test]])
         support.append(total[inc_object[test]])
         fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist(),
-                    "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist()}}
+                    "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist(),
+                                     "family_blend": tree.blend.tolist()}}
         if len(pair_key):
             ptrain, ptest = pair_fold != f, pair_fold == f
             pcount, ptotal = _counts(pair_id[ptrain], y[pr[ptrain]], len(uniq_pairs))
@@ -321,14 +322,16 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                     vocabulary: str | Path | Vocabulary | None = None,
                     batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
                     population: str | None = None, populations_file: str | Path | None = None,
-                    families: str | Path | Families | None = None) -> dict:
+                    families: str | Path | Families | None = None, oracle: bool = False) -> dict:
     """Cross-validated prior quality. With ``version`` (id or ``latest``), its parameters, input
     batches and stored vocabulary are used; otherwise the given ones over the selected batches.
 
     ``population`` (a built-in name, one of the version's, or one of ``populations_file``) adds
     ``population``: log-loss and Brier on that population's own held-out reports, its priors
     against the ``all`` priors (:func:`population_cross_validate`). ``families``: the product family
-    table of the ``hierarchical`` modes (default: the version's stored copy, else the shipped one)."""
+    table of the ``hierarchical`` modes (default: the version's stored copy, else the shipped one).
+    ``oracle`` adds ``oracle``: the bounds of :mod:`priors.oracle` for the objects, the pairs (and
+    the population), each against its held-out empirical-Bayes log-loss."""
     if not (isinstance(folds, int) and folds >= 2):
         raise UserError(f"--folds must be an integer of at least 2, not {folds}.")
     chosen_sha = None
@@ -409,4 +412,27 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                              "log_loss": pop_scores["log_loss"], "brier": pop_scores["brier"],
                              "pair_cases": int(len(pcv["y_pairs"])),
                              "pairs": {"log_loss": pop_pair_scores["log_loss"], "brier": pop_pair_scores["brier"]}}
+    if oracle:
+        out["oracle"] = _oracle(out, inc_report, inc_object, len(objects), y, family, len(family_names),
+                                member if population is not None else None)
     return out
+
+
+def _oracle(out: dict, inc_report, inc_object, n_objects, y, family, n_families, member) -> dict:
+    """:func:`priors.oracle.bounds` of the objects, the pairs and (``member``) the population's
+    objects, against the held-out empirical-Bayes (pairs: ``shrunk``) log-loss in ``out``."""
+    from priors import oracle
+
+    pr, pa_, pb = pair_incidence(inc_report, inc_object)
+    pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)[1] if len(pr) else np.empty(0, np.int64)
+    result = {"objects": oracle.bounds(inc_object, y[inc_report], n_objects, family=family, n_families=n_families,
+                                       reference=out["log_loss"]["empirical-bayes"]["overall"])}
+    if len(pr):
+        result["pairs"] = oracle.bounds(pair_id, y[pr], int(pair_id.max()) + 1,
+                                        reference=out["pairs"]["log_loss"]["shrunk"]["overall"])
+    if member is not None:
+        chosen = member[inc_report]
+        result["population"] = oracle.bounds(
+            inc_object[chosen], y[inc_report[chosen]], n_objects, family=family, n_families=n_families,
+            reference=out["population"]["log_loss"]["population/empirical-bayes"]["overall"])
+    return result

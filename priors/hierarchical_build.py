@@ -1,7 +1,7 @@
 """``--smoothing hierarchical`` in a build: the counts tables → :mod:`priors.hierarchy` → per-row priors.
 
 The SQL formula stays ``(count + strength·prior) / (total + strength)``; only the priors differ:
-per (population, object, type) row the hierarchy's prior and per type its strength, and per
+per (population, object, type) row the hierarchy's prior and strength (its family's), and per
 (population, pair, type) row the pair's prior (``pair_row_priors``, joined by pair_risk.sql).
 """
 from __future__ import annotations
@@ -56,7 +56,7 @@ class HierarchicalBuild:
                 label = "population all, moved by the population's family rate"
             self.fits[name], self.totals[name] = fit, total
             prior[sel] = fit.prior.ravel()
-            strength[sel] = np.broadcast_to(fit.strength, fit.prior.shape).ravel()
+            strength[sel] = fit.object_strength.ravel()
             records[name] = fit.record(self.types, self.family_names, label)
         table = pa.table({"population": cols["population"], "object": cols["object"],
                           "accident_type": cols["accident_type"], "prior_mean": prior, "strength": strength})

@@ -6,7 +6,10 @@ its strength ``m`` fitted by the beta-binomial marginal likelihood (:func:`smoot
 - family: ``f(F,a)`` = the family's pooled counts shrunk towards the base rate ``p_a``;
 - object: ``R(o,a)`` = its counts shrunk towards its family's rate *without its own reports*
   (leave-one-out, so an object alone in its family, or without one, falls back to ``p_a``, and a big
-  object does not pull its own prior towards itself);
+  object does not pull its own prior towards itself), blended in log-odds with ``p_a`` by a weight
+  ``w_a`` per type (:data:`BLEND_GRID`, by marginal likelihood: how far a type follows its families);
+  the object strength is fitted per family (:func:`family_strengths`: marginal likelihood of the
+  family's objects with a log-normal hyper-prior centred on the type's strength);
 - population P: its object counts shrink towards ``all``'s risk of the object moved by how P differs
   from ``all`` within the object's family, in log-odds: ``logit R_all(o) + logit f_P(F∖o) − logit f_all(F∖o)``,
   where ``f_P`` is P's family rate shrunk towards ``all``'s family rate moved by P's overall difference
@@ -51,16 +54,19 @@ class Fit:
 
     base: np.ndarray            # [T] the pooled rate p_a
     family_strength: np.ndarray  # [T]
-    strength: np.ndarray        # [T] the object level's
+    strength: np.ndarray        # [T] the object level's, over all objects (the families' hyper-prior centre)
     family_rate: np.ndarray     # [F, T] the family's smoothed rate (all its objects)
     family_loo: np.ndarray      # [O, T] the object's family rate without its own reports (base where none)
     prior: np.ndarray           # [O, T]
     risk: np.ndarray            # [O, T]
+    object_strength: np.ndarray  # [O, T] the strength of each object's row (its family's)
+    blend: np.ndarray           # [T] the family level's weight in the object prior (log-odds; 1 for a population)
 
     def record(self, types, families: list[str], prior: str) -> dict:
         """The manifest's smoothing record: per type its levels, per family its rates."""
         return {"types": {t: {"prior": prior, "prior_mean": float(self.base[i]),
-                              "family_strength": float(self.family_strength[i]), "strength": float(self.strength[i])}
+                              "family_strength": float(self.family_strength[i]), "strength": float(self.strength[i]),
+                              "family_blend": float(self.blend[i])}
                           for i, t in enumerate(types)},
                 "families": {f: {t: float(self.family_rate[j, i]) for i, t in enumerate(types)}
                              for j, f in enumerate(families)}}
@@ -77,6 +83,45 @@ def _loo_rate(fam_count, fam_total, count, total, family, strength, target) -> n
     return rate
 
 
+BLEND_GRID = tuple(np.linspace(0.0, 1.0, 11))   # w: logit prior = w·logit family rate + (1 − w)·logit p_a
+FAMILY_STRENGTH_SD = 1.0   # hyper-prior: sd of a family's log strength around its type's log strength
+
+
+def blend_prior(count: np.ndarray, total: np.ndarray, family_rate: np.ndarray, base: float) -> tuple[float, np.ndarray]:
+    """``(w, prior)`` for one type: ``prior = expit(w·logit family_rate + (1 − w)·logit base)`` with
+    ``w`` in :data:`BLEND_GRID` maximising the objects' marginal likelihood (each at its fitted strength)."""
+    best = None
+    for w in BLEND_GRID:
+        prior = expit(w * logit(family_rate) + (1 - w) * logit(np.asarray(base)))
+        loglik = smoothing.log_marginal(count, total, prior, smoothing.fit_strength(count, total, prior))
+        if best is None or loglik > best[0] + 1e-9:
+            best = (loglik, float(w), prior)
+    return best[1], best[2]
+
+
+def family_strengths(count: np.ndarray, total: np.ndarray, prior: np.ndarray, family: np.ndarray,
+                     centre: float) -> np.ndarray:
+    """Per object [O] the object-level strength of its family, for one type: the maximum of the
+    family's objects' beta-binomial marginal likelihood plus a normal log-prior on ``log m``
+    (mean ``log centre``, sd :data:`FAMILY_STRENGTH_SD`), so a family with few reports stays near
+    the type's strength; objects without a family get ``centre``."""
+    out = np.full(len(family), float(centre))
+    for f in np.unique(family[family >= 0]):
+        chosen = family == f
+        out[chosen] = smoothing.fit_strength(count[chosen], total[chosen], prior[chosen],
+                                             log_prior=(np.log(centre), FAMILY_STRENGTH_SD))
+    return out
+
+
+def _object_level(count, total, prior, family):
+    """Type strengths [T] over all objects and per object its family's strength [O, T]."""
+    n_types = count.shape[1]
+    strength = np.array([smoothing.fit_strength(count[:, t], total, prior[:, t]) for t in range(n_types)])
+    per_object = np.stack([family_strengths(count[:, t], total, prior[:, t], family, strength[t])
+                           for t in range(n_types)], axis=1)
+    return strength, per_object
+
+
 def fit_all(count: np.ndarray, total: np.ndarray, family: np.ndarray, n_families: int) -> Fit:
     """The ``all`` population (or any population fitted on its own): ``count`` [O, T], ``total`` [O],
     ``family`` [O] (index, -1 = none)."""
@@ -86,9 +131,11 @@ def fit_all(count: np.ndarray, total: np.ndarray, family: np.ndarray, n_families
     fam_strength = np.array([smoothing.fit_strength(fam_c[:, t], fam_n, base[t]) for t in range(n_types)])
     fam_rate = smoothing.smooth(fam_c, fam_n[:, None], base[None, :], fam_strength[None, :])
     loo = _loo_rate(fam_c, fam_n, count, total, family, fam_strength, np.broadcast_to(base, count.shape).copy())
-    strength = np.array([smoothing.fit_strength(count[:, t], total, loo[:, t]) for t in range(n_types)])
-    risk = smoothing.smooth(count, total[:, None], loo, strength[None, :])
-    return Fit(base, fam_strength, strength, fam_rate, loo, loo, risk)
+    blends = [blend_prior(count[:, t], total, loo[:, t], base[t]) for t in range(n_types)]
+    blend, prior = np.array([b[0] for b in blends]), np.stack([b[1] for b in blends], axis=1)
+    strength, per_object = _object_level(count, total, prior, family)
+    risk = smoothing.smooth(count, total[:, None], prior, per_object)
+    return Fit(base, fam_strength, strength, fam_rate, loo, prior, risk, per_object, blend)
 
 
 def fit_population(count: np.ndarray, total: np.ndarray, family: np.ndarray, n_families: int, parent: Fit) -> Fit:
@@ -102,10 +149,12 @@ def fit_population(count: np.ndarray, total: np.ndarray, family: np.ndarray, n_f
     fam_strength = np.array([smoothing.fit_strength(fam_c[:, t], fam_n, fam_target[:, t]) for t in range(n_types)])
     fam_rate = smoothing.smooth(fam_c, fam_n[:, None], fam_target, fam_strength[None, :])
     loo = _loo_rate(fam_c, fam_n, count, total, family, fam_strength, target)
-    prior = expit(logit(parent.risk) + logit(loo) - logit(parent.family_loo))
-    strength = np.array([smoothing.fit_strength(count[:, t], total, prior[:, t]) for t in range(n_types)])
-    risk = smoothing.smooth(count, total[:, None], prior, strength[None, :])
-    return Fit(base, fam_strength, strength, fam_rate, loo, prior, risk)
+    moved = [blend_prior(count[:, t], total, expit(logit(parent.risk[:, t]) + logit(loo[:, t]) - logit(parent.family_loo[:, t])),
+                         parent.risk[:, t]) for t in range(n_types)]
+    blend, prior = np.array([b[0] for b in moved]), np.stack([b[1] for b in moved], axis=1)
+    strength, per_object = _object_level(count, total, prior, family)
+    risk = smoothing.smooth(count, total[:, None], prior, per_object)
+    return Fit(base, fam_strength, strength, fam_rate, loo, prior, risk, per_object, blend)
 
 
 MIX_GRID = (0.0, 0.25, 0.5, 0.75, 1.0)                 # weight of the larger single risk against the mean
@@ -177,7 +226,9 @@ def fit_population_pairs(count: np.ndarray, total: np.ndarray, object_a: np.ndar
     mix = parent_pairs["mix"][None, :]
     own = combine(fit.risk[object_a], fit.risk[object_b], mix)
     above = combine(parent.risk[object_a], parent.risk[object_b], mix)
-    prior = expit(logit(parent_phi) + logit(own) - logit(above))
+    moved = [blend_prior(count[:, t], total, expit(logit(parent_phi[:, t]) + logit(own[:, t]) - logit(above[:, t])),
+                         parent_phi[:, t]) for t in range(count.shape[1])]
+    prior = np.stack([b[1] for b in moved], axis=1)
     strength = np.array([smoothing.fit_strength(count[:, t], total, prior[:, t]) for t in range(count.shape[1])])
     return {"prior": prior, "strength": strength, "mix": parent_pairs["mix"], "tau": parent_pairs["tau"],
             "risk": smoothing.smooth(count, total[:, None], prior, strength[None, :])}

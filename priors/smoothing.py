@@ -24,8 +24,11 @@ def pooled_rate(count: np.ndarray, total: np.ndarray) -> float:
     return float(np.clip(p, RATE_FLOOR, 1 - RATE_FLOOR))
 
 
-def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float) -> float:
+def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float,
+                 log_prior: tuple[float, float] | None = None) -> float:
     """The beta-binomial strength m maximising Σ log BB(count | total, m·prior, m·(1−prior)).
+    ``log_prior = (mean, sd)``: maximise that plus a normal log-density of ``log m`` instead (a
+    hyper-prior, for groups with few objects; no rows then gives ``exp(mean)``).
 
     Marginal likelihood rather than cross-validation: one 1-D optimisation on sufficient
     statistics, deterministic, fast on millions of reports, and it needs no held-out data.
@@ -37,12 +40,13 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
     keep = total > 0
     c, n, q = count[keep], total[keep], prior[keep]
     if c.size == 0:
-        return float(STRENGTH_BOUNDS[1])
+        return float(np.exp(log_prior[0])) if log_prior is not None else float(STRENGTH_BOUNDS[1])
     # imported here: scipy.optimize costs ~1 s of every `priors build` otherwise, and only a fit needs it
     from scipy.optimize import minimize_scalar
 
     def neg_loglik(log_m: float) -> float:
-        return -_log_marginal(c, n, q, np.exp(log_m))
+        penalty = 0.0 if log_prior is None else 0.5 * ((log_m - log_prior[0]) / log_prior[1]) ** 2
+        return penalty - _log_marginal(c, n, q, np.exp(log_m))
 
     lo, hi = np.log(STRENGTH_BOUNDS[0]), np.log(STRENGTH_BOUNDS[1])
     res = minimize_scalar(neg_loglik, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})

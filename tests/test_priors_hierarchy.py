@@ -66,7 +66,39 @@ def test_a_rare_object_borrows_from_its_family_not_from_the_base_rate():
     others = count[1:4, 0].sum(), totals[1:4].sum()
     m = fit.family_strength[0]
     assert fit.prior[0, 0] == pytest.approx((others[0] + m * base) / (others[1] + m))
-    assert fit.risk[3, 0] == pytest.approx(smoothing.smooth(count[3, 0], totals[3], fit.prior[3, 0], fit.strength[0]))
+    assert fit.risk[3, 0] == pytest.approx(smoothing.smooth(count[3, 0], totals[3], fit.prior[3, 0], fit.object_strength[3, 0]))
+
+
+def test_the_family_level_is_blended_in_only_as_far_as_a_type_follows_its_families():
+    """Type 0 follows the families (0.9 vs 0.05), type 1 does not (every object 0.3, families
+    drawn at random): type 0 takes the family rate whole, type 1 stays near the base rate."""
+    rng = np.random.default_rng(1)
+    family = np.repeat([0, 1], 20)
+    totals = np.full(40, 60.0)
+    rates = np.c_[np.where(family == 0, 0.9, 0.05), np.full(40, 0.3)]
+    count = rng.binomial(totals.astype(int)[:, None], rates).astype(float)
+    fit = hierarchy.fit_all(count, totals, family, 2)
+    assert fit.blend[0] == 1.0 and fit.blend[1] <= 0.5
+    base = smoothing.pooled_rate(count[:, 1], totals)
+    assert np.abs(fit.prior[:, 1] - base).max() < np.abs(fit.family_loo[:, 1] - base).max()
+    assert fit.prior[:, 0] == pytest.approx(fit.family_loo[:, 0])
+
+
+def test_each_family_gets_its_own_strength_held_by_the_hyper_prior():
+    """Family 0's objects all share one rate (the prior explains them: strong shrinkage), family
+    1's are spread from 0.02 to 0.98 (weak); family 2 has one report: it stays at the centre."""
+    rng = np.random.default_rng(2)
+    family = np.r_[np.zeros(15, int), np.ones(15, int), [2]]
+    totals = np.r_[np.full(30, 40.0), [1.0]]
+    rates = np.r_[np.full(15, 0.5), np.linspace(0.02, 0.98, 15), [0.5]]
+    count = rng.binomial(totals.astype(int), rates).astype(float)
+    prior = np.full(31, 0.5)
+    m = hierarchy.family_strengths(count, totals, prior, family, centre=10.0)
+    assert m[0] > 30 and m[15] < 5
+    assert len(set(m[:15])) == 1 and len(set(m[15:30])) == 1
+    # one report says nothing about a strength (its likelihood is flat): the hyper-prior's centre
+    with_hyper = smoothing.fit_strength(count[30:], totals[30:], prior[30:], log_prior=(np.log(10.0), 1.0))
+    assert with_hyper == pytest.approx(m[30]) == pytest.approx(10.0, rel=1e-3)
 
 
 def test_a_population_moves_all_by_its_family_difference():

@@ -42,16 +42,17 @@ def build_keywords(populations) -> dict:
     return {"populations": ",".join(populations)}
 
 
-def project_build(csv, source, workdir, populations=None):
-    """Ingest the export into a fresh warehouse and publish a prior version; returns
-    ``(priors_dir, version)``."""
+def project_build(csv, source, workdir, populations=None, types=None):
+    """Ingest the export into a fresh warehouse and publish a prior version (``types``: the
+    build's accident types, default the project's three); returns ``(priors_dir, version)``."""
     from priors.build import build_priors
     from warehouse.ingest import ingest_files
 
     workdir.mkdir(parents=True)
     db, priors_dir = workdir / "warehouse.duckdb", workdir / "priors"
     ingest_files(db, [csv], source.profile, codes=source.codes)
-    built = build_priors(db, priors_dir, k=K, min_share=MIN_SHARE, **build_keywords(populations))
+    built = build_priors(db, priors_dir, k=K, min_share=MIN_SHARE, **build_keywords(populations),
+                         **({"types": types} if types else {}))
     return priors_dir, built["version"]
 
 

@@ -271,16 +271,18 @@ def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
               help="Also score this population's own held-out reports: its priors against the all-reports priors.")
 @click.option("--populations", "populations_file", type=click.Path(dir_okay=False), default=None,
               help="TOML file declaring --population (when it is not built in or in VERSION).")
+@click.option("--oracle", is_flag=True, default=False,
+              help="Also print how far below empirical-Bayes any per-object prior could go (priors fitted on every report).")
 @with_selection
 @command_options()
-def evaluate(version, folds, seed, k, types, vocabulary, families, population, populations_file, batches, sources,
-             home, as_json):
+def evaluate(version, folds, seed, k, types, vocabulary, families, population, populations_file, oracle, batches,
+             sources, home, as_json):
     """Cross-validated prior quality: log-loss, Brier and calibration per mode and baseline."""
     from priors.evaluate import evaluate_priors
 
     out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
                           types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources),
-                          population=population, populations_file=populations_file, families=families)
+                          population=population, populations_file=populations_file, families=families, oracle=oracle)
 
     def human(o):
         types_ = o["params"]["types"]
@@ -300,6 +302,11 @@ def evaluate(version, folds, seed, k, types, vocabulary, families, population, p
                 if ll is not None:
                     lines.append(f"  {mode:34s} {_fmt(ll['overall'])} ({', '.join(_fmt(ll[t]) for t in types_)})"
                                  f"  |  {_fmt(p['brier'][mode]['overall'])}")
+        for scope, b in o.get("oracle", {}).items():
+            fitted = ", ".join(f"{m} {_fmt(v)}" for m, v in b["in_sample"].items())
+            lines.append(f"oracle {scope}: held-out reference {_fmt(b['reference'])}; fitted on every report: "
+                         f"{fitted} ({b['room_percent']['in_sample']:.1f} % below); true rates about "
+                         f"{_fmt(b['true_rates'])} ({b['room_percent']['true_rates']:.1f} % below)")
         return "\n".join(lines)
 
     emit(out, as_json, human)
