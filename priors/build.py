@@ -14,7 +14,7 @@ import duckdb
 import numpy as np
 import pyarrow as pa
 
-from priors import smoothing
+from priors import hierarchy, smoothing
 from priors.families import Families, load_families
 from priors.hierarchical_build import HierarchicalBuild, empty_pair_rows
 from priors.inputs import connect_warehouse, refuse_synthetic_mix, register_table, select_inputs
@@ -78,6 +78,7 @@ def normalise_params(k: float, min_share: float, types: str | Sequence[str], smo
               "populations": [p.to_dict() for p in (populations or load_populations())]}
     if smoothing_mode == "hierarchical":
         params["families"] = families_sha or load_families().sha256
+        params["hierarchy"] = hierarchy.MODEL
     return params
 
 
@@ -284,7 +285,8 @@ def compute_tables(con: duckdb.DuckDBPyConnection, params: dict,
         out = {
             "mode": params["smoothing"],
             "types": obj,
-            "pairs": {"mode": params["pair_smoothing"], "types": pair_records[name]},
+            "pairs": {"mode": params["pair_smoothing"], "types": pair_records[name],
+                      **({"combine": hierarchy.COMBINE_SPACE} if params["pair_smoothing"] == "hierarchical" else {})},
             # φ for a pair the table lacks (shrunk: this is for unknown labels; known ones use their mean risk)
             "missing_phi": {t: (k / (k * len(types)) if params["pair_smoothing"] == "laplace" else obj[t]["prior_mean"])
                             for t in types},

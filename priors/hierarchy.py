@@ -14,8 +14,9 @@ its strength ``m`` fitted by the beta-binomial marginal likelihood (:func:`smoot
   from ``all`` within the object's family, in log-odds: ``logit R_all(o) + logit f_P(F∖o) − logit f_all(F∖o)``,
   where ``f_P`` is P's family rate shrunk towards ``all``'s family rate moved by P's overall difference
   in log-odds (``logit p_P − logit p_all``), its strength fitted likewise;
-- pairs (:func:`pair_priors`): a pair shrinks towards the mean of its two objects' risks, and where
-  both objects are rare, towards its family pair's rate (the pooled pairs of the same two families).
+- pairs (:func:`pair_priors`): a pair shrinks towards a mix of the max and the mean of its two
+  objects' risks in log-odds (:func:`combine`), and where both objects are rare, towards its family
+  pair's rate (the pooled pairs of the same two families).
 
 Arrays only (objects × types), so the build and ``priors evaluate`` use the same code.
 """
@@ -87,7 +88,8 @@ BLEND_GRID = tuple(np.linspace(0.0, 1.0, 11))   # w: logit prior = w·logit fami
 FAMILY_STRENGTH_SD = 1.0   # hyper-prior: sd of a family's log strength around its type's log strength
 
 
-def blend_prior(count: np.ndarray, total: np.ndarray, family_rate: np.ndarray, base: float) -> tuple[float, np.ndarray]:
+def blend_prior(count: np.ndarray, total: np.ndarray, family_rate: np.ndarray,
+                base: float | np.ndarray) -> tuple[float, np.ndarray]:
     """``(w, prior)`` for one type: ``prior = expit(w·logit family_rate + (1 − w)·logit base)`` with
     ``w`` in :data:`BLEND_GRID` maximising the objects' marginal likelihood (each at its fitted strength)."""
     best = None
@@ -161,9 +163,18 @@ MIX_GRID = (0.0, 0.25, 0.5, 0.75, 1.0)                 # weight of the larger si
 FAMILY_PAIR_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, np.inf)   # τ: the family pair's weight per report of the objects
 
 
-def combine(risk_a: np.ndarray, risk_b: np.ndarray, mix: np.ndarray | float) -> np.ndarray:
-    """A pair's prior from its two objects' risks: ``mix·max + (1 − mix)·mean`` (per type)."""
-    return mix * np.maximum(risk_a, risk_b) + (1 - mix) * (risk_a + risk_b) / 2
+COMBINE_SPACE = "log-odds"   # the manifest's pairs.combine; versions without it combined probabilities
+MODEL = 2   # params.hierarchy of a hierarchical build (in its version id): 2 = family blend, family
+            # strengths, pairs combined in log-odds; hierarchical versions without it are model 1
+
+
+def combine(risk_a: np.ndarray, risk_b: np.ndarray, mix: np.ndarray | float, space: str = COMBINE_SPACE) -> np.ndarray:
+    """A pair's prior from its two objects' risks: ``mix·max + (1 − mix)·mean`` (per type) of their
+    log-odds (``space="probability"``: of the risks themselves, as model 1 did)."""
+    if space == "probability":
+        return mix * np.maximum(risk_a, risk_b) + (1 - mix) * (risk_a + risk_b) / 2
+    la, lb = logit(risk_a), logit(risk_b)
+    return expit(mix * np.maximum(la, lb) + (1 - mix) * (la + lb) / 2)
 
 
 def pair_priors(count: np.ndarray, total: np.ndarray, risk_a: np.ndarray, risk_b: np.ndarray,

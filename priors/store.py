@@ -41,6 +41,7 @@ from filelock import FileLock
 
 from priors.manifests import (DATA_FILE, LATEST, REPAIR_HINT, TABLES, Manifests, manifest_path,  # noqa: F401
                               manifest_problem, plain_id, read_manifest)
+from priors import hierarchy
 from priors.roles import manifest_surfaces
 from warehouse import faults
 from warehouse.errors import UserError
@@ -582,7 +583,8 @@ class PriorVersion:
         self._missing = np.array([float(smoothing.get("missing_phi", {}).get(ty, 1.0 / t)) for ty in self.types])
         pairs = smoothing.get("pairs", {})
         self._shrunk = pairs.get("mode") in ("shrunk", "hierarchical")
-        # hierarchical pairs combine the two single risks as mix·max + (1 − mix)·mean (priors.hierarchy.combine)
+        # hierarchical pairs combine the two single risks as priors.hierarchy.combine (mix, space) does
+        self._combine = (pairs.get("combine", "probability") if pairs.get("mode") == "hierarchical" else None)
         self._mix = np.array([float((pairs.get("types", {}).get(ty) or {}).get("mix", 0.0)) for ty in self.types])
         # pairs: key = index(a) * n + index(b), sorted, with a T-wide row of phi
         if len(pair_risk):
@@ -673,8 +675,8 @@ class PriorVersion:
         if self._shrunk:   # unseen pair: the mean of the two single risks (the shrunk prior itself)
             r = self.risk_matrix(labels)
             fallback = (r[:, None, :] + r[None, :, :]) / 2
-            if self._mix.any():      # hierarchical: the pair prior without its family-pair level
-                fallback = self._mix * np.maximum(r[:, None, :], r[None, :, :]) + (1 - self._mix) * fallback
+            if self._combine is not None:      # hierarchical: the pair prior without its family-pair level
+                fallback = hierarchy.combine(r[:, None, :], r[None, :, :], self._mix, self._combine)
             fallback = np.where(np.isnan(fallback), self._missing, fallback)
             out[:] = fallback
         else:

@@ -1,6 +1,8 @@
 """``--smoothing hierarchical``: the family table, the hierarchy's fits, the build and evaluate."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from priors import hierarchy, smoothing
 from priors.build import build_priors
 from priors.evaluate import evaluate_priors
 from priors.families import load_families
-from priors.store import PriorStore
+from priors.store import PriorStore, PriorVersion
 from priors.vocabulary import load_vocabulary
 from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
@@ -115,6 +117,15 @@ def test_a_population_moves_all_by_its_family_difference():
     assert abs(pop.prior[3, 0] - parent.risk[3, 0]) < 0.1
 
 
+def test_pairs_combine_their_objects_in_log_odds():
+    """mix 0: the mean of the log-odds (0.1 and 0.9 → 0.5; 0.1 and 0.5 → 0.25); mix 1: the larger
+    risk; ``probability``: model 1's arithmetic mean."""
+    assert hierarchy.combine(np.array([0.1]), np.array([0.9]), 0.0) == pytest.approx(0.5)
+    assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 0.0) == pytest.approx(0.25)
+    assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 1.0) == pytest.approx(0.5)
+    assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 0.0, "probability") == pytest.approx(0.3)
+
+
 def test_pairs_of_rare_objects_follow_their_family_pair():
     """Many pairs of one family pair with a rate far from their objects' risks: rare pairs get
     the family pair's rate (tau finite), a pair of another family pair keeps its objects' mean."""
@@ -167,10 +178,24 @@ def test_build_hierarchical_publishes_the_hierarchy_and_hashes_the_family_table(
     t = m["smoothing"]["types"]["cut"]
     assert t["prior"] == "product family" and t["strength"] > 0
     assert version.phi("knife1", "chair10", "cut") > 0.5
-    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks, mix as fitted
+    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks' log-odds, mix as fitted
     mix = m["smoothing"]["pairs"]["types"]["cut"]["mix"]
     a, b = version.risk("knife3", "cut"), version.risk("chair13", "cut")
-    assert version.phi("knife3", "chair13", "cut") == pytest.approx(mix * max(a, b) + (1 - mix) * (a + b) / 2)
+    la, lb = np.log(a / (1 - a)), np.log(b / (1 - b))
+    expected = 1 / (1 + np.exp(-(mix * max(la, lb) + (1 - mix) * (la + lb) / 2)))
+    assert m["smoothing"]["pairs"]["combine"] == "log-odds" and m["params"]["hierarchy"] == hierarchy.MODEL
+    assert version.phi("knife3", "chair13", "cut") == pytest.approx(expected)
+    # a model-1 manifest (no pairs.combine) keeps combining the probabilities themselves
+    old = copy.deepcopy(m)
+    for record in (old["smoothing"], old["populations"]["all"]["smoothing"]):
+        del record["pairs"]["combine"]
+        record["pairs"]["types"]["cut"]["mix"] = 0.0
+    model_1 = PriorVersion(version.version, old, version.object_risk, version.pair_risk)
+    assert model_1.phi("knife3", "chair13", "cut") == pytest.approx((a + b) / 2)
+    for record in (old["smoothing"], old["populations"]["all"]["smoothing"]):
+        record["pairs"]["combine"] = "log-odds"
+    at_mean = PriorVersion(version.version, old, version.object_risk, version.pair_risk)
+    assert at_mean.phi("knife3", "chair13", "cut") == pytest.approx(1 / (1 + np.exp(-(la + lb) / 2)))
     # another family table is another version; the default build records no family table at all
     other = tmp_path / "g.csv"
     other.write_text("code_from,code_to,family\n1,19,everything\n", encoding="utf-8")
