@@ -136,7 +136,7 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
             out_pair["base_rate"].append(np.broadcast_to(base, pc.shape).copy())
             y_pair.append(y[pr[ptest]])
             fold_fit.update(pair_strength_shrunk=s_lap.tolist(), pair_strength_shrunk_eb=s_eb.tolist(),
-                            pair_hierarchical={k: pairs_fit[k].tolist() for k in ("strength", "mix", "tau")})
+                            pair_hierarchical={k: pairs_fit[k].tolist() for k in ("strength", "mix", "shift", "tau")})
         fitted.append(fold_fit)
     stack = lambda parts, width: np.concatenate(parts) if parts else np.empty((0, width))
     return {"objects": {m: stack(v, n_types) for m, v in out_obj.items()},
@@ -150,7 +150,8 @@ def _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_
     ``risk_of(pair_ids, a, b)``: φ of held-out cases (a pair unseen in training: its prior)."""
     fitted = hierarchy.fit_pairs(pcount[ids], ptotal[ids], pair_a_of[ids], pair_b_of[ids], tree, total, family, n_families)
     return _held_out(fitted, ids, len(pair_a_of),
-                     lambda pair_ids, a, b: hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :]))
+                     lambda pair_ids, a, b: hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :],
+                                                              shift=fitted["shift"][None, :]))
 
 
 def _population_pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, all_tree, all_pairs) -> dict:

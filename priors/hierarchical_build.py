@@ -68,7 +68,7 @@ class HierarchicalBuild:
     def pair_priors(self, pair_counts: pa.Table, names: tuple[str, ...]) -> tuple[pa.Table, dict[str, dict]]:
         """``pair_counts`` rows (population, object_a, object_b, accident_type, count, total) ordered
         by population, pair, type. Returns ``pair_row_priors`` and per population per type
-        ``{strength, mix, tau, shrink_to_objects, prior_mean}`` (the pair_priors rows)."""
+        ``{strength, mix, shift, tau, shrink_to_objects, prior_mean}`` (the pair_priors rows)."""
         cols = pair_counts.to_pydict()
         n_types = len(self.types)
         pop = np.asarray(cols["population"], dtype=object)
@@ -91,7 +91,8 @@ class HierarchicalBuild:
             else:
                 parent = self.pair_fits[ALL]
                 at = np.array([parent_keys.get((x, y), -1) for x, y in zip(a_names[rows], b_names[rows])], dtype=np.int64)
-                unseen = hierarchy.combine(self.fits[ALL].risk[a], self.fits[ALL].risk[b], parent["mix"][None, :])
+                unseen = hierarchy.combine(self.fits[ALL].risk[a], self.fits[ALL].risk[b], parent["mix"][None, :],
+                                           shift=parent["shift"][None, :])
                 parent_phi = np.where((at >= 0)[:, None], parent["risk"][np.maximum(at, 0)], unseen)
                 fitted = hierarchy.fit_population_pairs(count, total, a, b, fit, self.fits[ALL], parent, parent_phi)
             self.pair_fits[name] = fitted
@@ -100,7 +101,8 @@ class HierarchicalBuild:
                                    "accident_type": np.asarray(cols["accident_type"], dtype=object)[sel].tolist(),
                                    "prior": fitted["prior"].ravel()}, schema=PAIR_ROW_SCHEMA))
             records[name] = {t: {"prior_mean": float(fit.base[i]), "strength": float(fitted["strength"][i]),
-                                 "mix": float(fitted["mix"][i]), "family_pair_tau": fitted["tau"][i],
+                                 "mix": float(fitted["mix"][i]), "shift": float(fitted["shift"][i]),
+                                 "family_pair_tau": fitted["tau"][i],
                                  "shrink_to_objects": True} for i, t in enumerate(self.types)}
         table = pa.concat_tables(parts) if parts else empty_pair_rows()
         return table, records

@@ -160,6 +160,7 @@ def fit_population(count: np.ndarray, total: np.ndarray, family: np.ndarray, n_f
 
 
 MIX_GRID = (0.0, 0.25, 0.5, 0.75, 1.0)                 # weight of the larger single risk against the mean
+SHIFT_GRID = (-0.5, -0.25, 0.0, 0.25, 0.5)             # the pairs' offset from their combined objects, log-odds
 FAMILY_PAIR_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, np.inf)   # τ: the family pair's weight per report of the objects
 
 
@@ -168,13 +169,15 @@ MODEL = 2   # params.hierarchy of a hierarchical build (in its version id): 2 = 
             # strengths, pairs combined in log-odds; hierarchical versions without it are model 1
 
 
-def combine(risk_a: np.ndarray, risk_b: np.ndarray, mix: np.ndarray | float, space: str = COMBINE_SPACE) -> np.ndarray:
+def combine(risk_a: np.ndarray, risk_b: np.ndarray, mix: np.ndarray | float, space: str = COMBINE_SPACE,
+            shift: np.ndarray | float = 0.0) -> np.ndarray:
     """A pair's prior from its two objects' risks: ``mix·max + (1 − mix)·mean`` (per type) of their
-    log-odds (``space="probability"``: of the risks themselves, as model 1 did)."""
+    log-odds, plus ``shift`` (the pairs' own offset in log-odds); ``space="probability"``: of the
+    risks themselves, without shift, as model 1 did."""
     if space == "probability":
         return mix * np.maximum(risk_a, risk_b) + (1 - mix) * (risk_a + risk_b) / 2
     la, lb = logit(risk_a), logit(risk_b)
-    return expit(mix * np.maximum(la, lb) + (1 - mix) * (la + lb) / 2)
+    return expit(mix * np.maximum(la, lb) + (1 - mix) * (la + lb) / 2 + shift)
 
 
 def pair_priors(count: np.ndarray, total: np.ndarray, risk_a: np.ndarray, risk_b: np.ndarray,
@@ -182,35 +185,41 @@ def pair_priors(count: np.ndarray, total: np.ndarray, risk_a: np.ndarray, risk_b
     """Priors of distinct pairs (rows): ``count`` [P, T], ``total`` [P], the two objects' risks [P, T],
     ``support`` [P] the larger of the two objects' totals, ``family_pair`` [P] an id of the pair's two
     families (-1 where an object has none). Per type, by marginal likelihood over a grid: ``mix``
-    (:func:`combine`) and ``tau``; the prior is the family pair's pooled rate without the pair itself,
-    shrunk towards the combined single risks with strength ``tau·support`` — so where both objects
-    are rare the family pair decides, where one is common its risk does (``tau`` = ∞: no family
-    level) — and the pair's strength is fitted on top. Returns ``{prior [P, T], strength, mix, tau}``."""
+    and ``shift`` (:func:`combine`; ``mix`` with ``tau`` first at shift 0, then ``shift`` with ``tau``)
+    and ``tau``; the prior is the family pair's pooled rate without the pair itself, shrunk towards
+    the combined single risks with strength ``tau·support`` — so where both objects are rare the
+    family pair decides, where one is common its risk does (``tau`` = ∞: no family level) — and the
+    pair's strength is fitted on top. Returns ``{prior [P, T], strength, mix, shift, tau}``."""
     n_types = count.shape[1]
     has = family_pair >= 0
     ids = np.unique(family_pair[has], return_inverse=True)[1] if has.any() else np.empty(0, np.int64)
     n_groups = int(ids.max()) + 1 if len(ids) else 0
     prior = np.empty_like(risk_a)
-    out = {"strength": [], "mix": [], "tau": []}
+    out = {"strength": [], "mix": [], "shift": [], "tau": []}
     for t in range(n_types):
         fc = np.bincount(ids, weights=count[has, t], minlength=n_groups)
         fn = np.bincount(ids, weights=total[has], minlength=n_groups)
-        best = None
-        for mix in MIX_GRID:
-            q = combine(risk_a[:, t], risk_b[:, t], mix)
-            for tau in FAMILY_PAIR_GRID:
-                g = q.copy()
-                if np.isfinite(tau) and has.any():
-                    m = tau * support[has]
-                    g[has] = (fc[ids] - count[has, t] + m * q[has]) / (fn[ids] - total[has] + m)
-                strength = smoothing.fit_strength(count[:, t], total, g)
-                loglik = smoothing.log_marginal(count[:, t], total, g, strength)
-                if best is None or loglik > best[0] + 1e-9:
-                    best = (loglik, mix, tau, strength, g)
-        _, mix, tau, strength, g = best
+
+        def best_of(candidates, best=None):
+            for mix, shift in candidates:
+                q = combine(risk_a[:, t], risk_b[:, t], mix, shift=shift)
+                for tau in FAMILY_PAIR_GRID:
+                    g = q.copy()
+                    if np.isfinite(tau) and has.any():
+                        m = tau * support[has]
+                        g[has] = (fc[ids] - count[has, t] + m * q[has]) / (fn[ids] - total[has] + m)
+                    strength = smoothing.fit_strength(count[:, t], total, g)
+                    loglik = smoothing.log_marginal(count[:, t], total, g, strength)
+                    if best is None or loglik > best[0] + 1e-9:
+                        best = (loglik, mix, shift, tau, strength, g)
+            return best
+
+        first = best_of([(mix, 0.0) for mix in MIX_GRID])
+        _, mix, shift, tau, strength, g = best_of([(first[1], s) for s in SHIFT_GRID if s != 0.0], first)
         prior[:, t] = g
         out["strength"].append(strength)
         out["mix"].append(mix)
+        out["shift"].append(shift)
         out["tau"].append(float(tau) if np.isfinite(tau) else None)
     return {"prior": prior, **{k: np.array(v, dtype=object if k == "tau" else np.float64) for k, v in out.items()}}
 
@@ -233,7 +242,8 @@ def fit_population_pairs(count: np.ndarray, total: np.ndarray, object_a: np.ndar
     """Pairs of a population below ``all``: each pair shrinks towards ``all``'s φ of the same pair
     (``parent_phi`` [P, T]; for a pair ``all`` lacks, the combined single risks) moved, in log-odds,
     by how the population's combined single risks differ from ``all``'s; the strength fitted per type.
-    Returns ``{prior, strength, mix, tau, risk}`` like :func:`fit_pairs` (mix and tau: ``all``'s)."""
+    Returns ``{prior, strength, mix, shift, tau, risk}`` like :func:`fit_pairs` (mix, shift and tau:
+    ``all``'s; the shift cancels in the move)."""
     mix = parent_pairs["mix"][None, :]
     own = combine(fit.risk[object_a], fit.risk[object_b], mix)
     above = combine(parent.risk[object_a], parent.risk[object_b], mix)
@@ -241,5 +251,5 @@ def fit_population_pairs(count: np.ndarray, total: np.ndarray, object_a: np.ndar
                          parent_phi[:, t]) for t in range(count.shape[1])]
     prior = np.stack([b[1] for b in moved], axis=1)
     strength = np.array([smoothing.fit_strength(count[:, t], total, prior[:, t]) for t in range(count.shape[1])])
-    return {"prior": prior, "strength": strength, "mix": parent_pairs["mix"], "tau": parent_pairs["tau"],
-            "risk": smoothing.smooth(count, total[:, None], prior, strength[None, :])}
+    return {"prior": prior, "strength": strength, "mix": parent_pairs["mix"], "shift": parent_pairs["shift"],
+            "tau": parent_pairs["tau"], "risk": smoothing.smooth(count, total[:, None], prior, strength[None, :])}

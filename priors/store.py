@@ -585,7 +585,8 @@ class PriorVersion:
         self._shrunk = pairs.get("mode") in ("shrunk", "hierarchical")
         # hierarchical pairs combine the two single risks as priors.hierarchy.combine (mix, space) does
         self._combine = (pairs.get("combine", "probability") if pairs.get("mode") == "hierarchical" else None)
-        self._mix = np.array([float((pairs.get("types", {}).get(ty) or {}).get("mix", 0.0)) for ty in self.types])
+        self._mix, self._shift = (np.array([float((pairs.get("types", {}).get(ty) or {}).get(key, 0.0)) for ty in self.types])
+                                  for key in ("mix", "shift"))
         # pairs: key = index(a) * n + index(b), sorted, with a T-wide row of phi
         if len(pair_risk):
             ka = pair_risk["object_a"].map(self._object_index).to_numpy(dtype=np.int64)
@@ -676,7 +677,7 @@ class PriorVersion:
             r = self.risk_matrix(labels)
             fallback = (r[:, None, :] + r[None, :, :]) / 2
             if self._combine is not None:      # hierarchical: the pair prior without its family-pair level
-                fallback = hierarchy.combine(r[:, None, :], r[None, :, :], self._mix, self._combine)
+                fallback = hierarchy.combine(r[:, None, :], r[None, :, :], self._mix, self._combine, self._shift)
             fallback = np.where(np.isnan(fallback), self._missing, fallback)
             out[:] = fallback
         else:

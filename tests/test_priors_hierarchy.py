@@ -126,6 +126,19 @@ def test_pairs_combine_their_objects_in_log_odds():
     assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 0.0, "probability") == pytest.approx(0.3)
 
 
+def test_pairs_above_their_objects_get_a_positive_shift():
+    """Pairs whose rate (0.5) is above what their objects' risks (0.3 each) combine to: the fitted
+    shift is positive and moves the prior towards 0.5; pairs at their objects' rate get none."""
+    rng = np.random.default_rng(4)
+    n = 300
+    total = np.full(n, 8.0)
+    risk = np.full((n, 2), 0.3)
+    count = np.c_[rng.binomial(8, 0.5, n), rng.binomial(8, 0.3, n)].astype(float)
+    out = hierarchy.pair_priors(count, total, risk, risk, np.full(n, 1.0), np.full(n, -1))
+    assert out["shift"][0] == max(hierarchy.SHIFT_GRID) and out["prior"][0, 0] > 0.35
+    assert out["shift"][1] == 0.0 and out["prior"][0, 1] == pytest.approx(0.3)
+
+
 def test_pairs_of_rare_objects_follow_their_family_pair():
     """Many pairs of one family pair with a rate far from their objects' risks: rare pairs get
     the family pair's rate (tau finite), a pair of another family pair keeps its objects' mean."""
@@ -135,7 +148,9 @@ def test_pairs_of_rare_objects_follow_their_family_pair():
     risk = np.full((n + 1, 1), 0.1)
     out = hierarchy.pair_priors(count, total, risk, risk, np.full(n + 1, 1.0), np.r_[np.zeros(n, int), [7]])
     assert out["tau"][0] is not None and out["prior"][0, 0] > 0.5
-    assert out["prior"][-1, 0] == pytest.approx(0.1)
+    # the other family pair keeps its objects' combined risk (with the type's fitted pair shift)
+    assert out["prior"][-1, 0] == pytest.approx(hierarchy.combine(0.1, 0.1, out["mix"][0], shift=out["shift"][0]))
+    assert out["prior"][-1, 0] < 0.2
 
 
 @pytest.fixture
@@ -178,11 +193,11 @@ def test_build_hierarchical_publishes_the_hierarchy_and_hashes_the_family_table(
     t = m["smoothing"]["types"]["cut"]
     assert t["prior"] == "product family" and t["strength"] > 0
     assert version.phi("knife1", "chair10", "cut") > 0.5
-    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks' log-odds, mix as fitted
-    mix = m["smoothing"]["pairs"]["types"]["cut"]["mix"]
+    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks' log-odds + shift, as fitted
+    mix, shift = (m["smoothing"]["pairs"]["types"]["cut"][key] for key in ("mix", "shift"))
     a, b = version.risk("knife3", "cut"), version.risk("chair13", "cut")
     la, lb = np.log(a / (1 - a)), np.log(b / (1 - b))
-    expected = 1 / (1 + np.exp(-(mix * max(la, lb) + (1 - mix) * (la + lb) / 2)))
+    expected = 1 / (1 + np.exp(-(mix * max(la, lb) + (1 - mix) * (la + lb) / 2 + shift)))
     assert m["smoothing"]["pairs"]["combine"] == "log-odds" and m["params"]["hierarchy"] == hierarchy.MODEL
     assert version.phi("knife3", "chair13", "cut") == pytest.approx(expected)
     # a model-1 manifest (no pairs.combine) keeps combining the probabilities themselves
@@ -194,8 +209,9 @@ def test_build_hierarchical_publishes_the_hierarchy_and_hashes_the_family_table(
     assert model_1.phi("knife3", "chair13", "cut") == pytest.approx((a + b) / 2)
     for record in (old["smoothing"], old["populations"]["all"]["smoothing"]):
         record["pairs"]["combine"] = "log-odds"
+        record["pairs"]["types"]["cut"]["shift"] = 0.5
     at_mean = PriorVersion(version.version, old, version.object_risk, version.pair_risk)
-    assert at_mean.phi("knife3", "chair13", "cut") == pytest.approx(1 / (1 + np.exp(-(la + lb) / 2)))
+    assert at_mean.phi("knife3", "chair13", "cut") == pytest.approx(1 / (1 + np.exp(-((la + lb) / 2 + 0.5))))
     # another family table is another version; the default build records no family table at all
     other = tmp_path / "g.csv"
     other.write_text("code_from,code_to,family\n1,19,everything\n", encoding="utf-8")
