@@ -87,7 +87,7 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     uniq_pairs, pair_id = np.unique(pair_key, return_inverse=True) if len(pair_key) else (np.empty(0, np.int64), np.empty(0, np.int64))
     out_obj = {m: [] for m in OBJECT_MODES}
     out_pair = {m: [] for m in PAIR_MODES}
-    y_obj, y_pair, fitted, support = [], [], [], []
+    y_obj, y_pair, fitted, support, case_objects = [], [], [], [], []
     inc_fold, pair_fold = fold[inc_report], fold[pr]
     pair_a_of = np.zeros(len(uniq_pairs), dtype=np.int64)
     pair_b_of = np.zeros(len(uniq_pairs), dtype=np.int64)
@@ -108,6 +108,7 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
         out_obj["base_rate"].append(np.broadcast_to(base, c.shape).copy())
         y_obj.append(y[inc_report[test]])
         support.append(total[inc_object[test]])
+        case_objects.append(inc_object[test])
         fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist(),
                     "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist(),
                                      "family_blend": tree.blend.tolist()}}
@@ -142,7 +143,8 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     return {"objects": {m: stack(v, n_types) for m, v in out_obj.items()},
             "pairs": {m: stack(v, n_types) for m, v in out_pair.items()},
             "y_objects": stack(y_obj, n_types), "y_pairs": stack(y_pair, n_types), "fitted": fitted,
-            "support": np.concatenate(support) if support else np.empty(0)}
+            "support": np.concatenate(support) if support else np.empty(0),
+            "case_objects": np.concatenate(case_objects) if case_objects else np.empty(0, np.int64)}
 
 
 def _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_families) -> dict:
@@ -416,6 +418,26 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
     if oracle:
         out["oracle"] = _oracle(out, inc_report, inc_object, len(objects), y, family, len(family_names),
                                 member if population is not None else None)
+        out["oracle"]["objects"]["by_support"] = oracle_by_support(cv)
+    return out
+
+
+def oracle_by_support(cv: dict, edges: Sequence[int] = (0, 20, 160)) -> list[dict]:
+    """Where the room of :func:`priors.oracle.bounds` lies: per bin of the object's training-fold
+    total, the held-out empirical-Bayes and hierarchical losses and the true-rate estimate of
+    those cases, each summed and divided by all cases × types (the bins add up to the totals)."""
+    from priors import oracle
+
+    keys, y_cases = cv["case_objects"], cv["y_objects"]
+    truth = oracle.true_rate_losses(keys, y_cases, int(keys.max()) + 1 if len(keys) else 0)
+    bounds = list(edges) + [None]
+    out = []
+    for low, high in zip(bounds[:-1], bounds[1:]):
+        chosen = (cv["support"] >= low) & ((cv["support"] < high) if high is not None else True)
+        share = lambda losses: float(losses[chosen].sum() / y_cases.size)
+        out.append({"total_from": int(low), "total_below": None if high is None else int(high), "cases": int(chosen.sum()),
+                    **{m: share(log_loss(cv["objects"][m], y_cases)) for m in ("empirical-bayes", "hierarchical")},
+                    "true_rates": share(truth)})
     return out
 
 

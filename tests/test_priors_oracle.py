@@ -41,6 +41,13 @@ def test_oracle_sits_between_the_truth_and_the_held_out_priors(tmp_path):
     assert o["in_sample"]["raw"] < o["true_rates"] < held_out
     assert o["in_sample"]["raw"] < o["in_sample"]["hierarchical"]
     assert 0 < o["room_percent"]["true_rates"] < o["room_percent"]["in_sample"]
+    # by support: the bins hold every case and add up to the held-out and the true-rate losses
+    bins = o["by_support"]
+    assert sum(b["cases"] for b in bins) == out["cases"]
+    assert sum(b["empirical-bayes"] for b in bins) == pytest.approx(held_out)
+    assert sum(b["hierarchical"] for b in bins) == pytest.approx(out["log_loss"]["hierarchical"]["overall"])
+    assert sum(b["true_rates"] for b in bins) == pytest.approx(o["true_rates"])
+    assert all(b["true_rates"] < b["empirical-bayes"] for b in bins if b["cases"])
 
 
 def test_cli_prints_the_oracle_lines_and_json(tmp_path):
@@ -53,6 +60,7 @@ def test_cli_prints_the_oracle_lines_and_json(tmp_path):
     text = CliRunner().invoke(cli, args + ["--population", "all"])
     assert text.exit_code == 0, text.output
     assert "oracle objects: held-out reference" in text.output and "oracle population:" in text.output
+    assert "objects of training total 0–20:" in text.output
     as_json = CliRunner().invoke(cli, args + ["--json"])
     assert as_json.exit_code == 0, as_json.output
     assert set(json.loads(as_json.output)["oracle"]) == {"objects", "pairs"}

@@ -307,6 +307,10 @@ def evaluate(version, folds, seed, k, types, vocabulary, families, population, p
             lines.append(f"oracle {scope}: held-out reference {_fmt(b['reference'])}; fitted on every report: "
                          f"{fitted} ({b['room_percent']['in_sample']:.1f} % below); true rates about "
                          f"{_fmt(b['true_rates'])} ({b['room_percent']['true_rates']:.1f} % below)")
+            for bin_ in b.get("by_support", []):
+                lines.append(f"  objects of training total {bin_['total_from']}–{bin_['total_below'] or ''}: "
+                             f"{bin_['cases']} cases, share of the loss: empirical-Bayes {_fmt(bin_['empirical-bayes'])}, "
+                             f"hierarchical {_fmt(bin_['hierarchical'])}, true rates {_fmt(bin_['true_rates'])}")
         return "\n".join(lines)
 
     emit(out, as_json, human)
