@@ -87,7 +87,7 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     uniq_pairs, pair_id = np.unique(pair_key, return_inverse=True) if len(pair_key) else (np.empty(0, np.int64), np.empty(0, np.int64))
     out_obj = {m: [] for m in OBJECT_MODES}
     out_pair = {m: [] for m in PAIR_MODES}
-    y_obj, y_pair, fitted, support = [], [], [], []
+    y_obj, y_pair, fitted, support, case_objects = [], [], [], [], []
     inc_fold, pair_fold = fold[inc_report], fold[pr]
     pair_a_of = np.zeros(len(uniq_pairs), dtype=np.int64)
     pair_b_of = np.zeros(len(uniq_pairs), dtype=np.int64)
@@ -108,8 +108,10 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
         out_obj["base_rate"].append(np.broadcast_to(base, c.shape).copy())
         y_obj.append(y[inc_report[test]])
         support.append(total[inc_object[test]])
+        case_objects.append(inc_object[test])
         fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist(),
-                    "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist()}}
+                    "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist(),
+                                     "family_blend": tree.blend.tolist()}}
         if len(pair_key):
             ptrain, ptest = pair_fold != f, pair_fold == f
             pcount, ptotal = _counts(pair_id[ptrain], y[pr[ptrain]], len(uniq_pairs))
@@ -135,13 +137,14 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
             out_pair["base_rate"].append(np.broadcast_to(base, pc.shape).copy())
             y_pair.append(y[pr[ptest]])
             fold_fit.update(pair_strength_shrunk=s_lap.tolist(), pair_strength_shrunk_eb=s_eb.tolist(),
-                            pair_hierarchical={k: pairs_fit[k].tolist() for k in ("strength", "mix", "tau")})
+                            pair_hierarchical={k: pairs_fit[k].tolist() for k in ("strength", "mix", "shift", "tau")})
         fitted.append(fold_fit)
     stack = lambda parts, width: np.concatenate(parts) if parts else np.empty((0, width))
     return {"objects": {m: stack(v, n_types) for m, v in out_obj.items()},
             "pairs": {m: stack(v, n_types) for m, v in out_pair.items()},
             "y_objects": stack(y_obj, n_types), "y_pairs": stack(y_pair, n_types), "fitted": fitted,
-            "support": np.concatenate(support) if support else np.empty(0)}
+            "support": np.concatenate(support) if support else np.empty(0),
+            "case_objects": np.concatenate(case_objects) if case_objects else np.empty(0, np.int64)}
 
 
 def _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_families) -> dict:
@@ -149,7 +152,8 @@ def _pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, total, family, n_
     ``risk_of(pair_ids, a, b)``: φ of held-out cases (a pair unseen in training: its prior)."""
     fitted = hierarchy.fit_pairs(pcount[ids], ptotal[ids], pair_a_of[ids], pair_b_of[ids], tree, total, family, n_families)
     return _held_out(fitted, ids, len(pair_a_of),
-                     lambda pair_ids, a, b: hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :]))
+                     lambda pair_ids, a, b: hierarchy.combine(tree.risk[a], tree.risk[b], fitted["mix"][None, :],
+                                                              shift=fitted["shift"][None, :]))
 
 
 def _population_pair_fit(pcount, ptotal, ids, pair_a_of, pair_b_of, tree, all_tree, all_pairs) -> dict:
@@ -321,14 +325,16 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                     vocabulary: str | Path | Vocabulary | None = None,
                     batches: Sequence[int] | None = None, sources: Sequence[str] | None = None,
                     population: str | None = None, populations_file: str | Path | None = None,
-                    families: str | Path | Families | None = None) -> dict:
+                    families: str | Path | Families | None = None, oracle: bool = False) -> dict:
     """Cross-validated prior quality. With ``version`` (id or ``latest``), its parameters, input
     batches and stored vocabulary are used; otherwise the given ones over the selected batches.
 
     ``population`` (a built-in name, one of the version's, or one of ``populations_file``) adds
     ``population``: log-loss and Brier on that population's own held-out reports, its priors
     against the ``all`` priors (:func:`population_cross_validate`). ``families``: the product family
-    table of the ``hierarchical`` modes (default: the version's stored copy, else the shipped one)."""
+    table of the ``hierarchical`` modes (default: the version's stored copy, else the shipped one).
+    ``oracle`` adds ``oracle``: the bounds of :mod:`priors.oracle` for the objects, the pairs (and
+    the population), each against its held-out empirical-Bayes log-loss."""
     if not (isinstance(folds, int) and folds >= 2):
         raise UserError(f"--folds must be an integer of at least 2, not {folds}.")
     chosen_sha = None
@@ -409,4 +415,47 @@ def evaluate_priors(db_path: str | Path, *, priors_dir: str | Path | None = None
                              "log_loss": pop_scores["log_loss"], "brier": pop_scores["brier"],
                              "pair_cases": int(len(pcv["y_pairs"])),
                              "pairs": {"log_loss": pop_pair_scores["log_loss"], "brier": pop_pair_scores["brier"]}}
+    if oracle:
+        out["oracle"] = _oracle(out, inc_report, inc_object, len(objects), y, family, len(family_names),
+                                member if population is not None else None)
+        out["oracle"]["objects"]["by_support"] = oracle_by_support(cv)
     return out
+
+
+def oracle_by_support(cv: dict, edges: Sequence[int] = (0, 20, 160)) -> list[dict]:
+    """Where the room of :func:`priors.oracle.bounds` lies: per bin of the object's training-fold
+    total, the held-out empirical-Bayes and hierarchical losses and the true-rate estimate of
+    those cases, each summed and divided by all cases × types (the bins add up to the totals)."""
+    from priors import oracle
+
+    keys, y_cases = cv["case_objects"], cv["y_objects"]
+    truth = oracle.true_rate_losses(keys, y_cases, int(keys.max()) + 1 if len(keys) else 0)
+    bounds = list(edges) + [None]
+    out = []
+    for low, high in zip(bounds[:-1], bounds[1:]):
+        chosen = (cv["support"] >= low) & ((cv["support"] < high) if high is not None else True)
+        share = lambda losses: float(losses[chosen].sum() / y_cases.size)
+        out.append({"total_from": int(low), "total_below": None if high is None else int(high), "cases": int(chosen.sum()),
+                    **{m: share(log_loss(cv["objects"][m], y_cases)) for m in ("empirical-bayes", "hierarchical")},
+                    "true_rates": share(truth)})
+    return out
+
+
+def _oracle(out: dict, inc_report, inc_object, n_objects, y, family, n_families, member) -> dict:
+    """:func:`priors.oracle.bounds` of the objects, the pairs and (``member``) the population's
+    objects, against the held-out empirical-Bayes (pairs: ``shrunk``) log-loss in ``out``."""
+    from priors import oracle
+
+    pr, pa_, pb = pair_incidence(inc_report, inc_object)
+    pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)[1] if len(pr) else np.empty(0, np.int64)
+    result = {"objects": oracle.bounds(inc_object, y[inc_report], n_objects, family=family, n_families=n_families,
+                                       reference=out["log_loss"]["empirical-bayes"]["overall"])}
+    if len(pr):
+        result["pairs"] = oracle.bounds(pair_id, y[pr], int(pair_id.max()) + 1,
+                                        reference=out["pairs"]["log_loss"]["shrunk"]["overall"])
+    if member is not None:
+        chosen = member[inc_report]
+        result["population"] = oracle.bounds(
+            inc_object[chosen], y[inc_report[chosen]], n_objects, family=family, n_families=n_families,
+            reference=out["population"]["log_loss"]["population/empirical-bayes"]["overall"])
+    return result

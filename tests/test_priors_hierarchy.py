@@ -1,6 +1,8 @@
 """``--smoothing hierarchical``: the family table, the hierarchy's fits, the build and evaluate."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from priors import hierarchy, smoothing
 from priors.build import build_priors
 from priors.evaluate import evaluate_priors
 from priors.families import load_families
-from priors.store import PriorStore
+from priors.store import PriorStore, PriorVersion
 from priors.vocabulary import load_vocabulary
 from priors_fakes import make_warehouse, write_vocabulary
 from warehouse.errors import UserError
@@ -66,7 +68,39 @@ def test_a_rare_object_borrows_from_its_family_not_from_the_base_rate():
     others = count[1:4, 0].sum(), totals[1:4].sum()
     m = fit.family_strength[0]
     assert fit.prior[0, 0] == pytest.approx((others[0] + m * base) / (others[1] + m))
-    assert fit.risk[3, 0] == pytest.approx(smoothing.smooth(count[3, 0], totals[3], fit.prior[3, 0], fit.strength[0]))
+    assert fit.risk[3, 0] == pytest.approx(smoothing.smooth(count[3, 0], totals[3], fit.prior[3, 0], fit.object_strength[3, 0]))
+
+
+def test_the_family_level_is_blended_in_only_as_far_as_a_type_follows_its_families():
+    """Type 0 follows the families (0.9 vs 0.05), type 1 does not (every object 0.3, families
+    drawn at random): type 0 takes the family rate whole, type 1 stays near the base rate."""
+    rng = np.random.default_rng(1)
+    family = np.repeat([0, 1], 20)
+    totals = np.full(40, 60.0)
+    rates = np.c_[np.where(family == 0, 0.9, 0.05), np.full(40, 0.3)]
+    count = rng.binomial(totals.astype(int)[:, None], rates).astype(float)
+    fit = hierarchy.fit_all(count, totals, family, 2)
+    assert fit.blend[0] == 1.0 and fit.blend[1] <= 0.5
+    base = smoothing.pooled_rate(count[:, 1], totals)
+    assert np.abs(fit.prior[:, 1] - base).max() < np.abs(fit.family_loo[:, 1] - base).max()
+    assert fit.prior[:, 0] == pytest.approx(fit.family_loo[:, 0])
+
+
+def test_each_family_gets_its_own_strength_held_by_the_hyper_prior():
+    """Family 0's objects all share one rate (the prior explains them: strong shrinkage), family
+    1's are spread from 0.02 to 0.98 (weak); family 2 has one report: it stays at the centre."""
+    rng = np.random.default_rng(2)
+    family = np.r_[np.zeros(15, int), np.ones(15, int), [2]]
+    totals = np.r_[np.full(30, 40.0), [1.0]]
+    rates = np.r_[np.full(15, 0.5), np.linspace(0.02, 0.98, 15), [0.5]]
+    count = rng.binomial(totals.astype(int), rates).astype(float)
+    prior = np.full(31, 0.5)
+    m = hierarchy.family_strengths(count, totals, prior, family, centre=10.0)
+    assert m[0] > 30 and m[15] < 5
+    assert len(set(m[:15])) == 1 and len(set(m[15:30])) == 1
+    # one report says nothing about a strength (its likelihood is flat): the hyper-prior's centre
+    with_hyper = smoothing.fit_strength(count[30:], totals[30:], prior[30:], log_prior=(np.log(10.0), 1.0))
+    assert with_hyper == pytest.approx(m[30]) == pytest.approx(10.0, rel=1e-3)
 
 
 def test_a_population_moves_all_by_its_family_difference():
@@ -83,6 +117,28 @@ def test_a_population_moves_all_by_its_family_difference():
     assert abs(pop.prior[3, 0] - parent.risk[3, 0]) < 0.1
 
 
+def test_pairs_combine_their_objects_in_log_odds():
+    """mix 0: the mean of the log-odds (0.1 and 0.9 → 0.5; 0.1 and 0.5 → 0.25); mix 1: the larger
+    risk; ``probability``: model 1's arithmetic mean."""
+    assert hierarchy.combine(np.array([0.1]), np.array([0.9]), 0.0) == pytest.approx(0.5)
+    assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 0.0) == pytest.approx(0.25)
+    assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 1.0) == pytest.approx(0.5)
+    assert hierarchy.combine(np.array([0.1]), np.array([0.5]), 0.0, "probability") == pytest.approx(0.3)
+
+
+def test_pairs_above_their_objects_get_a_positive_shift():
+    """Pairs whose rate (0.5) is above what their objects' risks (0.3 each) combine to: the fitted
+    shift is positive and moves the prior towards 0.5; pairs at their objects' rate get none."""
+    rng = np.random.default_rng(4)
+    n = 300
+    total = np.full(n, 8.0)
+    risk = np.full((n, 2), 0.3)
+    count = np.c_[rng.binomial(8, 0.5, n), rng.binomial(8, 0.3, n)].astype(float)
+    out = hierarchy.pair_priors(count, total, risk, risk, np.full(n, 1.0), np.full(n, -1))
+    assert out["shift"][0] == max(hierarchy.SHIFT_GRID) and out["prior"][0, 0] > 0.35
+    assert out["shift"][1] == 0.0 and out["prior"][0, 1] == pytest.approx(0.3)
+
+
 def test_pairs_of_rare_objects_follow_their_family_pair():
     """Many pairs of one family pair with a rate far from their objects' risks: rare pairs get
     the family pair's rate (tau finite), a pair of another family pair keeps its objects' mean."""
@@ -92,7 +148,9 @@ def test_pairs_of_rare_objects_follow_their_family_pair():
     risk = np.full((n + 1, 1), 0.1)
     out = hierarchy.pair_priors(count, total, risk, risk, np.full(n + 1, 1.0), np.r_[np.zeros(n, int), [7]])
     assert out["tau"][0] is not None and out["prior"][0, 0] > 0.5
-    assert out["prior"][-1, 0] == pytest.approx(0.1)
+    # the other family pair keeps its objects' combined risk (with the type's fitted pair shift)
+    assert out["prior"][-1, 0] == pytest.approx(hierarchy.combine(0.1, 0.1, out["mix"][0], shift=out["shift"][0]))
+    assert out["prior"][-1, 0] < 0.2
 
 
 @pytest.fixture
@@ -135,10 +193,25 @@ def test_build_hierarchical_publishes_the_hierarchy_and_hashes_the_family_table(
     t = m["smoothing"]["types"]["cut"]
     assert t["prior"] == "product family" and t["strength"] > 0
     assert version.phi("knife1", "chair10", "cut") > 0.5
-    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks, mix as fitted
-    mix = m["smoothing"]["pairs"]["types"]["cut"]["mix"]
+    # a pair the table lacks: mix·max + (1 − mix)·mean of the two single risks' log-odds + shift, as fitted
+    mix, shift = (m["smoothing"]["pairs"]["types"]["cut"][key] for key in ("mix", "shift"))
     a, b = version.risk("knife3", "cut"), version.risk("chair13", "cut")
-    assert version.phi("knife3", "chair13", "cut") == pytest.approx(mix * max(a, b) + (1 - mix) * (a + b) / 2)
+    la, lb = np.log(a / (1 - a)), np.log(b / (1 - b))
+    expected = 1 / (1 + np.exp(-(mix * max(la, lb) + (1 - mix) * (la + lb) / 2 + shift)))
+    assert m["smoothing"]["pairs"]["combine"] == "log-odds" and m["params"]["hierarchy"] == hierarchy.MODEL
+    assert version.phi("knife3", "chair13", "cut") == pytest.approx(expected)
+    # a model-1 manifest (no pairs.combine) keeps combining the probabilities themselves
+    old = copy.deepcopy(m)
+    for record in (old["smoothing"], old["populations"]["all"]["smoothing"]):
+        del record["pairs"]["combine"]
+        record["pairs"]["types"]["cut"]["mix"] = 0.0
+    model_1 = PriorVersion(version.version, old, version.object_risk, version.pair_risk)
+    assert model_1.phi("knife3", "chair13", "cut") == pytest.approx((a + b) / 2)
+    for record in (old["smoothing"], old["populations"]["all"]["smoothing"]):
+        record["pairs"]["combine"] = "log-odds"
+        record["pairs"]["types"]["cut"]["shift"] = 0.5
+    at_mean = PriorVersion(version.version, old, version.object_risk, version.pair_risk)
+    assert at_mean.phi("knife3", "chair13", "cut") == pytest.approx(1 / (1 + np.exp(-((la + lb) / 2 + 0.5))))
     # another family table is another version; the default build records no family table at all
     other = tmp_path / "g.csv"
     other.write_text("code_from,code_to,family\n1,19,everything\n", encoding="utf-8")
