@@ -147,7 +147,9 @@ def test_japanese_keyword_rules_for_the_new_types(tmp_path, profile):
 
     header = NITE_HEADER if profile == "nite" else ["商品名", "危害の程度", "事故概要"]
     accounts = [("テレビ台", "テレビが倒れてきて子どもが下敷きになった。", {"tipover"}),
-                ("洗剤", "子どもが洗剤を誤飲した。", {"choking"}),
+                ("洗剤", "子どもが洗剤を誤飲した。", {"poisoning"}),
+                ("ボタン電池", "幼児がボタン電池を誤飲した。", {"choking", "poisoning"}),
+                ("おもちゃ", "子どもが部品を誤飲した。", {"choking"}),
                 ("ガス給湯器", "一酸化炭素中毒の症状が出た。", {"poisoning"}),
                 ("浴槽", "乳児が浴槽で溺れた。", {"drowning"}),
                 ("延長コード", "コードに触れて感電した。", {"shock"}),
