@@ -28,7 +28,7 @@ from warehouse import faults
 from warehouse.db import SCRATCH_SUFFIX, attached_path, connect, cursor, lock_timeout_s, scratch, transaction, write_lock
 from warehouse.errors import UserError
 from warehouse.files import read_header, read_records, scan_records, sha256_file, stage_copy, transcode, xlsx_to_csv
-from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
+from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, Rule, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 from warehouse.synthetic import is_marked
 
@@ -631,10 +631,11 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
 
     Per type, a CASE tries its rules in profile order and yields the first that fires; the SQL
     structure comes from the rule fragments, every value (type, rule name, columns, values,
-    regexes) is a bound parameter.
+    regexes) is a bound parameter. A type with several regexes is first screened by one pass of
+    their alternation (:func:`_screen`).
     """
     params: dict = {"source": prof.source}
-    by_type: dict[str, list[str]] = {}
+    by_type: dict[str, list[tuple[str, Rule]]] = {}
     for n, rule in enumerate(prof.rules, 1):
         params[f"rule_{n}"] = rule.name
         if rule.kind == "in":
@@ -654,14 +655,50 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
             expression = "(" + " or ".join(body.format(n=n, column=_column(fields, c)) for c in rule.columns) + ")"
         else:
             expression = body.format(n=n, text=_rule_text(fields, rule.columns))
-        by_type.setdefault(rule.type, []).append(f"when {expression} then $rule_{n}")
+        by_type.setdefault(rule.type, []).append((f"when {expression} then $rule_{n}", rule))
     if not by_type:
         return
     type_rules = []
     for t, (accident_type, cases) in enumerate(by_type.items(), 1):
         params[f"type_{t}"] = accident_type
-        type_rules.append(f"struct_pack(accident_type := $type_{t}, rule := case {' '.join(cases)} end)")
+        every = f"case {' '.join(case for case, _ in cases)} end"
+        screen = _screen(con, t, [rule for _, rule in cases], fields, params)
+        if screen:                  # where no regex of the type matches, only its other rules can fire
+            others = [case for case, rule in cases if rule.kind != "pattern"]
+            every = (f"case when {screen} then {every}" + (f" else case {' '.join(others)} end" if others else "")
+                     + " end")
+        type_rules.append(f"struct_pack(accident_type := $type_{t}, rule := {every})")
     con.execute(read_sql("ingest/insert_types.sql").format(type_rules=", ".join(type_rules)), params)
+
+
+def _screen(con: duckdb.DuckDBPyConnection, t: int, rules: list[Rule], fields: list[str], params: dict) -> str | None:
+    """A test that holds wherever one of a type's pattern rules can fire: per rule text, one
+    ``regexp_matches`` of the alternation of its rules' patterns and ``unless`` regexes
+    (``rule_screen.sql``; where ``unless`` does not match, nothing is replaced, so the pattern
+    itself must match); binds ``$screen_<t>_<g>`` into ``params``. None when it would not save a
+    regex pass (fewer than two regexes) or RE2 cannot compile the alternation (too large)."""
+    by_text: dict[str, list[str]] = {}
+    for rule in rules:
+        if rule.kind == "pattern":
+            inline = "" if rule.case_sensitive else "i"
+            by_text.setdefault(_rule_text(fields, rule.columns), []).extend(
+                f"(?{inline}:{regex})" for regex in (rule.pattern, rule.unless) if regex)
+    if sum(len(regexes) for regexes in by_text.values()) < 2:
+        return None
+    tests, bound_here = [], {}
+    for g, (text, regexes) in enumerate(by_text.items(), 1):
+        bound_here[f"screen_{t}_{g}"] = "|".join(regexes)
+        tests.append(_sql_body(read_sql("ingest/rule_screen.sql")).format(t=t, g=g, text=text))
+    check = cursor(con)           # a failed statement would abort the caller's transaction: one of its own
+    try:
+        for regex in bound_here.values():
+            check.execute(read_sql("ingest/regex_compiles.sql"), {"regex": regex}).fetchall()
+    except duckdb.Error:
+        return None
+    finally:
+        check.close()
+    params.update(bound_here)
+    return "(" + " or ".join(tests) + ")"
 
 
 def insert_rule_values(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int) -> None:

@@ -3,7 +3,9 @@
 -- one CASE over its rules in profile order (a later rule is only tried where the earlier ones did
 -- not fire). Brace placeholder type_rules (in braces below): per type with rules,
 -- struct_pack(accident_type := $type_T, rule := case when <rule fragment> then $rule_N ... end),
--- built from rule_in.sql / rule_keywords.sql / rule_pattern*.sql; values are bound. $source.
+-- built from rule_in.sql / rule_keywords.sql / rule_pattern*.sql; values are bound. A type with
+-- several regexes is screened first (rule_screen.sql: one pass of their alternation): `case when
+-- <screen> then <every rule> else <its rules that are not patterns> end`. $source.
 -- Grain: one row per (source, report_id, accident_type).
 insert into report_types (source, report_id, accident_type, rule)
 with
