@@ -3,13 +3,16 @@
 ``score``   cProfile of the project's scoring path on NYU-size frames (one core), per frame;
             ``--real``: on the real NYU frames of the score suite (``../shared/data/nyu/frames``).
 ``ingest``  the project's ingest + build on resampled NEISS reports, timed statement by statement
-            (wall and CPU; ``--populations`` for the nightly rebuild's four).
+            (wall and CPU) after one untimed warm-up ingest, with the Python stages in brackets
+            (``--populations`` for the nightly rebuild's four; ``--no-stage``: without the staged copy).
+``stage``   what the staged copy of issue 27 costs: ingest with it and hashing in place, interleaved.
 ``pandas``, ``polars``  cProfile of that peer on the same reports.
 """
 from __future__ import annotations
 
 import argparse
 import cProfile
+import contextlib
 import dataclasses
 import io
 import pstats
@@ -88,9 +91,57 @@ class _TimedConnection:
         return getattr(self._con, name)
 
 
-def profile_ingest(reports: int, lines: int, populations: str | None = None) -> str:
+# The Python stages beside the statements: (module, function, clock). The staged copy, the record
+# scan and the second hash run in threads of their own beside a statement, so they are timed by
+# their own thread's CPU; that CPU is also inside the process CPU of the statement they ran beside.
+_STAGES = (("warehouse.ingest", "stage_copy", "thread"), ("warehouse.ingest", "_scan", "thread"),
+           ("warehouse.ingest", "_unchanged", "thread"), ("priors.build", "compute_tables", "process"),
+           ("priors.build", "national_summary", "process"), ("priors.build", "publish", "process"))
+
+
+def _hash_only(path, copy, stop=None):
+    """``stage_copy`` without the copy (``--no-stage``): hash ``path`` and link ``copy`` to it."""
+    from warehouse.files import sha256_file
+
+    copy.parent.mkdir(parents=True, exist_ok=True)
+    copy.symlink_to(path.resolve())
+    return sha256_file(path, stop)
+
+
+@contextlib.contextmanager
+def _timed_stages(timings: dict, no_stage: bool):
+    """Time the :data:`_STAGES` functions into ``timings`` (``"[function]"``) while the block runs."""
+    import importlib
+
+    saved = []
+    for module_name, name, clock in _STAGES:
+        module = importlib.import_module(module_name)
+        original = getattr(module, name)
+        func = _hash_only if no_stage and name == "stage_copy" else original
+        cpu_clock = time.thread_time if clock == "thread" else time.process_time
+
+        def timed(*args, _func=func, _clock=cpu_clock, _key=f"[{name}{' (hash only)' if func is _hash_only else ''}]",
+                  **kwargs):
+            start, cpu = time.perf_counter(), _clock()
+            try:
+                return _func(*args, **kwargs)
+            finally:
+                wall_sum, cpu_sum = timings.get(_key, (0.0, 0.0))
+                timings[_key] = (wall_sum + time.perf_counter() - start, cpu_sum + _clock() - cpu)
+        saved.append((module, name, original))
+        setattr(module, name, timed)
+    try:
+        yield
+    finally:
+        for module, name, original in saved:
+            setattr(module, name, original)
+
+
+def profile_ingest(reports: int, lines: int, populations: str | None = None, no_stage: bool = False) -> str:
     """Ingest + build as the priors suite runs them, every DuckDB statement of both timed (wall),
-    with the process's CPU time beside the wall time (a shared machine stretches the wall)."""
+    with the process's CPU time beside the wall time (a shared machine stretches the wall), and
+    the Python stages (:data:`_STAGES`, in brackets); ``no_stage``: the file is hashed and read in
+    place instead of staged (what issue 27's copy costs)."""
     from bench.suites import scratch_dir
     from bench.suites.priors import K, MIN_SHARE
     from bench.workloads import neiss
@@ -111,29 +162,72 @@ def profile_ingest(reports: int, lines: int, populations: str | None = None) -> 
             return _TimedConnection(con, timings)
         return opened
 
-    ingest.connect = timed_connect(originals[0], "ingest")
+    ingest.ingest_files(scratch / "warm.duckdb", [csv], source.profile, codes=source.codes)  # imports, caches:
+    ingest.connect = timed_connect(originals[0], "ingest")                                   # the suite is warm too
     build.connect_warehouse = timed_connect(originals[1], "build")
     try:
-        start, cpu = time.perf_counter(), time.process_time()
-        ingest.ingest_files(scratch / "w.duckdb", [csv], source.profile, codes=source.codes)
-        ingested, ingest_cpu = time.perf_counter(), time.process_time()
-        build.build_priors(scratch / "w.duckdb", scratch / "priors", k=K, min_share=MIN_SHARE,
-                           **({"populations": populations} if populations else {}))
-        built, build_cpu = time.perf_counter(), time.process_time()
+        with _timed_stages(timings, no_stage):
+            start, cpu = time.perf_counter(), time.process_time()
+            ingest.ingest_files(scratch / "w.duckdb", [csv], source.profile, codes=source.codes)
+            ingested, ingest_cpu = time.perf_counter(), time.process_time()
+            build.build_priors(scratch / "w.duckdb", scratch / "priors", k=K, min_share=MIN_SHARE,
+                               **({"populations": populations} if populations else {}))
+            built, build_cpu = time.perf_counter(), time.process_time()
     finally:
         ingest.connect, build.connect_warehouse = originals
         import shutil
 
         shutil.rmtree(scratch, ignore_errors=True)
     rows = sorted(timings.items(), key=lambda kv: -kv[1][1])[:lines]
-    text = [f"ingest {ingested - start:.2f} s (CPU {ingest_cpu - cpu:.2f} s) + build {built - ingested:.2f} s "
+    text = [f"{'hash only, not staged: ' if no_stage else ''}ingest {ingested - start:.2f} s (CPU {ingest_cpu - cpu:.2f} s) + build {built - ingested:.2f} s "
             f"(CPU {build_cpu - ingest_cpu:.2f} s) on {reports:,} reports; statements of both by CPU time "
             f"(wall {sum(w for w, _ in timings.values()):.2f} s, CPU {sum(c for _, c in timings.values()):.2f} s "
-            "in all; the rest: Python (hashing, the record scan, Parquet, the manifest) and the build's few "
-            "lazy `sql()` reads):",
+            "in all, bracketed Python stages included; a [threaded] stage's CPU is also in the statement it ran "
+            "beside; the rest: Python glue and the build's few lazy `sql()` reads):",
             "     wall      CPU"]
     text += [f"  {wall:6.3f} s {cpu_s:6.3f} s  {sql}" for sql, (wall, cpu_s) in rows]
     return "\n".join(text) + "\n"
+
+
+def profile_stage(reports: int, repetitions: int) -> str:
+    """What issue 27's staged copy costs: ingest with it and with :func:`_hash_only` (hash, read
+    in place), interleaved in one process, each into a fresh warehouse; medians of CPU and wall."""
+    import shutil
+    import statistics
+
+    from bench.suites import scratch_dir
+    from bench.workloads import neiss
+    from warehouse import ingest
+
+    scratch = scratch_dir("profile-stage")
+    source = neiss.seed(scratch)
+    csv = neiss.resample(source, reports, scratch / "reports.csv")
+    copy = ingest.stage_copy
+    samples: dict[str, list[tuple[float, float]]] = {"staged copy": [], "hash only": []}
+    try:
+        ingest.ingest_files(scratch / "warm.duckdb", [csv], source.profile, codes=source.codes)
+        for rep in range(repetitions):
+            order = [("staged copy", copy), ("hash only", _hash_only)]
+            for name, stage in (order if rep % 2 == 0 else order[::-1]):
+                folder = scratch / f"{rep}-{len(samples[name])}-{name.replace(' ', '-')}"
+                ingest.stage_copy = stage
+                start, cpu = time.perf_counter(), time.process_time()
+                ingest.ingest_files(folder / "w.duckdb", [csv], source.profile, codes=source.codes)
+                samples[name].append((time.process_time() - cpu, time.perf_counter() - start))
+                ingest.stage_copy = copy
+                shutil.rmtree(folder, ignore_errors=True)
+    finally:
+        ingest.stage_copy = copy
+        size = csv.stat().st_size if csv.exists() else 0
+        shutil.rmtree(scratch, ignore_errors=True)
+    med = {name: (statistics.median(c for c, _ in got), statistics.median(w for _, w in got))
+           for name, got in samples.items()}
+    (copy_cpu, copy_wall), (hash_cpu, hash_wall) = med["staged copy"], med["hash only"]
+    return (f"ingest of {reports:,} reports ({size / 2**20:.1f} MiB), medians of {repetitions} interleaved runs each:\n"
+            f"  staged copy: CPU {copy_cpu:.3f} s, wall {copy_wall:.3f} s\n"
+            f"  hash only:   CPU {hash_cpu:.3f} s, wall {hash_wall:.3f} s\n"
+            f"  the copy costs CPU {copy_cpu - hash_cpu:+.3f} s ({100 * (copy_cpu - hash_cpu) / hash_cpu:+.1f} %), "
+            f"wall {copy_wall - hash_wall:+.3f} s\n")
 
 
 def profile_peer(reports: int, lines: int, side: str = "reference") -> str:
@@ -156,17 +250,22 @@ def profile_peer(reports: int, lines: int, side: str = "reference") -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.profile", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=("score", "ingest", "pandas", "polars"))
+    parser.add_argument("what", choices=("score", "ingest", "stage", "pandas", "polars"))
     parser.add_argument("--real", action="store_true", help="score: the real NYU frames")
     parser.add_argument("--frames", type=int, default=20)
     parser.add_argument("--reports", type=int, default=100_000)
     parser.add_argument("--lines", type=int, default=12)
+    parser.add_argument("--repetitions", type=int, default=5, help="stage: runs of each side")
     parser.add_argument("--populations", default=None, help="ingest: the build's populations (e.g. all,home,under-5,65-plus)")
+    parser.add_argument("--no-stage", action="store_true",
+                        help="ingest: hash the file and read it in place, without the staged copy (its cost)")
     args = parser.parse_args(argv)
     if args.what == "score":
         print(profile_score(args.frames, args.lines, args.real), end="")
+    elif args.what == "stage":
+        print(profile_stage(args.reports, args.repetitions), end="")
     elif args.what == "ingest":
-        print(profile_ingest(args.reports, args.lines, args.populations), end="")
+        print(profile_ingest(args.reports, args.lines, args.populations, args.no_stage), end="")
     else:
         print(profile_peer(args.reports, args.lines, "reference" if args.what == "pandas" else "polars"), end="")
     return 0
