@@ -34,6 +34,7 @@ from warehouse.synthetic import is_marked
 
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
 MISFIT_SHARE = 0.1                     # see _refuse_misfit: a stray bad value does not hide a wrong profile
+SCREEN_SAMPLE, RARE_SHARE = 2048, 0.05  # see _rare: which types' screens share one more screen
 CODE_TABLE_COLUMNS = ("Format name", "Starting value for format", "Format value label")
 
 
@@ -632,7 +633,7 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
     Per type, a CASE tries its rules in profile order and yields the first that fires; the SQL
     structure comes from the rule fragments, every value (type, rule name, columns, values,
     regexes) is a bound parameter. A type with several regexes is first screened by one pass of
-    their alternation (:func:`_screen`).
+    their alternation (:func:`_screen`); the screens of rare types by one more, shared (:func:`_rare`).
     """
     params: dict = {"source": prof.source}
     by_type: dict[str, list[tuple[str, Rule]]] = {}
@@ -658,17 +659,36 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
         by_type.setdefault(rule.type, []).append((f"when {expression} then $rule_{n}", rule))
     if not by_type:
         return
+    screens = {t: _screen(con, t, [rule for _, rule in cases], fields, params)
+               for t, (_, cases) in enumerate(by_type.items(), 1)}
+    rare = _rare(con, {t: screen for t, screen in screens.items() if screen}, params)
+    shared = _screen(con, 0, [rule for t, (_, cases) in enumerate(by_type.items(), 1) if t in rare
+                              for _, rule in cases], fields, params) if len(rare) > 1 else None
     type_rules = []
     for t, (accident_type, cases) in enumerate(by_type.items(), 1):
         params[f"type_{t}"] = accident_type
         every = f"case {' '.join(case for case, _ in cases)} end"
-        screen = _screen(con, t, [rule for _, rule in cases], fields, params)
+        screen = screens[t]
         if screen:                  # where no regex of the type matches, only its other rules can fire
+            if shared and t in rare:
+                screen = f"shared_screen and {screen}"
             others = [case for case, rule in cases if rule.kind != "pattern"]
             every = (f"case when {screen} then {every}" + (f" else case {' '.join(others)} end" if others else "")
                      + " end")
         type_rules.append(f"struct_pack(accident_type := $type_{t}, rule := {every})")
-    con.execute(read_sql("ingest/insert_types.sql").format(type_rules=", ".join(type_rules)), params)
+    con.execute(read_sql("ingest/insert_types.sql").format(
+        type_rules=", ".join(type_rules), shared_screen=shared or "false"), params)
+
+
+def _rare(con: duckdb.DuckDBPyConnection, screens: dict[int, str], params: dict) -> set[int]:
+    """The types whose screen passes at most :data:`RARE_SHARE` of the first :data:`SCREEN_SAMPLE`
+    new records (``screen_shares.sql``): those share one more screen, the alternation of all their
+    regexes, before their own (one pass instead of one per type). Only the speed depends on it."""
+    if len(screens) < 2:
+        return set()
+    query = render("ingest/screen_shares.sql", shares=", ".join(f"avg(({s})::int)" for s in screens.values()))
+    shares = con.execute(query, {"sample": SCREEN_SAMPLE, **bound(query, params)}).fetchone()
+    return {t for t, share in zip(screens, shares) if share is not None and share <= RARE_SHARE}
 
 
 def _screen(con: duckdb.DuckDBPyConnection, t: int, rules: list[Rule], fields: list[str], params: dict) -> str | None:
