@@ -5,13 +5,16 @@ A thread counts as used when its user + system ticks grew while it was seen (one
 ``1 / SC_CLK_TCK`` s, 10 ms on Linux); threads that a call starts and ends (DuckDB's pool lives
 as long as its connection) are seen by the watcher, which looks every :data:`PERIOD` seconds,
 so a thread that lived and worked less than that may be missed. The watcher itself is not
-counted; its own CPU (a directory listing per period) is in the process's CPU time. Where
-``/proc`` is absent every count is 0.
+counted, and its own CPU (a directory listing per period, about 0.04 s per second of wall with
+DuckDB's threads alive) is :attr:`Watcher.own_cpu_s`, which ``bench.timing.time_once`` takes
+out of a call's CPU time: otherwise the side with the longest wall would pay the most for being
+watched. Where ``/proc`` is absent every count is 0.
 """
 from __future__ import annotations
 
 import os
 import threading
+import time
 from pathlib import Path
 
 TASKS = Path("/proc/self/task")
@@ -47,6 +50,7 @@ class Watcher:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, daemon=True)
         self._own: int | None = None
+        self.own_cpu_s = 0.0           # the watcher thread's CPU seconds while it watched
 
     def _look(self) -> None:
         now = snapshot(self._own)
@@ -56,8 +60,10 @@ class Watcher:
 
     def _watch(self) -> None:
         self._own = threading.get_native_id()
+        start = time.thread_time()
         while not self._stop.wait(self.period):
             self._look()
+        self.own_cpu_s = time.thread_time() - start
 
     def __enter__(self) -> "Watcher":
         self._started = False

@@ -296,3 +296,23 @@ def test_real_frames_absent_say_so_instead_of_standing_in(tmp_path):
 
     frames, why = nyu.frames(tmp_path / "no-such-folder")
     assert frames == [] and why.startswith("absent:") and "no-such-folder" in why
+
+
+def test_a_calls_cpu_time_leaves_out_the_watchers_own():
+    """The thread watcher's polling is the measurement's cost, not the call's: a call that only
+    sleeps costs next to no CPU, however busily it is watched."""
+    import time
+
+    from bench import threads, timing
+
+    class Busy(threads.Watcher):
+        def __init__(self):
+            super().__init__(period=0.0002)
+
+    original, threads.Watcher = threads.Watcher, Busy
+    try:
+        record: dict = {}
+        timing.time_once(lambda: time.sleep(0.5), record=record)
+    finally:
+        threads.Watcher = original
+    assert record["cpu_s"] < 0.03, record
