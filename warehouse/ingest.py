@@ -681,8 +681,8 @@ def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[st
 
 
 def _rare(con: duckdb.DuckDBPyConnection, screens: dict[int, str], params: dict) -> set[int]:
-    """The types whose screen passes at most :data:`RARE_SHARE` of the first :data:`SCREEN_SAMPLE`
-    new records (``screen_shares.sql``): those share one more screen, the alternation of all their
+    """The types whose screen passes at most :data:`RARE_SHARE` of the new records among the first
+    :data:`SCREEN_SAMPLE` (``screen_shares.sql``): those share one more screen, the alternation of all their
     regexes, before their own (one pass instead of one per type). Only the speed depends on it."""
     if len(screens) < 2:
         return set()
