@@ -7,10 +7,15 @@ then to the first type in the prior's order.
 """
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import cv2
 import numpy as np
+
+from warehouse.errors import UserError
 
 PEAK_TIE = 1e-6
 
@@ -79,10 +84,6 @@ def calibrated(score: float, threshold: float) -> float:
 
 def write_thresholds(path, thresholds: dict[str, float], **facts) -> None:
     """A thresholds file (JSON: ``kind``, ``thresholds`` per type, plus ``facts``), written atomically."""
-    import json
-    import os
-    from pathlib import Path
-
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")   # per process: concurrent writers never share it
     tmp.write_text(json.dumps({"kind": THRESHOLDS_KIND, "thresholds": thresholds, **facts}, indent=2) + "\n",
@@ -92,11 +93,6 @@ def write_thresholds(path, thresholds: dict[str, float], **facts) -> None:
 
 def read_thresholds(path, types: Sequence[str]) -> dict:
     """A thresholds file (``homerisk evaluate --fit-thresholds``): its JSON, checked against ``types``."""
-    import json
-    from pathlib import Path
-
-    from warehouse.errors import UserError
-
     path = Path(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))

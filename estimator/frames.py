@@ -15,6 +15,7 @@ from typing import Iterator
 
 import cv2
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
 from warehouse.errors import UserError
 
@@ -143,8 +144,6 @@ def read_label_png(path: Path) -> np.ndarray:
 
 def _palette_indices(path: Path) -> np.ndarray | None:
     """A palette PNG's indices (uint8, H×W), or None for any other image (or a file Pillow cannot read)."""
-    from PIL import Image, UnidentifiedImageError
-
     try:
         with Image.open(path) as image:
             return np.array(image, dtype=np.uint8) if image.mode == "P" else None

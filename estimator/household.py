@@ -38,7 +38,8 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator, Mapping, Sequence
 
@@ -416,9 +417,6 @@ def baseline_scorer(scorer):
 def with_baselines(scorer, scenes, score) -> Iterator:
     """``score(scenes)`` (the household scorer's results, in order), each result carrying
     ``baseline``: the same scene scored for ``all`` (reusing its centroids, so depth is not read twice)."""
-    from collections import deque
-    from dataclasses import replace
-
     plain = baseline_scorer(scorer)
     pending: deque = deque()
 

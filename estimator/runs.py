@@ -20,6 +20,7 @@ import json
 import re
 import shutil
 import uuid
+import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -256,8 +257,6 @@ def read_run_table(path: Path) -> pd.DataFrame:
 
 def read_maps(path: Path) -> dict[str, np.ndarray]:
     """The maps of one ``.npz`` (float32 per accident type); missing or corrupt is a damaged run."""
-    import zipfile
-
     run_dir = next((p for p in Path(path).parents if (p / "run.json").exists()), Path(path).parent)
     if not Path(path).is_file():
         raise damaged(run_dir, f"{Path(path).relative_to(run_dir)} is missing")

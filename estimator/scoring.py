@@ -20,6 +20,7 @@ from estimator.heatmaps import Canvas
 from estimator.propagation import (DAMPED_KAPPA, DEFAULT_MODES, MODES, PAPER_EPSILON,
                                    PAPER_MAX_ITERATIONS, PAPER_TOLERANCE, contributions, propagate_damped)
 from estimator.scene import Scene
+from priors.roles import load_roles
 from warehouse.errors import UserError
 from warehouse.files import sha256_file
 
@@ -192,8 +193,6 @@ class LabelTables:
         self._excluded: dict[str, tuple[bool, str | None]] = {}
         surfaces = getattr(prior, "surfaces", None)
         if surfaces is None:   # a prior without roles: the shipped table's surfaces
-            from priors.roles import load_roles   # only for such priors: the roles table is read once there
-
             surfaces = load_roles().surfaces
         self.surfaces = frozenset(surfaces)
         self._missing = np.array([prior.missing_phi(a) for a in self.types], dtype=np.float64)
@@ -372,7 +371,7 @@ class Scorer:
             yield from self._score_chunk(chunk, backend, device)
 
     def _score_chunk(self, chunk: list[_Prepared], backend: str, device) -> Iterator[SceneResult]:
-        import torch   # torch (~1 s to import) only where a batch is scored
+        import torch  # lazy: torch (~1 s to import) only where a batch is scored
 
         from estimator import batched
 

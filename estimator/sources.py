@@ -9,9 +9,12 @@ import re
 from pathlib import Path
 from typing import Iterable, Iterator
 
+import numpy as np
+
 from warehouse.errors import UserError
 
-from .scene import Scene
+from .classes import ClassTable, class_table
+from .scene import Scene, SceneObject
 
 _PART = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?$")
 MAX_FRAME = 1_000_000        # the largest frame number (and the most frames) one selection may name
@@ -82,7 +85,7 @@ def load_scenes(source, frames=None, **options) -> Iterator[Scene]:
         raise UserError(f"Option(s) {', '.join(sorted(unknown))} do not apply to a {kind.replace('_', ' ')} source.")
     options = {k: v for k, v in options.items() if v is not None}
     if kind == "nyu_mat":
-        from .nyu_mat import iter_labeled_mat
+        from .nyu_mat import iter_labeled_mat  # lazy: each reader loads its own stack (h5py, cv2, numba: ~0.3 s)
         return iter_labeled_mat(source, wanted, **options)
     if kind == "scene_json":
         from .scene_json import iter_scene_json
@@ -104,13 +107,9 @@ def scene_from_arrays(labels, *, names, instances=None, depth_m=None, rgb=None, 
     components per class (specks under ``min_area`` px dropped). ``depth_m`` in metres (0/NaN =
     missing); ``intrinsics`` default to NYU RGB.
     """
-    import numpy as np
-
-    from .classes import ClassTable, class_table
-    from .frames import DEFAULT_MIN_AREA, components_per_class
+    from .frames import DEFAULT_MIN_AREA, components_per_class  # lazy: cv2, numba, h5py (~0.3 s) only for arrays
     from .geometry import NYU_RGB, attach_geometry
     from .nyu_mat import objects_from_maps
-    from .scene import SceneObject
 
     labels = np.asarray(labels)
     if labels.ndim != 2 or labels.dtype.kind not in "ui":

@@ -9,6 +9,8 @@ import re
 from pathlib import Path
 
 import pandas as pd
+from prefect import get_run_logger
+from prefect.artifacts import create_markdown_artifact, create_table_artifact
 
 TOP_ROWS = 15
 
@@ -73,8 +75,6 @@ def run_summary(run_dir: str | Path) -> tuple[str, list[dict]]:
 
 
 def publish_build(manifest: dict, object_risk: pd.DataFrame, report_path: str | Path | None) -> None:
-    from prefect.artifacts import create_markdown_artifact, create_table_artifact
-
     markdown, rows = build_summary(manifest, object_risk, report_path)
     version = manifest["version"]
     create_markdown_artifact(markdown=markdown, key="prior-version",
@@ -83,8 +83,6 @@ def publish_build(manifest: dict, object_risk: pd.DataFrame, report_path: str | 
 
 
 def publish_run(run_dir: str | Path) -> None:
-    from prefect.artifacts import create_markdown_artifact, create_table_artifact
-
     markdown, rows = run_summary(run_dir)
     create_markdown_artifact(markdown=markdown, key="score-run", description=f"Score run {Path(run_dir).name}")
     create_table_artifact(table=rows, key="score-run-types", description=f"Risky scenes per type, run {Path(run_dir).name}")
@@ -93,8 +91,6 @@ def publish_run(run_dir: str | Path) -> None:
 def best_effort(publish, *args) -> None:
     """Artifacts are a record of the work, not the work: a failure to publish one (Prefect's database
     cannot grow, its server went away) is a warning in the run's log, never a failed command."""
-    from prefect import get_run_logger
-
     try:
         publish(*args)
     except Exception as err:  # noqa: BLE001

@@ -23,6 +23,13 @@ from typing import Any, Callable, Iterable, Iterator
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from estimator.household import HouseholdPrior, as_household, with_baselines
+from estimator.runs import check_unique, staged_run, write_run, write_run_json
+from estimator.scoring import Scorer
+from estimator.sources import load_scenes
+from priors.store import PriorStore
+from warehouse.errors import UserError
+
 PICKLE = pickle.HIGHEST_PROTOCOL
 DEFAULT_CHUNK = 64                  # scenes per chunk with --runner
 
@@ -46,15 +53,10 @@ def stage_chunks(scenes: Iterable, staging: Path, chunk_size: int) -> Iterator[P
 @functools.lru_cache(maxsize=4)
 def _scorer(priors_dir: str, version: str, options: str):
     """``options``: Scorer keywords, and ``household`` (a household's dict) to score for its residents."""
-    from estimator.scoring import Scorer
-    from priors.store import PriorStore
-
     options = json.loads(options)
     prior = PriorStore(priors_dir).load(version)
     household = options.pop("household", None)
     if household is not None:
-        from estimator.household import HouseholdPrior, as_household
-
         prior = HouseholdPrior(prior, as_household(household))
     return Scorer(prior, **options)
 
@@ -78,8 +80,6 @@ def iter_scores(scorer, scenes: Iterable, batch: dict | None) -> Iterator:
         return scorer.iter_score_many(items, **batch)
 
     if getattr(scorer, "household", None) is not None:
-        from estimator.household import with_baselines
-
         return with_baselines(scorer, scenes, score)
     return score(scenes)
 
@@ -92,8 +92,6 @@ def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: 
                 params: dict | None, source: str) -> str:
     """Score one staged chunk and write it as a partial run (maps compressed in the worker, in
     parallel); drop the input; return the partial run's folder. ``params``: None for the scorer's."""
-    from estimator.runs import write_run
-
     chunk_path = Path(chunk_path)
     with open(chunk_path, "rb") as handle:
         scenes = pickle.load(handle)
@@ -106,8 +104,6 @@ def score_chunk(chunk_path: str | Path, priors_dir: str, version: str, options: 
 
 
 def no_scene(source: str, frames) -> Exception:
-    from warehouse.errors import UserError
-
     return UserError(f"No scene was found in {source}" + (f" for --frames {frames}" if frames else "") + ".")
 
 
@@ -120,9 +116,6 @@ def score_all(source: str, frames, source_options: dict, priors_dir: str, versio
               batch: dict | None, scores_dir: str, params: dict | None, run_source: str,
               advance: Callable[[int], Any] | None = None) -> Path:
     """The default runner: load, score and write the run in order (streamed); the run folder."""
-    from estimator.runs import write_run
-    from estimator.sources import load_scenes
-
     scenes = load_scenes(source, frames, **source_options)   # the source is checked before the prior is loaded
     scorer = scorer_for(priors_dir, version, options)
     advance = advance or (lambda n=1: None)
@@ -146,8 +139,6 @@ def score_in_chunks(submit: Callable[..., Any], merge: Callable[[list[str], str]
     returns a future (``.result()``: a thread or process pool's, a Dask client's, a Prefect task's);
     ``merge(parts, scores_dir)`` writes the run. Returns what ``merge`` returned and the number of chunks.
     A failed chunk fails the call only after the others have stopped; the staging folder goes either way."""
-    from estimator.sources import load_scenes
-
     staging = Path(scores_dir) / f".chunks-{uuid.uuid4().hex[:12]}"
     futures = []
     try:
@@ -183,10 +174,6 @@ def merge_runs(parts: list[str | Path], scores_dir: str | Path, run_id: str | No
     Maps are moved (renamed), the Parquet tables concatenated, ``run.json`` recomputed: the result
     is the run ``write_run`` would have written from all the scenes at once.
     """
-    from estimator.runs import check_unique, staged_run, write_run_json
-
-    from warehouse.errors import UserError
-
     parts = [Path(p) for p in parts]
     metas = [json.loads((p / "run.json").read_text(encoding="utf-8")) for p in parts]
     first = metas[0]

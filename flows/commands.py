@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flows import runtime
-from flows.runners import RunnerSpec, parse_runner
+from flows.runners import RunnerSpec, executor, parse_runner, task_runner
 from warehouse.errors import UserError
 from warehouse.home import Home
 
@@ -23,7 +23,7 @@ def ingest(home: Home, files, profile: str, *, progress=None, **options) -> list
     ``profile`` is a profile name or a ``.toml`` path (a parameter of the recorded run, so not an object).
     """
     if not runtime.api_url():
-        from warehouse.ingest import ingest_files
+        from warehouse.ingest import ingest_files  # lazy: only this command's core; Prefect only with PREFECT_API_URL
 
         return ingest_files(home.warehouse, [str(f) for f in files], str(profile), progress=progress, **options)
     runtime.prepare(home)  # before Prefect is imported
@@ -44,7 +44,7 @@ def build_priors(home: Home, **params) -> dict:
 
         return build(home.warehouse, home.priors, **params)
     runtime.prepare(home)  # before Prefect is imported
-    from flows.priors_flow import build_priors_flow
+    from flows.priors_flow import build_priors_flow  # lazy: only this command's core; Prefect only with PREFECT_API_URL
 
     return runtime.run_flow(home, build_priors_flow, home=str(home.root), params=params)
 
@@ -52,7 +52,7 @@ def build_priors(home: Home, **params) -> dict:
 def report(home: Home, version: str = "latest", run_dir=None, **options) -> Path:
     """``reports.build.write_report`` (``options``: its other keywords), or the ``report`` flow; ``index.html``."""
     if not runtime.api_url():
-        from reports.build import write_report
+        from reports.build import write_report  # lazy: only this command's core; Prefect only with PREFECT_API_URL
 
         return Path(write_report(home.priors, version, home.reports, run_dir=str(run_dir) if run_dir else None,
                                  **options))
@@ -74,7 +74,7 @@ def score(home: Home, source, prior: str = "latest", frames=None, *, options: di
     (default: ``Scorer.params``); ``run_source``: the source as ``run.json`` records it;
     ``progress(n)``: called per scored scene on the default runner.
     """
-    from flows import chunks
+    from flows import chunks  # lazy: only this command's core; Prefect only with PREFECT_API_URL
 
     spec = runner if isinstance(runner, RunnerSpec) else parse_runner(runner, workers)
     if chunk_size is not None and chunk_size < 1:
@@ -87,14 +87,12 @@ def score(home: Home, source, prior: str = "latest", frames=None, *, options: di
         args = (str(source), frames, source_options, str(home.priors), version, options, batch)
         if not spec.chunked:
             return chunks.score_all(*args, str(home.scores), params, run_source or str(source), progress)
-        from flows.runners import executor
 
         with executor(spec) as pool:
             run_dir, _ = chunks.score_in_chunks(pool.submit, chunks.merge_runs, *args, str(home.scores), params,
                                                 run_source or str(source), chunk_size or chunks.DEFAULT_CHUNK)
         return Path(run_dir)
     runtime.prepare(home)  # before Prefect is imported
-    from flows.runners import task_runner
     from flows.score_flow import score_flow
 
     chosen = score_flow.with_options(task_runner=task_runner(spec)) if spec.chunked else score_flow
@@ -111,7 +109,7 @@ def score(home: Home, source, prior: str = "latest", frames=None, *, options: di
 def fetch(home: Home, sources, into=None) -> list[dict]:
     """The ``fetch`` flow (Prefect retries a broken-off transfer after 30 s and 5 min); the files."""
     runtime.prepare(home)  # before Prefect is imported
-    from flows.fetch_flow import fetch_flow
+    from flows.fetch_flow import fetch_flow  # lazy: Prefect (~1.3 s) only here
 
     return runtime.run_flow(home, fetch_flow, home=str(home.root), sources=list(sources),
                             into=str(into) if into else None)
@@ -120,6 +118,6 @@ def fetch(home: Home, sources, into=None) -> list[dict]:
 def rebuild(home: Home, *, fetch: bool = True, **params) -> dict:
     """The ``rebuild`` flow once, now (what the served deployment runs on its schedule)."""
     runtime.prepare(home)  # before Prefect is imported
-    from flows.rebuild_flow import rebuild_flow
+    from flows.rebuild_flow import rebuild_flow  # lazy: Prefect (~1.3 s) only here
 
     return runtime.run_flow(home, rebuild_flow, home=str(home.root), fetch=fetch, params=params)

@@ -12,8 +12,25 @@ import json
 from pathlib import Path
 from typing import Callable, Sequence
 
+import pandas as pd
+
+from demo_data.annotators import simulate_annotators
+from demo_data.household import write_demo_household
+from demo_data.neiss import write_neiss_export
+from demo_data.scenes import demo_hazards, write_demo_mat
+from estimator.household import HOUSEHOLD_POPULATIONS, HouseholdPrior, read_household, with_baselines
+from estimator.runs import write_run
+from estimator.scoring import Scorer
+from estimator.sources import load_scenes
+from evaluation.annotations import aggregate, read_annotations, write_annotations
+from evaluation.evaluate import evaluate_run
+from evaluation.metrics import constant_call
+from priors.build import build_priors
+from priors.store import PriorStore
+from reports.build import write_report
 from warehouse.errors import UserError
 from warehouse.home import Home
+from warehouse.ingest import ingest_files
 
 STAGES = ("export", "ingest", "priors", "scenes", "score", "annotations", "evaluate", "report")
 DEMO_REPORTS = 3000          # synthetic NEISS reports: a few thousand, seconds to build
@@ -35,8 +52,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     stage("export")
     if synthetic_neiss:
-        from demo_data.neiss import write_neiss_export
-
         home.inbox.mkdir(parents=True, exist_ok=True)
         export = home.inbox / f"synthetic_neiss_{n_reports}_seed{seed}.csv"
         write_neiss_export(export, n_reports, seed, style="yearly")   # numeric codes, as CPSC publishes
@@ -48,17 +63,12 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
             raise UserError(f"NEISS file {f} does not exist.")
 
     stage("ingest")
-    from warehouse.ingest import ingest_files
 
     batches = ingest_files(home.warehouse, files, profile or "neiss-decoded", codes=codes)
     out["batches"] = [{k: b.get(k) for k in ("file", "rows_read", "rows_loaded", "rows_rejected", "rows_duplicate",
                                              "skipped")} for b in batches]
 
     stage("priors")
-    from priors.build import build_priors
-    from priors.store import PriorStore
-
-    from estimator.household import HOUSEHOLD_POPULATIONS
 
     built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS,   # for the household
                          batches=[b["batch_id"] for b in batches])                      # what it ingested, only
@@ -67,12 +77,9 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     out.update(version=version, published=built["published"], objects=built.get("objects"), pairs=built.get("pairs"))
 
     stage("scenes")
-    from estimator.sources import load_scenes
 
     sources: list[Path] = []
     if synthetic_scenes:
-        from demo_data.scenes import write_demo_mat
-
         home.inbox.mkdir(parents=True, exist_ok=True)
         sources.append(write_demo_mat(home.inbox / "synthetic_nyu_depth_v2_labeled.mat"))
     else:
@@ -82,8 +89,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
         raise UserError(f"No scene was found in {', '.join(map(str, sources))}.")
 
     stage("score")
-    from estimator.runs import write_run
-    from estimator.scoring import Scorer
 
     scorer = Scorer(prior)
     results = [scorer.score(scene) for scene in scenes]
@@ -104,8 +109,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     stage("evaluate")
     if annotations:
-        from evaluation.evaluate import evaluate_run
-
         ev = evaluate_run(run_dir, annotations, fit_thresholds=True)   # per-type thresholds, cross-validated
         # primary mode (run.json modes[0]) first, whatever order the scorer was given
         out["evaluation"] = {"primary_mode": modes[0], "binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
@@ -119,7 +122,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
                              "held_out_calls": held_out_calls(run_dir, annotations, prior.types, ev["thresholds_fit"])}
 
     stage("report")
-    from reports.build import write_report
 
     report = write_report(home.priors, version, home.reports, run_dir=run_dir, household_run=household_dir,
                           warehouse=home.warehouse)     # the notice says what is synthetic (inputs, scenes, annotators)
@@ -133,10 +135,6 @@ def held_out_calls(run_dir: Path, annotations, types, fit: dict) -> list[dict]:
     that every leave-one-scene-out fold's fitted threshold calls risky (so the call holds when the
     scene's own annotations are left out): ``scene, type, votes, annotators, activation,
     prior_threshold, fold_max``."""
-    import pandas as pd
-
-    from evaluation.annotations import aggregate, read_annotations
-
     folds = (fit.get("cross_validated") or {}).get("fold_thresholds") or {}
     decided = pd.read_parquet(run_dir / "scenes.parquet")
     decided["scene_id"] = decided["scene_id"].astype(str)
@@ -158,8 +156,6 @@ def decision_quality(binary: dict) -> dict:
     """A mode's scene decisions against the reference: accuracy, the confusion counts, ROC AUC, and
     ``constant`` ("risky" / "not risky") when the mode gives every scene the same call, so that its
     accuracy is only the share of scenes of that kind."""
-    from evaluation.metrics import constant_call
-
     c = binary["confusion"]
     return {"accuracy": binary["accuracy"], "tp": c["tp"], "fn": c["fn"], "fp": c["fp"], "tn": c["tn"],
             "roc_auc": binary.get("roc_auc"), "constant": constant_call(c)}
@@ -168,11 +164,6 @@ def decision_quality(binary: dict) -> dict:
 def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic_scenes: bool) -> Path:
     """The same scenes scored for the demo's household (a toddler and an older adult), with the
     ``all`` baseline beside it: the run the report's household section reads."""
-    from demo_data.household import write_demo_household
-    from estimator.household import HouseholdPrior, read_household, with_baselines
-    from estimator.runs import write_run
-    from estimator.scoring import Scorer
-
     household = read_household(write_demo_household(home.inbox / "demo_household.toml"))
     scorer = Scorer(HouseholdPrior(prior, household))
     results = with_baselines(scorer, scenes, lambda items: (scorer.score(scene) for scene in items))
@@ -193,9 +184,5 @@ def _quality_summary(path: Path, manifest: dict) -> dict | None:
 
 def _simulated_annotations(scenes, types, path: Path, seed: int) -> Path:
     """Simulated annotators from the synthetic scenes' ground truth (see evaluation.annotations)."""
-    from demo_data.annotators import simulate_annotators
-    from evaluation.annotations import write_annotations
-    from demo_data.scenes import demo_hazards
-
     truths = [demo_hazards(scene.scene_id) for scene in scenes]
     return write_annotations(path, simulate_annotators(truths, types, annotators=DEMO_ANNOTATORS, seed=seed))

@@ -5,6 +5,7 @@
 """
 from __future__ import annotations
 
+import importlib
 from dataclasses import asdict, dataclass, field
 
 from warehouse.errors import UserError
@@ -30,7 +31,7 @@ class DeploymentSpec:
 
 def validate_cron(cron: str) -> str:
     """Five cron fields, checked by Prefect's own validator, or a UserError."""
-    from prefect.schedules import validate_cron_string
+    from prefect.schedules import validate_cron_string  # lazy: keeps 'serve --list' from loading Prefect (~1.3 s)
 
     try:
         if len(cron.split()) != 5:
@@ -58,9 +59,7 @@ def describe(specs: list[DeploymentSpec]) -> list[dict]:
 
 def build_deployments(specs: list[DeploymentSpec]) -> list:
     """Prefect ``RunnerDeployment`` objects for :func:`prefect.serve`."""
-    import importlib
-
-    from prefect.deployments.runner import EntrypointType
+    from prefect.deployments.runner import EntrypointType  # lazy: keeps 'serve --list' from loading Prefect (~1.3 s)
     from prefect.schedules import Cron
 
     deployments = []

@@ -6,6 +6,6 @@ interrupts.starting()
 
 
 def main():
-    from flows.cli import main as run
+    from flows.cli import main as run  # lazy: click and the CLI only after the signal handlers (line 1)
 
     run()

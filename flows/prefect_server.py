@@ -19,6 +19,8 @@ import threading
 import time
 from pathlib import Path
 
+import uvicorn
+
 from flows.runtime import healthy
 from warehouse.errors import UserError
 
@@ -133,7 +135,6 @@ def main(argv=None) -> None:
     parser.add_argument("--parent", type=int, required=True)
     parser.add_argument("--prefect-home", type=Path, required=True)
     args = parser.parse_args(argv)
-    import uvicorn
 
     server = uvicorn.Server(uvicorn.Config("prefect.server.api.server:create_app", factory=True, log_level="error",
                                            lifespan="on"))

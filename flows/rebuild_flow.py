@@ -14,6 +14,7 @@ from dataclasses import asdict
 from prefect import flow, get_run_logger, task
 
 from flows.fetch_flow import fetch_task
+from flows.hygiene import hold_home
 from flows.ingest_flow import ingest_task
 from flows.priors_flow import build_artifacts_task, build_task
 from flows.report_flow import report_task
@@ -43,8 +44,6 @@ def plan_task(home: str) -> dict:
 @flow(name="rebuild")
 def rebuild_flow(home: str, fetch: bool = True, params: dict | None = None) -> dict:
     """Fetch the configured sources, ingest the inbox, build, report; publishes only what is new."""
-    from flows.hygiene import hold_home
-
     logger = get_run_logger()
     h = Home.resolve(home)
     hold_home(h)  # a served run is a process of its own: it cleans stale staging and protects its own

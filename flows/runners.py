@@ -3,11 +3,14 @@
 a thread or process pool, or a Dask client; each ``submit(fn, *args)`` returns a future with ``.result()``."""
 from __future__ import annotations
 
+import concurrent.futures as cf
+import multiprocessing
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Iterator
 
+from flows.hygiene import die_with_parent
 from warehouse.errors import UserError
 
 RUNNERS = ("threads", "processes", "dask")
@@ -51,13 +54,11 @@ def task_runner(spec: RunnerSpec):
         return None
     workers = spec.workers or default_workers()
     if spec.kind == "threads":
-        from prefect.task_runners import ThreadPoolTaskRunner
+        from prefect.task_runners import ThreadPoolTaskRunner  # lazy: Prefect (~1.3 s) only when a command runs as a flow
 
         return ThreadPoolTaskRunner(max_workers=workers)
     if spec.kind == "processes":
         from prefect.task_runners import ProcessPoolTaskRunner
-
-        from flows.hygiene import die_with_parent
 
         return ProcessPoolTaskRunner(max_workers=workers, initializer=die_with_parent)  # no orphans after kill -9
     from prefect_dask import DaskTaskRunner
@@ -73,7 +74,7 @@ def executor(spec: RunnerSpec) -> Iterator:
     """The executor of ``spec`` (not the default), shut down (its workers stopped) when the block ends."""
     workers = spec.workers or default_workers()
     if spec.kind == "dask":
-        from distributed import Client, LocalCluster
+        from distributed import Client, LocalCluster  # lazy: distributed (~0.7 s) only for --runner dask
 
         if spec.address:
             with Client(spec.address) as client:
@@ -83,15 +84,10 @@ def executor(spec: RunnerSpec) -> Iterator:
                 Client(cluster) as client:
             yield client
         return
-    import concurrent.futures as cf
 
     if spec.kind == "threads":
         pool = cf.ThreadPoolExecutor(max_workers=workers)
     else:
-        import multiprocessing
-
-        from flows.hygiene import die_with_parent
-
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                       initializer=die_with_parent)  # no orphans after kill -9
     try:

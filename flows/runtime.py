@@ -42,7 +42,7 @@ def api_url() -> str | None:
     if os.environ.get("PREFECT_API_URL"):
         return os.environ["PREFECT_API_URL"]
     if "prefect.settings" in sys.modules:
-        from prefect.settings import PREFECT_API_URL
+        from prefect.settings import PREFECT_API_URL  # lazy: only if Prefect is already imported; never loads it
 
         return PREFECT_API_URL.value() or None
     return None

@@ -9,6 +9,8 @@ from __future__ import annotations
 from prefect import flow, get_run_logger, task
 
 from flows import chunks, runtime
+from flows.artifacts import best_effort, publish_run
+from priors.store import PriorStore
 from warehouse.home import Home
 
 DEFAULT_CHUNK = chunks.DEFAULT_CHUNK
@@ -16,8 +18,6 @@ DEFAULT_CHUNK = chunks.DEFAULT_CHUNK
 
 @task(name="resolve-version")
 def resolve_task(priors_dir: str, version: str) -> str:
-    from priors.store import PriorStore
-
     return PriorStore(priors_dir).resolve(version)
 
 
@@ -45,8 +45,6 @@ def merge_run_task(parts: list[str], scores_dir: str) -> str:
 @task(name="publish-run-artifacts")
 def run_artifacts_task(run_dir: str) -> None:
     """A Markdown summary of the run and a table of risky scenes per type."""
-    from flows.artifacts import best_effort, publish_run
-
     best_effort(publish_run, run_dir)
 
 

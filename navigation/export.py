@@ -9,9 +9,11 @@ from estimator.decisions import run_thresholds
 from estimator.run_folders import run_source
 from estimator.runs import read_run
 from estimator.scene import Scene
+from estimator.sources import load_scenes
 from navigation.files import write_costmaps
 from navigation.floor import floor_labels
 from navigation.grid import DEFAULT_MAX_HEIGHT, DEFAULT_RESOLUTION, _check, scene_costmap
+from priors.store import PriorStore
 from warehouse.errors import UserError
 
 
@@ -30,8 +32,6 @@ def parse_types(spec, available) -> tuple[str, ...]:
 
 def reload_scenes(meta: dict, wanted: list[str]) -> dict[str, Scene]:
     """The run's scenes ``wanted``, re-read from its source with the depth option it was scored with."""
-    from estimator.sources import load_scenes
-
     source, frames = run_source(meta)
     if not source or not Path(source).exists():
         raise UserError(f"Run {meta.get('run')}'s source {source or '(none recorded)'} is not available, "
@@ -52,8 +52,6 @@ def reload_scenes(meta: dict, wanted: list[str]) -> dict[str, Scene]:
 
 def run_floor_classes(priors_dir, version: str | None) -> frozenset[str] | None:
     """The floor classes of the vocabulary stored with a prior version; None when it is not there."""
-    from priors.store import PriorStore
-
     if not version:
         return None
     try:

@@ -20,6 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from priors.vocabulary import load_vocabulary
 from warehouse.errors import UserError
 
 FLOOR_PRODUCT_CODES = ("1807",)     # NEISS: floors or flooring materials
@@ -72,8 +73,6 @@ class FloorPlane:
 def floor_labels(vocabulary=None) -> frozenset[str]:
     """``floor`` and every class the vocabulary (a path, a ``Vocabulary``, None = the default)
     maps to the NEISS product "floors or flooring materials"."""
-    from priors.vocabulary import load_vocabulary
-
     vocab = vocabulary if hasattr(vocabulary, "rows") else load_vocabulary(vocabulary)
     marked = {obj for obj, match, value in vocab.rows if match == "product_code" and value.strip() in FLOOR_PRODUCT_CODES}
     return frozenset({"floor", *marked})

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from estimator.classes import load_names_file
+from priors.vocabulary import load_vocabulary
 from warehouse.errors import UserError
 
 CLASS_MAP = "detector_classes.csv"
@@ -31,16 +33,7 @@ def normal(name: str) -> str:
 
 def read_classes_file(path: str | Path) -> list[str]:
     """``--classes FILE``: one class name a line (blank trailing lines ignored)."""
-    from estimator.classes import load_names_file
-
     return list(load_names_file(path).names)
-
-
-def model_classes(model_path: str | Path) -> list[str] | None:
-    """The class names an ONNX model's metadata carries, or None."""
-    from .runtime import open_session
-
-    return classes_from_metadata(dict(open_session(model_path).get_modelmeta().custom_metadata_map), model_path)
 
 
 def classes_from_metadata(meta: dict, model_path) -> list[str] | None:
@@ -100,8 +93,6 @@ def load_class_map(path: str | Path | None = None, vocabulary: frozenset[str] | 
     if not rows or not {"detector_class", "object"} <= set(rows[0]):
         raise UserError(f"Class map {where} must be a CSV with columns detector_class,object.")
     if vocabulary is None:
-        from priors.vocabulary import load_vocabulary
-
         vocabulary = frozenset(load_vocabulary().objects)
     table: dict[str, str | None] = {}
     for line, row in enumerate(rows, start=2):

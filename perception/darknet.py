@@ -15,6 +15,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+from onnx import TensorProto, helper, numpy_helper
 
 from warehouse.errors import UserError
 
@@ -46,8 +47,6 @@ class _Graph:
     """A small builder over onnx.helper: nodes, initializers and unique names."""
 
     def __init__(self):
-        import onnx.helper  # noqa: F401  (fail early if onnx is absent)
-
         self.nodes, self.inits, self._n = [], [], 0
 
     def name(self, stem: str) -> str:
@@ -55,15 +54,11 @@ class _Graph:
         return f"{stem}_{self._n}"
 
     def const(self, stem: str, array: np.ndarray) -> str:
-        from onnx import numpy_helper
-
         name = self.name(stem)
         self.inits.append(numpy_helper.from_array(np.ascontiguousarray(array), name))
         return name
 
     def op(self, op_type: str, inputs: list[str], stem: str | None = None, **attrs) -> str:
-        from onnx import helper
-
         out = self.name(stem or op_type.lower())
         self.nodes.append(helper.make_node(op_type, inputs, [out], **attrs))
         return out
@@ -93,8 +88,6 @@ def darknet_to_onnx(cfg_path: str | Path, weights_path: str | Path, names: list[
 
     ``input_size`` (width, height; multiples of 32) overrides the cfg's: the network is fully
     convolutional, only the decoding grids depend on it."""
-    from onnx import TensorProto, helper
-
     cfg_path, weights_path = Path(cfg_path), Path(weights_path)
     sections = parse_cfg(cfg_path.read_text(encoding="utf-8"))
     net, layers = sections[0], sections[1:]
@@ -186,7 +179,6 @@ def _yolo_head(g: _Graph, x: str, layer: dict, h: int, w: int, width: int, heigh
     shape = g.const("shape", np.array([1, a, k, h, w], dtype=np.int64))
     t = g.op("Transpose", [g.op("Reshape", [x, shape])], perm=[0, 1, 3, 4, 2])     # 1, a, h, w, k
     split = g.const("split", np.array([2, 2, k - 4], dtype=np.int64))
-    from onnx import helper
 
     xy, wh, rest = g.name("xy"), g.name("wh"), g.name("rest")
     g.nodes.append(helper.make_node("Split", [t, split], [xy, wh, rest], axis=-1))

@@ -13,6 +13,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from warehouse.errors import UserError
 
@@ -118,7 +119,7 @@ def _shipped(model: Shipped, models_dir: Path, input_size: tuple[int, int] | Non
 
 
 def _convert(model: Shipped, cfg: Path, weights: Path, names: Path, size: tuple[int, int], target: Path) -> None:
-    from .darknet import darknet_to_onnx
+    from .darknet import darknet_to_onnx  # lazy: onnx (~1 s) only to convert a Darknet model
 
     labels = [line.strip() for line in names.read_text(encoding="utf-8").splitlines() if line.strip()]
     onnx_model = darknet_to_onnx(cfg, weights, labels, input_size=size,
@@ -134,8 +135,9 @@ def _convert(model: Shipped, cfg: Path, weights: Path, names: Path, size: tuple[
             os.unlink(tmp)
 
 
-def list_models(models_dir: Path) -> list[dict]:
-    """What ``homerisk detect --list`` prints: each shipped model, installed or not, with its classes and hash."""
+def list_models(models_dir: Path, classes_of: Callable[[Path], list[str] | None]) -> list[dict]:
+    """What ``homerisk detect --list`` prints: each shipped model, installed or not, with its classes
+    (``classes_of(onnx_path)``: ``perception.runtime.model_classes``) and hash."""
     rows = []
     for model in SHIPPED.values():
         row = {"name": model.name, "default": model.name == DEFAULT, "package": model.package,
@@ -143,9 +145,7 @@ def list_models(models_dir: Path) -> list[dict]:
                "threshold": model.threshold, "installed": package_dir(model.package) is not None}
         if row["installed"]:
             resolved = resolve_model(model.name, models_dir)
-            from .classes import model_classes
-
-            row.update(sha256=resolved.sha256, path=str(resolved.path), classes=model_classes(resolved.path),
+            row.update(sha256=resolved.sha256, path=str(resolved.path), classes=classes_of(resolved.path),
                        weights_sha256=resolved.source["weights_sha256"])
         else:
             row.update(sha256=None, classes=None, install=model.install)

@@ -5,10 +5,13 @@ import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
+import onnxruntime as ort
 
 from warehouse.errors import UserError
 
+from .classes import classes_from_metadata
 from .decoders import LAYOUTS, decode, guess_layout
 from .models import ModelFile
 
@@ -19,8 +22,6 @@ THREADS = 1                  # ONNX Runtime threads: detection runs beside fusio
 
 def open_session(model_path: str | Path, threads: int | None = None):
     """An ``onnxruntime.InferenceSession`` on the CPU; one sentence when the file is no loadable model."""
-    import onnxruntime as ort
-
     options = ort.SessionOptions()
     options.log_severity_level = 3
     options.intra_op_num_threads = threads or THREADS
@@ -30,6 +31,11 @@ def open_session(model_path: str | Path, threads: int | None = None):
     except Exception as err:  # onnxruntime raises its own (unexported) error types for any bad file
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise UserError(f"{model_path} cannot be loaded as an ONNX model ({first[:160]}).") from None
+
+
+def model_classes(model_path: str | Path) -> list[str] | None:
+    """The class names an ONNX model's metadata carries, or None."""
+    return classes_from_metadata(dict(open_session(model_path).get_modelmeta().custom_metadata_map), model_path)
 
 
 @dataclass(frozen=True)
@@ -47,8 +53,6 @@ class Detector:
     def __init__(self, model: ModelFile, *, classes: list[str] | None = None, threshold: float | None = None,
                  input_size: tuple[int, int] | None = None, layout: str | None = None, threads: int | None = None,
                  nms_iou: float = NMS_IOU):
-        from .classes import classes_from_metadata
-
         self.model = model
         self.threads = threads or THREADS
         self.session = open_session(model.path, self.threads)
@@ -114,7 +118,6 @@ class Detector:
         if bad.any():
             raise UserError(f"{self.model.path} gave class index {int(cand.classes[bad][0])}, outside the "
                             f"{len(self.classes)} class names.")
-        import cv2
 
         xywh = np.concatenate([cand.boxes[:, :2], cand.boxes[:, 2:] - cand.boxes[:, :2]], axis=1)
         keep = cv2.dnn.NMSBoxesBatched(xywh.tolist(), cand.scores.tolist(), cand.classes.tolist(),
@@ -132,8 +135,6 @@ class Detector:
 
     def _letterbox(self, rgb: np.ndarray):
         """Resize keeping the aspect ratio into the input size, centred on a grey canvas."""
-        import cv2
-
         w_in, h_in = self.input_size
         h, w = rgb.shape[:2]
         scale = min(w_in / w, h_in / h)

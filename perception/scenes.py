@@ -14,13 +14,17 @@ import os
 import shutil
 import tempfile
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Iterable, Iterator
 
 import cv2
 import numpy as np
 
+from estimator.geometry import NYU_RGB
 from estimator.scene import Scene
+from estimator.sources import load_scenes, source_kind
+from warehouse.atomic import replace_folder
 from warehouse.errors import UserError
 
 from .classes import ClassMap
@@ -33,8 +37,6 @@ DEPTH_SCALES = (1e-3, 1e-4)          # metres per unit, coarsest first: the firs
 
 def load_frames(source, frames=None, **options) -> Iterator[Scene]:
     """``estimator.sources.load_scenes`` with label PNGs optional in frame folders (a robot's RGB-D frame)."""
-    from estimator.sources import load_scenes, source_kind
-
     if source_kind(source) == "frames":
         options.setdefault("labels", "optional")
     return load_scenes(source, frames, **options)
@@ -42,8 +44,6 @@ def load_frames(source, frames=None, **options) -> Iterator[Scene]:
 
 def robot_frame(rgb: np.ndarray, depth_m: np.ndarray | None, intrinsics=None, scene_id: str = "frame") -> Scene:
     """One RGB-D frame as a Scene with no objects yet (on board: the detector brings them)."""
-    from estimator.geometry import NYU_RGB
-
     rgb = np.asarray(rgb)
     h, w = rgb.shape[:2]
     if depth_m is not None and np.shape(depth_m) != (h, w):
@@ -66,7 +66,6 @@ def detect_scenes(scenes: Iterable[Scene], detector: Detector, class_map: ClassM
         for scene in scenes:
             yield fuse(scene, detect(scene), class_map, min_area=min_area)
         return
-    from concurrent.futures import ThreadPoolExecutor
 
     frames = iter(scenes)
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="homerisk-detect") as pool:
@@ -112,7 +111,6 @@ def write_scene_json(scenes: Iterable[Scene], out: str | Path, *, detector: dict
         doc = {"kind": KIND, "source": source, "frames": frames, "detector": detector,
                "class_map": {"path": class_map.path, "sha256": class_map.sha256}, "scenes": written}
         (staging / out.name).write_text(json.dumps(doc, indent=1, allow_nan=False), encoding="utf-8")
-        from warehouse.atomic import replace_folder
 
         replace_folder(staging / assets_name, out.parent / assets_name)
         os.replace(staging / out.name, out)
@@ -122,7 +120,7 @@ def write_scene_json(scenes: Iterable[Scene], out: str | Path, *, detector: dict
 
 
 def _scene_dict(scene: Scene, assets: Path, assets_name: str) -> dict:
-    from estimator.runs import heatmap_name
+    from estimator.runs import heatmap_name  # lazy: 'detect' loads no pandas, pyarrow (~0.5 s) for one name
 
     folder = heatmap_name(scene.scene_id).removesuffix(".npz")
     where = assets / folder

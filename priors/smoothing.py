@@ -38,8 +38,7 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
     c, n, q = count[keep], total[keep], prior[keep]
     if c.size == 0:
         return float(STRENGTH_BOUNDS[1])
-    # imported here: scipy.optimize costs ~1 s of every `priors build` otherwise, and only a fit needs it
-    from scipy.optimize import minimize_scalar
+    from scipy.optimize import minimize_scalar  # lazy: scipy.optimize (~1 s) only for a fit, not every 'priors build'
 
     def neg_loglik(log_m: float) -> float:
         return -_log_marginal(c, n, q, np.exp(log_m))
@@ -50,7 +49,7 @@ def fit_strength(count: np.ndarray, total: np.ndarray, prior: np.ndarray | float
 
 
 def _log_marginal(c: np.ndarray, n: np.ndarray, q: np.ndarray, m: float) -> float:
-    from scipy.special import betaln   # imported here: scipy.special costs ~0.5 s of every build; only fits need it
+    from scipy.special import betaln  # lazy: scipy.special (~0.5 s) only for a fit
 
     a, b = m * q, m * (1 - q)
     return float(np.sum(betaln(c + a, n - c + b) - betaln(a, b)))

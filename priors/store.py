@@ -22,6 +22,7 @@ whole by the next build of the same inputs (its old files are kept under ``.dama
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import io
 import json
@@ -325,8 +326,6 @@ def _fill_generation(priors_dir: Path, generation: Path, staging: Path, version:
 def _sync_tree(folder: Path) -> None:
     """Make every entry under ``folder`` durable before the swap: one ``syncfs`` of its file system
     (Linux), else an fsync of each folder (one per version: slower on a large store)."""
-    import ctypes
-
     fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     try:
         try:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jinja2
 
+from priors.store import PriorStore
 from reports import population_section, prior_section, quality_section
 from reports.prior_section import Picture
 from warehouse.atomic import replace_folder
@@ -36,8 +37,6 @@ def write_report(priors_dir, version, reports_dir, *, run_dir=None, prior_qualit
     beside ``run_dir``'s (a household run as ``run_dir`` brings its own). The folder is replaced as
     a whole, so a reader never sees half a report.
     """
-    from priors.store import PriorStore
-
     return render_report(PriorStore(priors_dir), version, reports_dir, run_dir=run_dir,
                          prior_quality=prior_quality, synthetic=synthetic, warehouse=warehouse,
                          quality_origin=quality_origin, annotations=annotations, household_run=household_run)
@@ -61,7 +60,7 @@ def render_report(store, version, reports_dir, *, run_dir=None, prior_quality=No
     previous = _previous_version(store, version)
     run = None
     if run_dir is not None:
-        from reports.run_section import run_content
+        from reports.run_section import run_content  # lazy: a report without a run loads no numba or scipy (~1 s)
 
         run, run_pictures = run_content(Path(run_dir), annotations=annotations,
                                         household_run=Path(household_run) if household_run else None)

@@ -3,6 +3,7 @@ which population speaks for them, and per scene the household's maps beside popu
 (the run's ``baseline/``) with the residents that drive each risk the household changes."""
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import pandas as pd
 
 from estimator.household import describe, title
 from estimator.runs import heatmap_name
+from priors.roles import load_roles
 from reports import charts
 from reports.prior_section import Picture
 
@@ -88,7 +90,6 @@ def surfaces_of(run: dict) -> frozenset[str]:
         return frozenset()
     if params.get("surface_classes") is not None:
         return frozenset(params["surface_classes"])
-    from priors.roles import load_roles
 
     return load_roles().surfaces
 
@@ -134,8 +135,6 @@ def changes(objects: pd.DataFrame, baseline: pd.DataFrame, edges: pd.DataFrame, 
 def main(argv: list[str] | None = None) -> int:
     """``python -m reports.household_section RUN_DIR``: every risk a household run changes against
     population ``all`` (primary mode, after propagation; before it in brackets), scene by scene."""
-    import argparse
-
     parser = argparse.ArgumentParser(prog="python -m reports.household_section", description=main.__doc__)
     parser.add_argument("run_dir")
     args = parser.parse_args(argv)

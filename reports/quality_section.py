@@ -49,7 +49,7 @@ def compute(warehouse, priors_dir, version: str, manifest: dict, cache_dir: Path
             pass
     if warehouse is None or not Path(warehouse).exists():
         return None, f"no warehouse at {warehouse}, so the prior quality could not be computed"
-    from priors.evaluate import evaluate_priors
+    from priors.evaluate import evaluate_priors  # lazy: a cached quality section loads no duckdb (~0.3 s)
 
     try:
         figures = evaluate_priors(warehouse, priors_dir=priors_dir, version=version,

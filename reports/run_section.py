@@ -4,18 +4,23 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pandas as pd
 
+from estimator.scene import NoDepthWarning
+from estimator.sources import load_scenes
 from evaluation.annotations import aggregate, read_annotations
 from evaluation.metrics import constant_call
 from estimator.decisions import run_thresholds
 from estimator.images import image_size
 from estimator.run_folders import run_source
 from estimator.runs import damaged, heatmap_name, read_maps, read_run_meta, read_run_table
+from navigation.grid import scene_costmap
+from navigation.preview import topdown
 from reports import charts, household_section
 from reports.prior_section import Picture, param_text
 from warehouse.errors import UserError
@@ -57,11 +62,6 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
     if not missing or not source or not Path(source).exists():
         return out, None if not missing else "the run's source is not available, so the maps are shown without the RGB"
     try:  # the estimator's loaders (NYU .mat, frame folders, scene JSON)
-        import warnings
-
-        from estimator.scene import NoDepthWarning
-        from estimator.sources import load_scenes
-
         left = set(missing)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NoDepthWarning)     # it was said when the run was scored
@@ -81,10 +81,6 @@ def scene_pictures_source(run: dict, run_dir: Path, wanted: list[str],
 
 def topdown_maps(scene, maps: dict, types, threshold) -> dict | None:
     """Per type the top-down picture of the primary mode's map (navigation), None without depth or floor."""
-    from navigation.grid import scene_costmap
-    from navigation.preview import topdown
-    from warehouse.errors import UserError
-
     if scene is None or scene.depth_m is None or scene.intrinsics is None:
         return None
     try:
@@ -158,7 +154,6 @@ def run_detections(run: dict) -> dict[str, list[dict]]:
     path = detector.get("scenes_json")
     if not path or not Path(path).is_file():
         return {}
-    import json
 
     try:
         doc = json.loads(Path(path).read_text(encoding="utf-8"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import shutil
 from pathlib import Path
 
 from warehouse import faults
@@ -43,8 +44,6 @@ def replace_folder(staging: Path, target: Path) -> None:
     With :func:`exchange` there is no moment without ``target``. Otherwise two renames, through
     ``.<name>.old``; a process killed between them leaves that folder, which the next call puts back
     first (:func:`restore_folder`)."""
-    import shutil
-
     restore_folder(target)
     faults.reached("report:swap")
     if target.exists() and exchange(staging, target):

@@ -13,9 +13,11 @@ import csv
 import datetime as dt
 import hashlib
 import io
+import mmap
 import threading
 from pathlib import Path
 from typing import Callable
+from zipfile import BadZipFile
 
 import numpy as np
 
@@ -105,8 +107,7 @@ def xlsx_to_csv(path: Path, out: Path) -> None:
     Newlines inside cells become spaces and empty rows become blank lines, so line numbers stay
     those of the sheet; rows shorter than the header are padded (a spreadsheet has no field count).
     """
-    import openpyxl
-    from zipfile import BadZipFile
+    import openpyxl  # lazy: openpyxl (~0.25 s) only for a .xlsx export
 
     try:
         workbook = openpyxl.load_workbook(path, read_only=True, data_only=True)
@@ -227,8 +228,6 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
 
 def read_records(path: Path, offsets, quote: str) -> list[str]:
     """The raw text of the records starting at ``offsets`` (without their line ending)."""
-    import mmap
-
     qbyte = quote.encode() if quote else None
     out = []
     with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:

@@ -8,8 +8,12 @@ from __future__ import annotations
 import difflib
 import importlib
 import sys
+import warnings
 
 import click
+
+from flows import interrupts
+from flows.cli.common import fail
 
 # command name -> "module:attribute" of a click command or group
 COMMANDS = {
@@ -66,10 +70,7 @@ def cli():
 
 def main():
     """Run the CLI; a usage mistake is one sentence on stderr (exit 2), never a usage dump."""
-    from flows import interrupts
-
     interrupts.starting()  # SIGINT / SIGTERM: one sentence, exit 130 / 143, within 2 s (at once until started)
-    from flows.cli.common import fail
 
     _warnings_as_sentences()
     try:
@@ -87,8 +88,6 @@ def main():
 
 def _warnings_as_sentences() -> None:
     """The loaders' ``NoDepthWarning`` (estimator.scene) is printed as ``warning: <sentence>``."""
-    import warnings
-
     default = warnings.showwarning
 
     def show(message, category, filename, lineno, file=None, line=None):

@@ -7,6 +7,8 @@ from datetime import datetime, timezone
 
 import click
 
+from estimator.run_folders import resolve_run
+from flows import interrupts
 from flows.cli.common import command_options, emit, progress
 from warehouse.errors import UserError
 
@@ -36,8 +38,7 @@ def _status_text(out: dict) -> str:
 @command_options()
 def annotate(source, frames, run, set_name, port, host, token, show_model, status, home, as_json):
     """Serve the annotation web app for SOURCE or --run RUN, saving to $HOME/annotations/<set>/."""
-    from estimator.run_folders import resolve_run
-    from annotation.store import AnnotationStore, default_set_name, set_dir
+    from annotation.store import AnnotationStore, default_set_name, set_dir  # lazy: 'annotate --help' loads no cv2 (~0.2 s)
 
     if source and run:
         raise UserError("Give either SOURCE or --run, not both.")
@@ -65,7 +66,7 @@ def annotate(source, frames, run, set_name, port, host, token, show_model, statu
 
 
 def _serve(home, source, frames, run_dir, name, port, host, token, show_model, as_json):
-    from annotation import scenes as scene_sets
+    from annotation import scenes as scene_sets  # lazy: FastAPI, pandas, cv2 (~1.3 s) only to serve
     from annotation.app import create_app
     from annotation.server import access, bind, serve, url_of
     from annotation.store import AnnotationStore, set_dir
@@ -96,8 +97,6 @@ def _serve(home, source, frames, run_dir, name, port, host, token, show_model, a
             if required and not token:
                 click.echo(f"Token (generated; every request needs it): {required}")
             click.echo("Press Ctrl-C to stop.")
-
-    from flows import interrupts
 
     with interrupts.serving():  # Ctrl-C / SIGTERM is how annotate stops: its own summary, exit 0
         serve(app, sock, on_started=started)

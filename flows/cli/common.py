@@ -1,6 +1,7 @@
 """What every command shares: ``--home``, ``--json``, one-sentence errors, progress bars."""
 from __future__ import annotations
 
+import csv
 import errno
 import functools
 import json
@@ -13,6 +14,7 @@ from typing import Any, Callable
 
 import click
 
+from flows import hygiene, interrupts, runtime
 from warehouse.errors import UserError
 from warehouse.home import Home
 from warehouse.text import printable, printable_json
@@ -20,7 +22,7 @@ from warehouse.text import printable, printable_json
 
 def check_environment() -> None:
     """Refuse bad settings up front, in one sentence (instead of failing later, or at import)."""
-    from warehouse.db import lock_timeout_s
+    from warehouse.db import lock_timeout_s  # lazy: keeps '--help' from loading duckdb (~0.1 s)
 
     lock_timeout_s()
     memory = os.environ.get("HOMERISK_DUCKDB_MEMORY")
@@ -80,7 +82,6 @@ def describe_error(err: BaseException, home: Home | None = None) -> str:
         if err.errno == errno.EDQUOT or err.errno == errno.EFBIG:
             return f"A size limit was reached while writing{where} ({reason})"
         return f"{reason}:{where}" if where else reason
-    import csv
 
     if isinstance(err, csv.Error):
         return f"A CSV file could not be read ({err})"
@@ -92,7 +93,7 @@ def describe_error(err: BaseException, home: Home | None = None) -> str:
         if "no space left" in first.lower() or "disk is full" in first.lower():
             return f"No space left on the disk ({first}); free some space and run the command again"
         if home is not None and any(word in first.lower() for word in ("corrupt", "checksum")):
-            from warehouse.db import open_error
+            from warehouse.db import open_error  # lazy: only after a DuckDB error ('--help' loads no duckdb)
 
             return str(open_error(home.warehouse, err))
         return f"The database query failed ({first})"
@@ -117,8 +118,6 @@ def command_options(reports: bool = True, own_home: str | None = None) -> Callab
     def decorate(func: Callable) -> Callable:
         @functools.wraps(func)
         def wrapper(*args, home: str | None, as_json: bool = False, **kwargs):
-            from flows import hygiene, interrupts, runtime
-
             resolved = None
             try:
                 check_environment()
@@ -155,8 +154,6 @@ def command_options(reports: bool = True, own_home: str | None = None) -> Callab
 
 def _interrupted_exit() -> None:
     """After a signal, whatever unwound the command ends it as an interrupt."""
-    from flows import interrupts
-
     if interrupts.received():
         interrupts.finish(interrupts.exit_code())
 
@@ -191,7 +188,7 @@ def progress(as_json: bool, description: str, total: float | None = None):
         yield lambda n=1: None
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-    from rich.console import Console
+    from rich.console import Console  # lazy: rich (~0.1 s) only on a terminal
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True), transient=True) as bar:

@@ -37,7 +37,7 @@ def render(out: dict) -> str:
     lines.append(f"scored {out['scenes']} scenes: run {out['run']}"
                  + (f" (modes {', '.join(modes)}; primary {primary})" if primary else ""))
     if out.get("household"):
-        from estimator.household import title
+        from estimator.household import title  # lazy: keeps 'demo --help' from loading the core (~1 s)
 
         lines.append(f"scored them for the household: run {out['household_run']} ("
                      + "; ".join(f"{title(r)} → {r['population']}" for r in out["household"]) + ")")
@@ -82,7 +82,7 @@ def render(out: dict) -> str:
 @command_options(own_home=DEMO_HOME)
 def demo(neiss, profile, codes, nyu, frames, annotations, home, as_json):
     """Run the whole pipeline (ingest → priors → score → evaluate → report) and say where the report is."""
-    from flows.demo import STAGES, run_demo
+    from flows.demo import STAGES, run_demo  # lazy: keeps 'demo --help' from loading the whole core (~3 s)
 
     if show_progress(as_json):
         from rich.console import Console

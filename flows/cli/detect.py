@@ -6,6 +6,8 @@ from pathlib import Path
 import click
 
 from flows.cli.common import command_options, emit, progress
+from perception.models import list_models as listing
+from warehouse.errors import UserError
 
 
 def _human_list(out: dict) -> str:
@@ -65,14 +67,13 @@ def _with_options(func, threshold_flag: str):
 def detect(source, model, classes, det_threshold, input_size, class_map, frames, depth, label_classes, out,
            list_models, home, as_json):
     """Detect objects in the RGB-D frames of SOURCE and write them as scene JSON (DESIGN §6)."""
-    from perception.models import list_models as listing
-    from warehouse.errors import UserError
-
     if list_models:
-        return emit({"models": listing(home.models)}, as_json, _human_list)
+        from perception.runtime import model_classes
+
+        return emit({"models": listing(home.models, model_classes)}, as_json, _human_list)
     if not source:
         raise UserError("homerisk detect needs a SOURCE (a frame folder, an NYU .mat file or scene JSON), or --list.")
-    from estimator.sources import parse_frames, source_kind
+    from estimator.sources import parse_frames, source_kind  # lazy: 'score --help', 'detect --help' load no numpy, cv2
     from perception.detect import detect_source, make_detector, new_detection_id
 
     source_kind(source)                     # checked before the model is loaded

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import click
 
+from estimator.run_folders import resolve_run
 from flows.cli.common import command_options, emit
+from warehouse.errors import UserError
 
 
 def _fmt(value) -> str:
@@ -57,10 +59,8 @@ def render(out: dict) -> str:
 @command_options()
 def evaluate(run, annotations, threshold, iou_threshold, fit_thresholds, thresholds_out, home, as_json):
     """Metrics of a score run against human annotation, per propagation mode."""
-    from evaluation.evaluate import evaluate_run
-    from estimator.run_folders import resolve_run
+    from evaluation.evaluate import evaluate_run  # lazy: keeps 'evaluate --help' from loading the core (~1.5 s)
     from annotation.store import find_annotations
-    from warehouse.errors import UserError
 
     run_dir = resolve_run(home.scores, run)
     annotations = find_annotations(home.annotations, annotations)

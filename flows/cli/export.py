@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from estimator.run_folders import resolve_run
 from flows.cli import SuggestingGroup
 from flows.cli.common import command_options, emit
 
@@ -41,8 +42,7 @@ def export():
 def costmap(run, scenes, mode, types, resolution, max_height, keepout_threshold, camera_height, camera_pitch,
             out_dir, home, as_json):
     """Top-down risk grids of a run's scenes as nav2 speed and keepout masks (map_server YAML + image)."""
-    from estimator.run_folders import resolve_run
-    from navigation.export import export_run
+    from navigation.export import export_run  # lazy: keeps 'export --help' from loading the core (~0.8 s)
 
     out = export_run(resolve_run(home.scores, run), out_dir, scenes=list(scenes) or None, mode=mode, types=types,
                      resolution=resolution, max_height=max_height, keepout_threshold=keepout_threshold,

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from flows import commands, runtime
 from flows.cli.common import command_options, emit, progress
 
 
@@ -18,8 +19,7 @@ def _human(payload: dict) -> str:
 @command_options()
 def fetch(sources, into, home, as_json):
     """Download exports (a URL, or neiss:YEAR for the CPSC yearly file): resumable and checksummed."""
-    from flows import commands, runtime
-    from flows.settings import load_settings
+    from flows.settings import load_settings  # lazy: keeps 'fetch --help' from loading numpy (~0.25 s)
     from warehouse.fetch import fetch_one
 
     settings = load_settings(home)

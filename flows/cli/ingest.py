@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import click
 
+from flows import commands
 from flows.cli.common import command_options, emit, progress
+from warehouse.errors import UserError
+from warehouse.profiles import load_profile
 
 
 def _human(payload: dict) -> str:
@@ -78,12 +81,8 @@ def _backfilled(payload: dict) -> str:
 @command_options()
 def ingest(files, profile, codes, home, as_json, drop_batch, backfill, verify, wait, reclassify, batch_ids):
     """Load export files into $HOME/warehouse.duckdb (one batch per file; re-loading a file loads nothing)."""
-    from warehouse.errors import UserError
-    from flows import commands
-    from warehouse.profiles import load_profile
-
     if verify:
-        from warehouse.verify import verify_warehouse
+        from warehouse.verify import verify_warehouse  # lazy: one module per option; 'ingest --help' loads no duckdb (~0.3 s)
         if files or profile or codes or drop_batch is not None or backfill:
             raise UserError("--verify takes no FILE, --profile, --codes, --drop-batch or --backfill.")
         emit(verify_warehouse(home.warehouse, lock_timeout=wait), as_json, _verified)

@@ -3,8 +3,11 @@ from __future__ import annotations
 
 import click
 
+from flows import commands
 from flows.cli import SuggestingGroup
 from flows.cli.common import command_options, emit
+from priors.manifests import Manifests
+from priors.populations import load_populations
 from warehouse.errors import UserError
 
 
@@ -87,9 +90,7 @@ def priors():
 def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, families, allow_synthetic_mix, population,
           populations_file, batches, sources, wait, home, as_json):
     """Compute and publish a prior version (nothing new is published for the same inputs)."""
-    from flows import commands
-    from priors.build import parse_types
-    from priors.populations import load_populations
+    from priors.build import parse_types  # lazy: 'priors list' and '--help' load no pandas (~0.7 s)
 
     parse_types(types)                                   # checked here, before anything runs (one sentence)
     if population or populations_file:
@@ -118,8 +119,6 @@ def build(k, min_share, types, vocabulary, roles, smoothing, pair_smoothing, fam
 @command_options()
 def list_(home, as_json):
     """Versions, newest first."""
-    from priors.manifests import Manifests   # manifests only: no pandas or Arrow to import
-
     versions = Manifests(home.priors).list()
     for damaged in (v for v in versions if v.get("problem")):
         click.echo(f"warning: {damaged['problem']}", err=True)
@@ -142,7 +141,7 @@ def list_(home, as_json):
 @command_options()
 def show(version, object_, population, accident_type, top, home, as_json):
     """One version's manifest and rows: counts, risks, national estimates with 95 % CI and CPSC's flag."""
-    from priors.national import with_intervals
+    from priors.national import with_intervals  # lazy: keeps 'priors list' from loading pandas (~0.5 s)
     from priors.store import PriorStore
 
     if top is not None and accident_type is None:
@@ -199,13 +198,13 @@ def _national(row: dict) -> str:
 @command_options()
 def diff(a, b, population, home, as_json):
     """What changed between two versions, per population."""
-    from priors.store import PriorStore
+    from priors.store import PriorStore  # lazy: keeps 'priors list' from loading pandas (~0.5 s)
 
     out = PriorStore(home.priors).diff(a, b, population=population)
 
     def human(o):
         lines = [f"{o['a']} → {o['b']}: {len(o['changed'])} changed, {len(o['added'])} added, {len(o['removed'])} removed rows"]
-        from reports.prior_section import param_text
+        from reports.prior_section import param_text  # lazy: matplotlib (~1 s) only for the human-readable diff
 
         lines += [f"  param {k}: {param_text(v['a'])} → {param_text(v['b'])}" for k, v in o["params"].items()]
         for row in o["changed"][:40]:
@@ -222,7 +221,7 @@ def diff(a, b, population, home, as_json):
 @command_options()
 def verify(version, home, as_json):
     """Re-hash the files against the manifest (exit 1 when anything differs)."""
-    from priors.store import PriorStore
+    from priors.store import PriorStore  # lazy: keeps 'priors list' from loading pandas (~0.5 s)
 
     out = PriorStore(home.priors).verify(version)
     emit(out, as_json, lambda o: f"prior version {o['version']}: " + ("ok" if o["ok"] else "PROBLEMS\n  " + "\n  ".join(o["problems"])))
@@ -239,7 +238,7 @@ def verify(version, home, as_json):
 @command_options()
 def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
     """Coverage of the vocabulary on what is in the warehouse."""
-    from priors.coverage import vocabulary_coverage
+    from priors.coverage import vocabulary_coverage  # lazy: 'priors list' loads no duckdb, pyarrow (~0.4 s)
 
     out = vocabulary_coverage(home.warehouse, vocabulary, classes=classes, top=top, batches=_ints(batches), sources=_list(sources))
 
@@ -276,7 +275,7 @@ def vocabulary(vocabulary, classes, top, batches, sources, home, as_json):
 def evaluate(version, folds, seed, k, types, vocabulary, families, population, populations_file, batches, sources,
              home, as_json):
     """Cross-validated prior quality: log-loss, Brier and calibration per mode and baseline."""
-    from priors.evaluate import evaluate_priors
+    from priors.evaluate import evaluate_priors  # lazy: keeps 'priors list' from loading pandas and duckdb (~0.8 s)
 
     out = evaluate_priors(home.warehouse, priors_dir=home.priors, version=version, folds=folds, seed=seed, k=k,
                           types=types, vocabulary=vocabulary, batches=_ints(batches), sources=_list(sources),

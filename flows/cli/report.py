@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from estimator.run_folders import resolve_run
+from flows import commands
 from flows.cli.common import command_options, emit
 from warehouse.errors import UserError
 
@@ -20,9 +22,6 @@ from warehouse.errors import UserError
 @command_options()
 def report(prior, run, quality, annotations, home, as_json):
     """Write $HOME/reports/<V>/index.html (self-contained) and index.md."""
-    from estimator.run_folders import resolve_run
-    from flows import commands
-
     run_dir = resolve_run(home.scores, run) if run else None
     annotations = _annotations(home, run_dir, annotations)
     figures = None
@@ -40,7 +39,7 @@ def report(prior, run, quality, annotations, home, as_json):
 
 def _annotations(home, run_dir, given):
     """``--annotations`` (a file or a set name); else, for a run not yet evaluated, its set's file if any."""
-    from annotation.store import FILE_NAME, find_annotations
+    from annotation.store import FILE_NAME, find_annotations  # lazy: keeps 'report --help' from loading cv2 (~0.2 s)
 
     if given:
         if run_dir is None:

@@ -1,10 +1,13 @@
 """``homerisk score SOURCE --prior V [--frames SPEC] [--mode M] [--threshold T] [--household FILE]``: score scenes into a run."""
 from __future__ import annotations
 
+import os
+import warnings
 from pathlib import Path
 
 import click
 
+from flows import commands
 from flows.cli.common import command_options, emit, progress
 from flows.cli.detect import detector_options
 from warehouse.errors import UserError
@@ -12,7 +15,7 @@ from warehouse.errors import UserError
 
 def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
     """``--mode damped --mode paper`` or ``--mode damped,paper``; the first is the primary mode."""
-    from estimator.propagation import DEFAULT_MODES, MODES
+    from estimator.propagation import DEFAULT_MODES, MODES  # lazy: keeps 'score --help' from loading numpy (~0.15 s)
 
     modes = tuple(dict.fromkeys(m.strip() for v in values for m in v.split(",") if m.strip()))
     unknown = [m for m in modes if m not in MODES]
@@ -22,7 +25,7 @@ def parse_modes(values: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def _human(out: dict) -> str:
-    from estimator.household import title
+    from estimator.household import title  # lazy: keeps 'score --help' from loading the core (~1 s)
 
     risky = ", ".join(f"{t} {n}" for t, n in out["risky_scenes"].items())
     levels = ", ".join(f"{t} {v:.3g}" for t, v in out["thresholds"].items())
@@ -72,9 +75,6 @@ def _human(out: dict) -> str:
 def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, classes, depth, household, runner,
           workers, chunk_size, detector, detector_classes, det_threshold, input_size, class_map, home, as_json):
     """Score the scenes of SOURCE (NYU .mat, frame folder, scene JSON) into $HOME/scores/<RUN>/."""
-    import os
-    import warnings
-
     from estimator.sources import parse_frames, source_kind
 
     source_kind(source)  # a missing or unknown source is refused before anything loads
@@ -88,7 +88,7 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
         raise UserError("Give --threshold or --thresholds, not both.")
     level = threshold if threshold is not None else (str(Path(thresholds_file).resolve()) if thresholds_file else "prior")
     from estimator.runs import read_run
-    from priors.store import PriorStore
+    from priors.store import PriorStore  # lazy: after the source check: 'score /nonexistent' loads no pandas or cv2 (~1 s)
 
     store = PriorStore(home.priors)
     version = store.resolve(prior)
@@ -103,13 +103,11 @@ def score(source, prior, frames, mode, threshold, thresholds_file, surfaces, cla
         note = fallback_sentence(assign(residents, definitions(store.manifest(version)), version), version)
         notes += [note] if note else []
         options["household"] = os.path.abspath(household)   # the path, never the data, is the flow's parameter
-    from flows import commands
 
     from estimator.scene import NoDepthWarning
 
     detected = None
     if detector:   # detect first (checked before any frame is read), then score the scene JSON it wrote
-        from estimator.sources import source_kind
         from perception.detect import detect_source, make_detector, new_detection_id
 
         source_kind(source)

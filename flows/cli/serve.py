@@ -13,6 +13,7 @@ import signal
 
 import click
 
+from flows import interrupts, runtime
 from flows.cli.common import command_options, emit
 
 
@@ -27,8 +28,7 @@ def _raise_interrupt(signum, frame):
 @command_options()
 def serve(cron, port, list_only, home, as_json):
     """Serve the Prefect deployments (a cron-scheduled rebuild) against a local Prefect server."""
-    from flows import runtime
-    from flows.deployments import deployment_specs, describe
+    from flows.deployments import build_deployments, deployment_specs, describe
 
     runtime.configure(home, quiet=list_only)
     if list_only:
@@ -44,15 +44,12 @@ def serve(cron, port, list_only, home, as_json):
         os.environ["PREFECT_API_URL"] = api_url
         click.echo(f"Prefect server and UI at {api_url[:-4]} (database in {home.prefect}); "
                    f"to record commands there: export PREFECT_API_URL={api_url}", err=True)
-    from flows import interrupts
 
     with interrupts.serving(20.0):  # Ctrl-C / SIGTERM is how serve stops (its server's stop may take 15 s): exit 0
         previous = signal.signal(signal.SIGTERM, _raise_interrupt)
         try:
             specs = deployment_specs(home, cron)  # after PREFECT_API_URL is set: this imports Prefect
-            from prefect import serve as prefect_serve
-
-            from flows.deployments import build_deployments
+            from prefect import serve as prefect_serve  # lazy: Prefect only once PREFECT_API_URL is set, never for --list
 
             for spec in specs:
                 click.echo(f"serving {spec.full_name} on cron {spec.cron!r} ({spec.timezone})", err=True)
