@@ -5,12 +5,13 @@ from prefect import flow, get_run_logger, task
 
 from flows import runtime
 from warehouse.home import Home
-from warehouse.ingest import ingest_files
 
 
 @task(name="ingest-files")
 def ingest_task(db_path: str, files: list[str], profile: str, options: dict) -> list[dict]:
     """``warehouse.ingest.ingest_files`` on one profile's files; the batch summaries."""
+    from warehouse.ingest import ingest_files  # lazy: 'serve' starts without the core (~1 s); tests' fakes stand in
+
     batches = ingest_files(db_path, files, profile, progress=runtime.progress_hook, **options)
     logger = get_run_logger()
     for b in batches:

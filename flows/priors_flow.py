@@ -3,15 +3,14 @@ from __future__ import annotations
 
 from prefect import flow, get_run_logger, task
 
-from flows.artifacts import best_effort, publish_build
-from priors.build import build_priors
-from priors.store import PriorStore
 from warehouse.home import Home
 
 
 @task(name="build-priors")
 def build_task(db_path: str, priors_dir: str, params: dict) -> dict:
     """``priors.build.build_priors`` (atomic: a failure leaves no version folder behind)."""
+    from priors.build import build_priors  # lazy: 'serve' starts without the core (~1 s); tests' fakes stand in
+
     result = build_priors(db_path, priors_dir, **params)
     get_run_logger().info("prior version %s: %s (%s objects, %s pairs)", result["version"],
                           "published" if result["published"] else "already existed", result["objects"], result["pairs"])
@@ -21,6 +20,9 @@ def build_task(db_path: str, priors_dir: str, params: dict) -> dict:
 @task(name="publish-build-artifacts")
 def build_artifacts_task(priors_dir: str, version: str, report_path: str | None) -> None:
     """A Markdown artifact (version, lineage, top risks, report link) and a table of the top rows."""
+    from flows.artifacts import best_effort, publish_build  # lazy: 'serve' starts without the core (~1 s); tests' fakes stand in
+    from priors.store import PriorStore
+
     store = PriorStore(priors_dir)
     best_effort(lambda: publish_build(store.manifest(version), store.load(version).object_risk, report_path))
 

@@ -3,13 +3,14 @@ from __future__ import annotations
 
 from prefect import flow, get_run_logger, task
 
-from reports.build import write_report
 from warehouse.home import Home
 
 
 @task(name="write-report")
 def report_task(priors_dir: str, version: str, reports_dir: str, run_dir: str | None, options: dict | None = None) -> str:
     """``reports.build.write_report`` (``options``: its other keywords); the path of ``index.html``."""
+    from reports.build import write_report  # lazy: 'serve' starts without the core (~1 s); tests' fakes stand in
+
     path = write_report(priors_dir, version, reports_dir, run_dir=run_dir, **(options or {}))
     get_run_logger().info("report for %s at %s", version, path)
     return str(path)
