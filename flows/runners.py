@@ -3,8 +3,6 @@
 a thread or process pool, or a Dask client; each ``submit(fn, *args)`` returns a future with ``.result()``."""
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -74,7 +72,7 @@ def executor(spec: RunnerSpec) -> Iterator:
     """The executor of ``spec`` (not the default), shut down (its workers stopped) when the block ends."""
     workers = spec.workers or default_workers()
     if spec.kind == "dask":
-        from distributed import Client, LocalCluster  # lazy: distributed (~0.7 s) only for --runner dask
+        from distributed import Client, LocalCluster  # lazy: distributed (~0.7 s), the pools (~20 ms) only for --runner
 
         if spec.address:
             with Client(spec.address) as client:
@@ -84,10 +82,13 @@ def executor(spec: RunnerSpec) -> Iterator:
                 Client(cluster) as client:
             yield client
         return
+    import concurrent.futures as cf
 
     if spec.kind == "threads":
         pool = cf.ThreadPoolExecutor(max_workers=workers)
     else:
+        import multiprocessing
+
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                       initializer=die_with_parent)  # no orphans after kill -9
     try:
