@@ -12,8 +12,26 @@ import json
 from pathlib import Path
 from typing import Callable, Sequence
 
+import pandas as pd
+
+from demo_data.annotators import simulate_annotators
+from demo_data.household import write_demo_household
+from demo_data.neiss import write_neiss_export
+from demo_data.scenes import demo_hazards, write_demo_mat
+from estimator.decisions import calibrated
+from estimator.household import HOUSEHOLD_POPULATIONS, HouseholdPrior, read_household, with_baselines
+from estimator.runs import write_run
+from estimator.scoring import Scorer
+from estimator.sources import load_scenes
+from evaluation.annotations import aggregate, read_annotations, write_annotations
+from evaluation.evaluate import evaluate_run
+from evaluation.metrics import constant_call
+from priors.build import build_priors
+from priors.store import PriorStore
+from reports.build import write_report
 from warehouse.errors import UserError
 from warehouse.home import Home
+from warehouse.ingest import ingest_files
 
 STAGES = ("export", "ingest", "priors", "scenes", "score", "annotations", "evaluate", "report")
 DEMO_REPORTS = 3000          # synthetic NEISS reports: a few thousand, seconds to build
@@ -35,8 +53,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     stage("export")
     if synthetic_neiss:
-        from demo_data.neiss import write_neiss_export
-
         home.inbox.mkdir(parents=True, exist_ok=True)
         export = home.inbox / f"synthetic_neiss_{n_reports}_seed{seed}.csv"
         write_neiss_export(export, n_reports, seed, style="yearly")   # numeric codes, as CPSC publishes
@@ -48,17 +64,12 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
             raise UserError(f"NEISS file {f} does not exist.")
 
     stage("ingest")
-    from warehouse.ingest import ingest_files
 
     batches = ingest_files(home.warehouse, files, profile or "neiss-decoded", codes=codes)
     out["batches"] = [{k: b.get(k) for k in ("file", "rows_read", "rows_loaded", "rows_rejected", "rows_duplicate",
                                              "skipped")} for b in batches]
 
     stage("priors")
-    from priors.build import build_priors
-    from priors.store import PriorStore
-
-    from estimator.household import HOUSEHOLD_POPULATIONS
 
     built = build_priors(home.warehouse, home.priors, populations=HOUSEHOLD_POPULATIONS,   # for the household
                          batches=[b["batch_id"] for b in batches])                      # what it ingested, only
@@ -67,12 +78,9 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
     out.update(version=version, published=built["published"], objects=built.get("objects"), pairs=built.get("pairs"))
 
     stage("scenes")
-    from estimator.sources import load_scenes
 
     sources: list[Path] = []
     if synthetic_scenes:
-        from demo_data.scenes import write_demo_mat
-
         home.inbox.mkdir(parents=True, exist_ok=True)
         sources.append(write_demo_mat(home.inbox / "synthetic_nyu_depth_v2_labeled.mat"))
     else:
@@ -82,8 +90,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
         raise UserError(f"No scene was found in {', '.join(map(str, sources))}.")
 
     stage("score")
-    from estimator.runs import write_run
-    from estimator.scoring import Scorer
 
     scorer = Scorer(prior)
     results = [scorer.score(scene) for scene in scenes]
@@ -104,8 +110,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
 
     stage("evaluate")
     if annotations:
-        from evaluation.evaluate import evaluate_run
-
         ev = evaluate_run(run_dir, annotations, fit_thresholds=True)   # per-type thresholds, cross-validated
         # primary mode (run.json modes[0]) first, whatever order the scorer was given
         out["evaluation"] = {"primary_mode": modes[0], "binary_accuracy": ev["binary_accuracy"], "roc_auc": ev["roc_auc"],
@@ -120,7 +124,6 @@ def run_demo(home: Home, *, neiss: Sequence[str | Path] = (), nyu: str | Path | 
                              **headline(ev, run_dir, modes)}
 
     stage("report")
-    from reports.build import write_report
 
     report = write_report(home.priors, version, home.reports, run_dir=run_dir, household_run=household_dir,
                           warehouse=home.warehouse)     # the notice says what is synthetic (inputs, scenes, annotators)
@@ -139,10 +142,6 @@ def headline(ev: dict, run_dir: Path, modes: Sequence[str]) -> dict:
     thresholds that decide it), the method's calibrated decision; the prior rule's stay beside
     them. Per scene of the primary mode: the types it is risky for (largest margin over its own
     threshold first; the first is its type) and the prior rule's types beside them."""
-    import pandas as pd
-
-    from estimator.decisions import calibrated
-
     held = {m: decision_quality(ev["per_mode"][m]["held_out"]["binary"]["annotated_type"])
             for m in modes if "held_out" in ev["per_mode"].get(m, {})}
     if not held:
@@ -164,10 +163,6 @@ def held_out_calls(run_dir: Path, annotations, types, fit: dict) -> list[dict]:
     that every leave-one-scene-out fold's fitted threshold calls risky (so the call holds when the
     scene's own annotations are left out): ``scene, type, votes, annotators, activation,
     prior_threshold, fold_max``."""
-    import pandas as pd
-
-    from evaluation.annotations import aggregate, read_annotations
-
     folds = (fit.get("cross_validated") or {}).get("fold_thresholds") or {}
     decided = pd.read_parquet(run_dir / "scenes.parquet")
     decided["scene_id"] = decided["scene_id"].astype(str)
@@ -189,8 +184,6 @@ def decision_quality(binary: dict) -> dict:
     """A mode's scene decisions against the reference: accuracy, the confusion counts, ROC AUC, and
     ``constant`` ("risky" / "not risky") when the mode gives every scene the same call, so that its
     accuracy is only the share of scenes of that kind."""
-    from evaluation.metrics import constant_call
-
     c = binary["confusion"]
     return {"accuracy": binary["accuracy"], "tp": c["tp"], "fn": c["fn"], "fp": c["fp"], "tn": c["tn"],
             "roc_auc": binary.get("roc_auc"), "constant": constant_call(c)}
@@ -199,11 +192,6 @@ def decision_quality(binary: dict) -> dict:
 def _score_household(home: Home, prior, scenes, version: str, source: str, synthetic_scenes: bool) -> Path:
     """The same scenes scored for the demo's household (a toddler and an older adult), with the
     ``all`` baseline beside it: the run the report's household section reads."""
-    from demo_data.household import write_demo_household
-    from estimator.household import HouseholdPrior, read_household, with_baselines
-    from estimator.runs import write_run
-    from estimator.scoring import Scorer
-
     household = read_household(write_demo_household(home.inbox / "demo_household.toml"))
     scorer = Scorer(HouseholdPrior(prior, household))
     results = with_baselines(scorer, scenes, lambda items: (scorer.score(scene) for scene in items))
@@ -224,9 +212,5 @@ def _quality_summary(path: Path, manifest: dict) -> dict | None:
 
 def _simulated_annotations(scenes, types, path: Path, seed: int) -> Path:
     """Simulated annotators from the synthetic scenes' ground truth (see evaluation.annotations)."""
-    from demo_data.annotators import simulate_annotators
-    from evaluation.annotations import write_annotations
-    from demo_data.scenes import demo_hazards
-
     truths = [demo_hazards(scene.scene_id) for scene in scenes]
     return write_annotations(path, simulate_annotators(truths, types, annotators=DEMO_ANNOTATORS, seed=seed))

@@ -13,17 +13,17 @@ from typing import Sequence
 import numpy as np
 import pyarrow as pa
 
-from priors import hierarchy, smoothing
+from priors import hierarchy, oracle, smoothing
 from priors.build import normalise_params, prepare_facts
 from priors.families import Families, load_families
 from priors.inputs import connect_warehouse, register_table, select_inputs
+from priors.losses import log_loss
 from priors.populations import ALL, Population, load_populations
 from priors.queries import sql
 from priors.store import PriorStore
 from priors.vocabulary import Vocabulary, load_vocabulary
 from warehouse.errors import UserError
 
-EPS = 1e-6            # predictions are clipped to [EPS, 1-EPS] for log-loss (the raw baseline hits 0 and 1)
 BINS = 10
 OBJECT_MODES = ("laplace", "empirical-bayes", "hierarchical", "raw", "base_rate")
 PAIR_MODES = ("laplace", "shrunk", "shrunk/empirical-bayes", "hierarchical", "singles", "raw", "base_rate")
@@ -268,11 +268,6 @@ def population_cross_validate(inc_report, inc_object, n_objects, fold, y, member
             "pair_predictions": {m: stack(v) for m, v in out_pair.items()}, "y_pairs": stack(y_pair)}
 
 
-def log_loss(p: np.ndarray, y: np.ndarray) -> np.ndarray:
-    p = np.clip(p, EPS, 1 - EPS)
-    return -(y * np.log(p) + (1 - y) * np.log(1 - p))
-
-
 def scores(predictions: dict[str, np.ndarray], y: np.ndarray, types: tuple[str, ...]) -> dict:
     """Mean log-loss and Brier per mode, per type and overall (all cases × types)."""
     out = {"log_loss": {}, "brier": {}}
@@ -426,8 +421,6 @@ def oracle_by_support(cv: dict, edges: Sequence[int] = (0, 20, 160)) -> list[dic
     """Where the room of :func:`priors.oracle.bounds` lies: per bin of the object's training-fold
     total, the held-out empirical-Bayes and hierarchical losses and the true-rate estimate of
     those cases, each summed and divided by all cases × types (the bins add up to the totals)."""
-    from priors import oracle
-
     keys, y_cases = cv["case_objects"], cv["y_objects"]
     truth = oracle.true_rate_losses(keys, y_cases, int(keys.max()) + 1 if len(keys) else 0)
     bounds = list(edges) + [None]
@@ -444,8 +437,6 @@ def oracle_by_support(cv: dict, edges: Sequence[int] = (0, 20, 160)) -> list[dic
 def _oracle(out: dict, inc_report, inc_object, n_objects, y, family, n_families, member) -> dict:
     """:func:`priors.oracle.bounds` of the objects, the pairs and (``member``) the population's
     objects, against the held-out empirical-Bayes (pairs: ``shrunk``) log-loss in ``out``."""
-    from priors import oracle
-
     pr, pa_, pb = pair_incidence(inc_report, inc_object)
     pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)[1] if len(pr) else np.empty(0, np.int64)
     result = {"objects": oracle.bounds(inc_object, y[inc_report], n_objects, family=family, n_families=n_families,

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from priors import hierarchy, smoothing
-from priors.evaluate import log_loss
+from priors.losses import log_loss
 
 
 def _counts(keys: np.ndarray, y_cases: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray]:
