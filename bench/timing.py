@@ -81,7 +81,7 @@ def time_once(func: Callable[[], object], after: Callable[[], object] | None = N
             func()
             wall = time.perf_counter() - start
             cpu = cpu_seconds() - start_cpu
-        cpu -= watcher.own_cpu_s          # the measurement's own thread is not the call's
+        cpu = max(cpu - watcher.own_cpu_s, 0.0)   # the measurement's own thread is not the call's (process CPU counts in clock ticks)
         if record is not None:
             # the calling thread ran the call, even where it used less than one clock tick
             record["cpu_s"], record["threads"] = cpu, max(watcher.busy, 1)
