@@ -119,3 +119,31 @@ def test_a_warehouse_with_flipped_blocks_says_damaged_and_move_it_aside(tmp_path
 def _corrupt():
     import duckdb
     return duckdb.IOException("Corrupt database file: computed checksum 1 does not match stored checksum 2 in block at location 274432")
+
+
+@pytest.mark.parametrize("ending", ["\n", "\r\n"])
+def test_a_record_over_the_limit_refuses_the_file_naming_its_line_length_and_the_limit(tmp_path, monkeypatch, ending):
+    """The 2 GB line whose quotes balance (it was quarantined as "broken quoting", at line 11), at a
+    limit of 4 KiB: one sentence with the line, its length and the limit, and nothing loaded."""
+    import duckdb
+
+    from tests.warehouse_helpers import neiss_row, write_rows
+    from warehouse import ingest
+
+    monkeypatch.setattr(ingest, "MAX_RECORD_BYTES", 4096)
+    rows = [neiss_row(str(i + 1)) for i in range(10)]
+    fits = neiss_row("50", narrative="Y" * 4000)
+    long_line = ",".join(f'"{v}"' if v.startswith("X") else v for v in neiss_row("99", narrative="X" * 5000))
+    rows += [fits, long_line, *(neiss_row(str(100 + i)) for i in range(3))]
+    path = write_rows(tmp_path / "long.csv", rows, newline=ending)
+    db = tmp_path / "home" / "warehouse.duckdb"
+    with pytest.raises(UserError) as refused:
+        ingest.ingest_files(db, [path], "neiss")
+    assert str(refused.value) == (f"File {path}: line 13 is {len(long_line) + len(ending) - 1:,} bytes long; "
+                                  f"records are limited to 4,096 bytes (is a quote left open?).")
+    if db.exists():
+        with duckdb.connect(str(db), read_only=True) as con:
+            assert con.execute("select count(*) from batches").fetchone() == (0,)
+    del rows[11]                                             # the record of 4,000 bytes and more fits
+    [batch] = ingest.ingest_files(db, [write_rows(tmp_path / "fits.csv", rows, newline=ending)], "neiss")
+    assert (batch["rows_loaded"], batch["rows_rejected"]) == (14, 0)

@@ -29,6 +29,14 @@ class Stopped(Exception):
     """A pass over a file was stopped by its ``stop`` event (its caller is unwinding)."""
 
 
+class RecordTooLong(Exception):
+    """A record longer than the scan's limit: its physical line and its length in bytes."""
+
+    def __init__(self, line: int, length: int):
+        super().__init__(line, length)
+        self.line, self.length = line, length
+
+
 def _check(stop: threading.Event | None) -> None:
     if stop is not None and stop.is_set():
         raise Stopped()
@@ -153,12 +161,15 @@ def read_header(path: Path, delimiter: str, quote: str) -> list[str]:
 
 
 def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray], None],
-                 check_utf8: bool = False, stop: threading.Event | None = None) -> int:
+                 check_utf8: bool = False, stop: threading.Event | None = None,
+                 max_record_bytes: int | None = None, past_limit: Callable[[], None] | None = None) -> int:
     """Call ``sink(byte_offsets, line_numbers)`` for the non-blank data records, chunk by chunk.
 
     The first record is the header. With ``check_utf8`` the same pass raises a UserError at the
-    first byte that is not UTF-8. ``stop`` (checked per chunk) ends it with :class:`Stopped`.
-    Returns the number of data records.
+    first byte that is not UTF-8. A record (header included, line end excluded) longer than
+    ``max_record_bytes`` raises :class:`RecordTooLong` once its end is found (memory stays one
+    chunk); ``past_limit()`` is called as soon as an unfinished record passes the limit. ``stop`` (checked per chunk) ends it with :class:`Stopped`. Returns the number of
+    data records.
     """
     decoder = codecs.getincrementaldecoder("utf-8")("strict") if check_utf8 else None
     qbyte = quote.encode()[0] if quote else None
@@ -197,6 +208,8 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
                 lines[1:] = t_lines[:-1] + 1
                 ends = base + t_local
                 length = ends - starts
+                if max_record_bytes is not None:
+                    _refuse_long(length, lines, max_record_bytes)
                 prev = np.where(t_local > 0, buf[np.maximum(t_local - 1, 0)], last_byte)
                 blank = (length == 0) | ((length == 1) & (prev == CR))
                 keep = ~blank
@@ -211,11 +224,16 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
             nl_seen += len(nl)
             last_byte = int(buf[-1])
             base += len(chunk)
+            if past_limit is not None and max_record_bytes is not None and base - start > max_record_bytes:
+                past_limit()
+                past_limit = None
     if decoder is not None:
         try:
             decoder.decode(b"", final=True)
         except UnicodeDecodeError as err:
             raise _decode_error(path, "utf-8", err, base, nl_seen) from None
+    if max_record_bytes is not None:
+        _refuse_long(np.array([base - start]), np.array([start_line]), max_record_bytes)
     if base > start and not is_header:
         tail_is_blank = base - start == 1 and last_byte == CR
         if not tail_is_blank:
@@ -223,6 +241,11 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
             total += 1
     return total
 
+
+def _refuse_long(length: np.ndarray, lines: np.ndarray, limit: int) -> None:
+    over = np.flatnonzero(length > limit)
+    if over.size:
+        raise RecordTooLong(int(lines[over[0]]), int(length[over[0]]))
 
 
 def read_records(path: Path, offsets, quote: str) -> list[str]:

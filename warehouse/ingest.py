@@ -27,12 +27,14 @@ import pyarrow as pa
 from warehouse import faults
 from warehouse.db import SCRATCH_SUFFIX, attached_path, connect, cursor, lock_timeout_s, scratch, transaction, write_lock
 from warehouse.errors import UserError
-from warehouse.files import read_header, read_records, scan_records, sha256_file, stage_copy, transcode, xlsx_to_csv
+from warehouse.files import (RecordTooLong, read_header, read_records, scan_records, sha256_file, stage_copy, transcode,
+                             xlsx_to_csv)
 from warehouse.profiles import FIELD_KINDS, PROFILE_DIR, FieldMap, Profile, load_profile, shipped_profiles
 from warehouse.sqlfiles import ident, read_sql, render
 from warehouse.synthetic import is_marked
 
 MEMORY_LIMIT = os.environ.get("HOMERISK_DUCKDB_MEMORY", "512MB")
+MAX_RECORD_BYTES = 16 << 20           # a record (a long narrative) may take up to 16 MiB; see _records_scanned
 MISFIT_SHARE = 0.1                     # see _refuse_misfit: a stray bad value does not hide a wrong profile
 CODE_TABLE_COLUMNS = ("Format name", "Starting value for format", "Format value label")
 
@@ -368,7 +370,8 @@ def _scan(con: duckdb.DuckDBPyConnection, prepared: Prepared, stop: threading.Ev
             cur.unregister("record_chunk")
             seen[0] += n
 
-        return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8, stop=stop)
+        return scan_records(prepared.csv, prepared.quote, sink, check_utf8=prepared.check_utf8, stop=stop,
+                            max_record_bytes=MAX_RECORD_BYTES, past_limit=con.interrupt)
     finally:
         cur.close()
 
@@ -395,10 +398,11 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
                 "delim": prepared.delimiter, "quote": prepared.quote,
                 "date_formats": list(prof.date_formats or ("%Y-%m-%d",)),
                 "date_required": date_required, "absent": list(prof.product_absent),
+                "max_line_size": MAX_RECORD_BYTES + 2, "buffer_size": 2 * (MAX_RECORD_BYTES + 2),
             })
         except duckdb.Error as err:
             failure = err
-        records = scanned.result()
+        records = _records_scanned(path, scanned)
     if isinstance(failure, duckdb.IOException):   # reading the file, or writing the scratch catalog
         raise UserError(f"File {path} could not be read and staged ({str(failure).splitlines()[0]}); check that it "
                         f"is readable and that the disk of {attached_path(con).parent} has room.") from None
@@ -410,6 +414,22 @@ def _stage_and_classify(con, path: Path, prof: Profile, prepared: Prepared, head
     for name in ("rejected_records", "good_lines"):
         con.execute(read_sql(f"ingest/{name}.sql"))
     return fields
+
+
+def _records_scanned(path: Path, scanned: Future) -> int:
+    """The scan's count of data records; a record over the limit refuses the file. Such a record is
+    no record defect to quarantine: an export's records are a few KiB, DuckDB's reader misplaces and
+    misnames one past 2 GiB (line 11, "broken quoting", for a 2 GiB line 12), and a quote never
+    closed makes the rest of the file one record."""
+    try:
+        return scanned.result()
+    except RecordTooLong as err:
+        raise UserError(f"File {path}: line {err.line} is {err.length:,} bytes long; records are limited to "
+                        f"{_size(MAX_RECORD_BYTES)} (is a quote left open?).") from None
+
+
+def _size(n: int) -> str:
+    return f"{n >> 20} MiB" if n % (1 << 20) == 0 else f"{n:,} bytes"
 
 
 def _align_reject_positions(con, csv: Path) -> None:

@@ -43,9 +43,10 @@ rec as (                   -- grain: one row per data record that DuckDB's CSV r
         store_rejects = true,
         rejects_table = 'csv_rejects',
         rejects_scan = 'csv_reject_scans',
-        max_line_size = 16777216,  -- a record (a long narrative) may take up to 16 MiB
-        buffer_size = 33554432     -- twice that: with the default buffer for a 16 MiB line, DuckDB
-                                   -- read a 27 MB file on one thread
+        max_line_size = $max_line_size,  -- the record limit (ingest.MAX_RECORD_BYTES, 16 MiB) and its line end;
+                                         -- the record scan refuses a file with a longer record
+        buffer_size = $buffer_size       -- twice that: with the default buffer for a 16 MiB line, DuckDB
+                                         -- read a 27 MB file on one thread
     )
 ),
 
