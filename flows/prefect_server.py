@@ -4,12 +4,16 @@
 on that socket in a child process of its own session (``python -m flows.prefect_server``), which
 stops by itself when ``serve`` is gone (``kill -9`` included) or the data home is deleted, waits
 until it answers, and records it in ``$HOME/prefect/server.json`` (``api_url``, ``pid``) until
-:func:`stop`; a second ``serve`` on the same home finds the record and refuses.
+:func:`stop`. A record counts only while its pid is this home's server (its command line says so):
+a second ``serve`` beside a live one refuses; a record naming a dead pid, a pid reused by another
+process, or no valid record at all is replaced, and a server whose ``serve`` was killed is stopped
+first. Work commands never read the record.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import socket
@@ -40,14 +44,52 @@ def pid_alive(pid: int) -> bool:
 
 
 def read_record(prefect_home: Path) -> dict | None:
-    """The running ``serve``'s server record for this Prefect home, or None."""
+    """This Prefect home's server record while the server it names runs, with ``serve_pid`` (the
+    ``serve`` that started it, None where it cannot be told); None for a missing, garbled or stale
+    record (a dead pid, or a pid that is now another process)."""
     try:
         record = json.loads((Path(prefect_home) / RECORD).read_text())
-        if isinstance(record, dict) and isinstance(record.get("pid"), int) and isinstance(record.get("api_url"), str):
-            return record if pid_alive(record["pid"]) else None
     except (OSError, ValueError):
-        pass
-    return None
+        return None
+    if not (isinstance(record, dict) and isinstance(record.get("pid"), int) and isinstance(record.get("api_url"), str)):
+        return None
+    if not pid_alive(record["pid"]):
+        return None
+    argv = _command_line(record["pid"])
+    if argv is None:                       # no /proc: a live pid is taken to be the server
+        return {**record, "serve_pid": None}
+    options = dict(zip(argv, argv[1:]))
+    if "flows.prefect_server" not in argv or options.get("--prefect-home") != str(prefect_home):
+        return None
+    parent = options.get("--parent", "")
+    return {**record, "serve_pid": int(parent) if parent.isdigit() else None}
+
+
+def _command_line(pid: int) -> list[str] | None:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    except FileNotFoundError:
+        return [] if Path("/proc/self/cmdline").exists() else None   # gone since: no server
+    except OSError:
+        return None
+
+
+def _retire(pid: int, grace_s: float = 10.0) -> None:
+    """Stop a server whose ``serve`` is gone (it stops by itself within a second or two): SIGTERM
+    to its process group, SIGKILL after ``grace_s``."""
+    try:
+        os.killpg(pid, signal.SIGTERM)
+    except (ProcessLookupError, PermissionError):
+        return
+    deadline = time.monotonic() + grace_s
+    while pid_alive(pid):
+        if time.monotonic() > deadline:
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            deadline = math.inf
+        time.sleep(0.05)
 
 
 def _remove_record(prefect_home: Path, pid: int) -> None:
@@ -64,10 +106,16 @@ def start(prefect_home: Path, port: int, timeout_s: float = 120.0) -> tuple[subp
     prefect_home = Path(prefect_home)
     prefect_home.mkdir(parents=True, exist_ok=True)
     existing = read_record(prefect_home)
-    if existing:
-        raise UserError(f"`homerisk serve` already runs for {prefect_home.parent} (pid {existing['pid']}, "
-                        f"{existing['api_url'][:-4]}).")
+    if existing and (existing["serve_pid"] is None or pid_alive(existing["serve_pid"])):
+        raise UserError(f"`homerisk serve` already runs for {prefect_home.parent} (pid "
+                        f"{existing['serve_pid'] or existing['pid']}, {existing['api_url'][:-4]}).")
+    if existing:                           # its serve was killed (kill -9): it is ours, and on its way out
+        _retire(existing["pid"])
+    if (prefect_home / RECORD).is_dir():
+        raise UserError(f"{prefect_home / RECORD} is a folder, where `homerisk serve` keeps its server's record; "
+                        f"move it aside.")
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # the last server's closed connections
     try:
         sock.bind(("127.0.0.1", port))
     except OSError as err:
