@@ -113,6 +113,7 @@ def test_no_work_command_reads_the_record_so_none_waits_on_it(tmp_path, taken_po
                               capture_output=True, text=True, timeout=120, env=env)
         took = time.monotonic() - started
         assert done.returncode == 0, done.stderr
+        print(f"ingest beside a stale server record: {took:.1f} s")
         assert took < 30, f"ingest took {took:.1f} s beside a stale server record"
         assert (home / "prefect" / "server.json").read_text() == record and foreign.poll() is None
     finally:
@@ -152,7 +153,9 @@ def test_serve_starts_cleanly_right_after_a_kill_9_of_the_previous_one(tmp_path)
     port = _free_port()
     first = _serve(home, port)
     try:
-        old = _serving(first, home, None, time.monotonic() + 150)
+        launched = time.monotonic()
+        old = _serving(first, home, None, launched + 150)
+        print(f"serve answered {time.monotonic() - launched:.1f} s after its start")
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         killed = time.monotonic()
