@@ -147,3 +147,20 @@ def test_a_record_over_the_limit_refuses_the_file_naming_its_line_length_and_the
     del rows[11]                                             # the record of 4,000 bytes and more fits
     [batch] = ingest.ingest_files(db, [write_rows(tmp_path / "fits.csv", rows, newline=ending)], "neiss")
     assert (batch["rows_loaded"], batch["rows_rejected"]) == (14, 0)
+
+
+def test_the_scan_says_so_as_soon_as_an_unfinished_record_passes_the_limit(tmp_path, monkeypatch):
+    """So that the read beside it stops early; the length comes once the record ends."""
+    from warehouse import files
+
+    monkeypatch.setattr(files, "CHUNK", 16)
+    path = tmp_path / "f.csv"
+    path.write_bytes(b"a,b\n1,2\n" + b'3,"' + b"x" * 100 + b'"\n4,5\n')
+    events = []
+    with pytest.raises(files.RecordTooLong) as err:
+        files.scan_records(path, '"', lambda offsets, lines: events.append(("records", len(offsets))),
+                           max_record_bytes=40, past_limit=lambda: events.append(("past", None)))
+    assert (err.value.line, err.value.length) == (3, 104)
+    assert ("past", None) in events and events.count(("past", None)) == 1
+    assert sum(n for e, n in events if e == "records") == 1        # line 2 only
+    assert files.scan_records(path, '"', lambda o, l: None, max_record_bytes=104) == 3

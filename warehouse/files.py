@@ -166,10 +166,10 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
     """Call ``sink(byte_offsets, line_numbers)`` for the non-blank data records, chunk by chunk.
 
     The first record is the header. With ``check_utf8`` the same pass raises a UserError at the
-    first byte that is not UTF-8. A record (header included, line end excluded) longer than
+    first byte that is not UTF-8. A record (header included, its newline not) longer than
     ``max_record_bytes`` raises :class:`RecordTooLong` once its end is found (memory stays one
-    chunk); ``past_limit()`` is called as soon as an unfinished record passes the limit. ``stop`` (checked per chunk) ends it with :class:`Stopped`. Returns the number of
-    data records.
+    chunk); ``past_limit()`` is called as soon as an unfinished record passes the limit. ``stop``
+    (checked per chunk) ends it with :class:`Stopped`. Returns the number of data records.
     """
     decoder = codecs.getincrementaldecoder("utf-8")("strict") if check_utf8 else None
     qbyte = quote.encode()[0] if quote else None
