@@ -103,6 +103,16 @@ def started() -> None:
     _starting = False
 
 
+def done() -> None:
+    """The command has ended (its output written, its exit code chosen): SIGINT and SIGTERM are
+    ignored from now on. The interpreter's shutdown puts back their default action before the
+    libraries' own teardown, so a signal there (tens of ms after the output) killed a finished
+    command with -15 / -2 instead of its exit code."""
+    if _installed and threading.current_thread() is threading.main_thread():
+        for signum in CODES:
+            signal.signal(signum, signal.SIG_IGN)
+
+
 def install() -> None:
     """Handle SIGINT and SIGTERM as described above (main thread only; once)."""
     global _installed

@@ -48,3 +48,25 @@ def test_a_signal_while_main_imports_its_helpers_is_one_line(tmp_path):
 def test_the_console_script_module_runs_the_cli(tmp_path):
     done = run("from flows.entry import main; main()", tmp_path, "--help")
     assert done.returncode == 0 and "homerisk" in done.stdout and done.stderr == ""
+
+
+def test_a_signal_after_the_command_ended_keeps_its_exit_code(tmp_path):
+    """``make stress`` (12 rounds): a ``priors build`` sent SIGTERM as it was shutting down exited -15.
+    The interpreter's shutdown puts back the default action before the libraries' teardown; a
+    finished command now ignores signals, so it exits 0 (or 143 when the signal came before)."""
+    import os
+    import time
+    from pathlib import Path
+
+    cli = str(Path(sys.executable).with_name("homerisk"))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    codes = []
+    for delay in (0.02, 0.05) * 3:
+        p = subprocess.Popen([cli, "priors", "list", "--home", str(tmp_path / "home"), "--json"], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        assert p.stdout.read(1)                       # its output is out: it is ending
+        time.sleep(delay)
+        os.kill(p.pid, signal.SIGTERM)
+        p.communicate(timeout=60)
+        codes.append(p.returncode)
+    assert set(codes) <= {0, 143}, codes

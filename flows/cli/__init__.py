@@ -82,6 +82,8 @@ def main():
         interrupts.finish(interrupts.exit_code())
     except click.ClickException as err:
         fail(err.format_message(), code=err.exit_code)
+    finally:
+        interrupts.done()  # a signal during the interpreter's shutdown no longer kills a finished command
     sys.exit(code if isinstance(code, int) else 0)
 
 
