@@ -119,3 +119,48 @@ def test_a_warehouse_with_flipped_blocks_says_damaged_and_move_it_aside(tmp_path
 def _corrupt():
     import duckdb
     return duckdb.IOException("Corrupt database file: computed checksum 1 does not match stored checksum 2 in block at location 274432")
+
+
+@pytest.mark.parametrize("ending", ["\n", "\r\n"])
+def test_a_record_over_the_limit_refuses_the_file_naming_its_line_length_and_the_limit(tmp_path, monkeypatch, ending):
+    """The 2 GB line whose quotes balance (it was quarantined as "broken quoting", at line 11), at a
+    limit of 4 KiB: one sentence with the line, its length and the limit, and nothing loaded."""
+    import duckdb
+
+    from tests.warehouse_helpers import neiss_row, write_rows
+    from warehouse import ingest
+
+    monkeypatch.setattr(ingest, "MAX_RECORD_BYTES", 4096)
+    rows = [neiss_row(str(i + 1)) for i in range(10)]
+    fits = neiss_row("50", narrative="Y" * 4000)
+    long_line = ",".join(f'"{v}"' if v.startswith("X") else v for v in neiss_row("99", narrative="X" * 5000))
+    rows += [fits, long_line, *(neiss_row(str(100 + i)) for i in range(3))]
+    path = write_rows(tmp_path / "long.csv", rows, newline=ending)
+    db = tmp_path / "home" / "warehouse.duckdb"
+    with pytest.raises(UserError) as refused:
+        ingest.ingest_files(db, [path], "neiss")
+    assert str(refused.value) == (f"File {path}: line 13 is {len(long_line) + len(ending) - 1:,} bytes long; "
+                                  f"records are limited to 4,096 bytes (is a quote left open?).")
+    if db.exists():
+        with duckdb.connect(str(db), read_only=True) as con:
+            assert con.execute("select count(*) from batches").fetchone() == (0,)
+    del rows[11]                                             # the record of 4,000 bytes and more fits
+    [batch] = ingest.ingest_files(db, [write_rows(tmp_path / "fits.csv", rows, newline=ending)], "neiss")
+    assert (batch["rows_loaded"], batch["rows_rejected"]) == (14, 0)
+
+
+def test_the_scan_says_so_as_soon_as_an_unfinished_record_passes_the_limit(tmp_path, monkeypatch):
+    """So that the read beside it stops early; the length comes once the record ends."""
+    from warehouse import files
+
+    monkeypatch.setattr(files, "CHUNK", 16)
+    path = tmp_path / "f.csv"
+    path.write_bytes(b"a,b\n1,2\n" + b'3,"' + b"x" * 100 + b'"\n4,5\n')
+    events = []
+    with pytest.raises(files.RecordTooLong) as err:
+        files.scan_records(path, '"', lambda offsets, lines: events.append(("records", len(offsets))),
+                           max_record_bytes=40, past_limit=lambda: events.append(("past", None)))
+    assert (err.value.line, err.value.length) == (3, 104)
+    assert ("past", None) in events and events.count(("past", None)) == 1
+    assert sum(n for e, n in events if e == "records") == 1        # line 2 only
+    assert files.scan_records(path, '"', lambda o, l: None, max_record_bytes=104) == 3
