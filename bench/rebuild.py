@@ -30,7 +30,7 @@ work = Path(sys.argv[2])
 shutil.rmtree(work, ignore_errors=True)
 start, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
 project_build(Path(sys.argv[1]), neiss.seed(work.parent), work, REBUILD_POPULATIONS,
-              sys.argv[3].split(",") if len(sys.argv) > 3 else None)
+              *([sys.argv[3].split(",")] if len(sys.argv) > 3 else []))
 wall, after = time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF)
 cpu = after.ru_utime + after.ru_stime
 size = (work / "warehouse.duckdb").stat().st_size

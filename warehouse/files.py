@@ -172,8 +172,8 @@ def scan_records(path: Path, quote: str, sink: Callable[[np.ndarray, np.ndarray]
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(CHUNK), b""):
             _check(stop)
-            if decoder is not None:
-                try:
+            if decoder is not None and not (chunk.isascii() and decoder.getstate()[0] == b""):
+                try:                          # an ASCII chunk with nothing pending is valid UTF-8: no decode
                     decoder.decode(chunk)
                 except UnicodeDecodeError as err:
                     raise _decode_error(path, "utf-8", err, base, nl_seen + chunk.count(b"\n", 0, err.start)) from None
