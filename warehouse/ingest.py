@@ -614,8 +614,7 @@ def _count_fields(con: duckdb.DuckDBPyConnection, fs: FieldSQL, batch_id: int) -
 def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str], batch_id: int,
                     fs: FieldSQL | None = None) -> None:
     """reports for the batch's new reports (``insert_reports.sql``); the text columns are read by name;
-    the report fields of ``fs`` are read inline (no join); good_lines is joined only where a record
-    moved off line rowid + 2 (``lines_moved.sql``)."""
+    the report fields of ``fs`` are read inline (no join)."""
     params: dict = {"source": prof.source, "batch_id": batch_id, **(fs.params if fs else {})}
     parts = []
     for name in prof.text_columns:
@@ -624,11 +623,8 @@ def _insert_reports(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[
     mapped = fs.mapped if fs else ()
     field_columns = "".join(f", {ident(fm.field)}" for fm in mapped)
     field_values = "".join(f", {fs.values[fm.field]}" for fm in mapped)
-    moved = con.execute(read_sql("ingest/lines_moved.sql")).fetchone()[0]
     con.execute(read_sql("ingest/insert_reports.sql").format(
-        narrative_expr=narrative, field_columns=field_columns, field_values=field_values,
-        line_no_expr="coalesce(g.line_no, c.rowid + 2)" if moved else "c.rowid + 2",
-        line_join="left join good_lines as g on g.rec = c.rowid" if moved else ""), params)
+        narrative_expr=narrative, field_columns=field_columns, field_values=field_values), params)
 
 
 def _insert_types(con: duckdb.DuckDBPyConnection, prof: Profile, fields: list[str]) -> None:

@@ -5,19 +5,16 @@
 -- Brace placeholders: narrative_expr (concat_ws(' | ', nullif(trim(fields[$text_1]), ''), ...) over
 -- the text columns' positions (bound), or null without text columns; plain functions rather than
 -- list lambdas, several times faster per row); field_columns / field_values (", age_years" and the
--- field's fragment per mapped field; empty without any); line_join: the left join of good_lines
--- below, or empty when no record sits off line rowid + 2 (lines_moved.sql): then the coalesce
--- gives rowid + 2 either way, and without a join the insert runs as a batch insert on every
--- thread (with one, on one thread, as insertion order is kept).
+-- field's fragment per mapped field; empty without any).
 -- Grain: one row per (source, report_id).
 insert into reports (source, report_id, batch_id, line_no, report_date, narrative{field_columns})
 select
     $source,
     report_id,
     $batch_id,
-    {line_no_expr},
+    coalesce(g.line_no, c.rowid + 2),
     report_date,
     nullif({narrative_expr}, ''){field_values}
 from classified as c
-{line_join}
+left join good_lines as g on g.rec = c.rowid
 where c.status = 'new'
