@@ -256,26 +256,38 @@ def test_batched_check_states_its_tolerances():
     assert "31 of 3000 rows" in batched.check({**fine, "rows_beyond_row_tolerance": 31})[0]
 
 
+TWO_THREADS = """
+import hashlib, json, threading, time
+from bench.timing import interleave
+
+block = b"x" * 4_000_000
+
+def spin(seconds):   # CPU work that releases the GIL (hashing a large buffer), so the watcher runs too
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        hashlib.sha256(block).digest()
+
+def two_threads():
+    worker = threading.Thread(target=spin, args=(0.4,))
+    worker.start()
+    spin(0.4)
+    worker.join()
+
+print(json.dumps(interleave(("one", lambda: spin(0.4)), ("two", two_threads), repetitions=1, warmup=0).summary()))
+"""
+
+
 def test_timing_counts_cpu_of_every_thread_and_the_threads_that_worked():
-    import threading
-    import time
+    # in a fresh process: the watcher counts every thread of the process that worked, and the
+    # suite's own process keeps threads of earlier tests that may wake during the call
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
 
-    import hashlib
-
-    block = b"x" * 4_000_000
-
-    def spin(seconds):   # CPU work that releases the GIL (hashing a large buffer), so the watcher runs too
-        end = time.thread_time() + seconds
-        while time.thread_time() < end:
-            hashlib.sha256(block).digest()
-
-    def two_threads():
-        worker = threading.Thread(target=spin, args=(0.4,))
-        worker.start()
-        spin(0.4)
-        worker.join()
-
-    summary = interleave(("one", lambda: spin(0.4)), ("two", two_threads), repetitions=1, warmup=0).summary()
+    root = Path(__file__).resolve().parent.parent
+    out = subprocess.run([sys.executable, "-c", TWO_THREADS], cwd=root, capture_output=True, text=True, check=True)
+    summary = json.loads(out.stdout)
     assert summary["threads"] == {"one": 1, "two": 2}
     assert summary["median_cpu_s"]["two"] > 1.6 * summary["median_cpu_s"]["one"] > 0.5
 
