@@ -74,19 +74,22 @@ def test_reference_heatmap_paints_smooths_and_normalises():
     assert painted[10, 10] == 0.25 and painted[25, 37] == 0.5 and painted[0, 0] == 0.0
 
 
+# The paper's worked example: towel+stove in 10 reports, 6 of them fires; plus 90 reports of knives
+# (80 cuts), 100 reports in all
+WORKED_OBJECTS = ([(f"r{i}", "towel") for i in range(10)] + [(f"r{i}", "stove") for i in range(10)]
+                  + [(f"x{i}", "knife") for i in range(90)])
+WORKED_TYPES = [(f"r{i}", "fire") for i in range(6)] + [(f"x{i}", "cut") for i in range(80)]
+WORKED_SINGLES = dict(min_share=0.2, objects=["knife", "stove", "towel", "ladder"])
+
+
 def test_pandas_priors_paper_worked_example():
-    # towel+stove in 10 reports, 6 of them fires; plus 90 reports of other objects
-    rows = [(f"r{i}", "towel") for i in range(10)] + [(f"r{i}", "stove") for i in range(10)]
-    rows += [(f"x{i}", "knife") for i in range(90)]
-    objects = pd.DataFrame(rows, columns=["report_id", "object"])
-    types = pd.DataFrame([(f"r{i}", "fire") for i in range(6)] + [(f"x{i}", "cut") for i in range(80)],
-                         columns=["report_id", "accident_type"])
+    objects = pd.DataFrame(WORKED_OBJECTS, columns=["report_id", "object"])
+    types = pd.DataFrame(WORKED_TYPES, columns=["report_id", "accident_type"])
     pairs = priors_pandas.pair_risk(objects, types, ("cut", "fire", "fall"))
     fire = pairs[pairs["accident_type"] == "fire"].iloc[0]
     assert (fire["object_a"], fire["object_b"], fire["count"], fire["total"]) == ("stove", "towel", 6, 10)
     assert fire["phi"] == pytest.approx(7 / 13)
-    singles = priors_pandas.object_risk(objects, types, 100, ("cut", "fire", "fall"), min_share=0.2,
-                                        objects=["knife", "stove", "towel", "ladder"])
+    singles = priors_pandas.object_risk(objects, types, 100, ("cut", "fire", "fall"), **WORKED_SINGLES)
     knife = singles[(singles["object"] == "knife") & (singles["accident_type"] == "cut")].iloc[0]
     assert knife["risk"] == pytest.approx(81 / 93) and knife["risk_raw"] == pytest.approx(80 / 90)
     towel = singles[singles["object"] == "towel"].iloc[0]
@@ -190,19 +193,15 @@ def test_polars_priors_paper_worked_example():
 
     from bench.references import priors_polars
 
-    rows = [(f"r{i}", "towel") for i in range(10)] + [(f"r{i}", "stove") for i in range(10)]
-    rows += [(f"x{i}", "knife") for i in range(90)]
-    objects = pl.DataFrame(rows, schema=["report_id", "object"], orient="row")
-    types = pl.DataFrame([(f"r{i}", "fire") for i in range(6)] + [(f"x{i}", "cut") for i in range(80)],
-                         schema=["report_id", "accident_type"], orient="row")
+    objects = pl.DataFrame(WORKED_OBJECTS, schema=["report_id", "object"], orient="row")
+    types = pl.DataFrame(WORKED_TYPES, schema=["report_id", "accident_type"], orient="row")
     pairs = priors_polars.pair_risk(objects, types, ("cut", "fire", "fall"))
     fire = pairs[pairs["accident_type"] == "fire"].iloc[0]
     assert (fire["object_a"], fire["object_b"], fire["count"], fire["total"]) == ("stove", "towel", 6, 10)
     assert fire["phi"] == pytest.approx(7 / 13)
-    singles = priors_polars.object_risk(objects, types, 100, ("cut", "fire", "fall"), min_share=0.2,
-                                        objects=["knife", "stove", "towel", "ladder"])
+    singles = priors_polars.object_risk(objects, types, 100, ("cut", "fire", "fall"), **WORKED_SINGLES)
     expected = priors_pandas.object_risk(objects.to_pandas(), types.to_pandas(), 100, ("cut", "fire", "fall"),
-                                         min_share=0.2, objects=["knife", "stove", "towel", "ladder"])
+                                         **WORKED_SINGLES)
     assert priors_pandas.compare(expected, singles, ["object", "accident_type"]) == []
 
 
