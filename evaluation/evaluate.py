@@ -36,7 +36,7 @@ import pandas as pd
 from evaluation import metrics
 from warehouse import faults
 from evaluation.annotations import NONE, agreement, aggregate, read_annotations
-from estimator.decisions import calibrated, highest_activation, map_mean, risky_types, write_thresholds
+from estimator.decisions import calibrated, highest_activation, largest_margin, map_mean, risky_types, write_thresholds
 from estimator.decisions import run_thresholds as decided_by
 from evaluation import thresholds as fitting
 from estimator.runs import heatmap_name
@@ -94,7 +94,9 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, i
                           "simulated": sorted({a.annotator for a in annotations if a.simulated})}
     fitted = None
     if fit_thresholds:
-        fitted = _fit(run, run_dir, primary, present, references, types, run_thresholds, annotations_record, thresholds_out)
+        folds = [scene["thresholds"] for scene in per_mode[modes[0]]["held_out"]["scenes"]]   # fitted once
+        fitted = _fit(run, run_dir, primary, present, references, types, run_thresholds, annotations_record,
+                      thresholds_out, folds)
 
     first = per_mode[modes[0]]["binary"]["annotated_type"]
     result = {
@@ -128,12 +130,14 @@ def evaluate_run(run_dir, annotations_path, *, threshold: float | None = None, i
     return result
 
 
-def _fit(run, run_dir: Path, primary: "RunMode", present, references, types, start, annotations_record, out) -> dict:
-    """Fit per-type thresholds on the primary mode's activations, write the thresholds file."""
+def _fit(run, run_dir: Path, primary: "RunMode", present, references, types, start, annotations_record, out,
+         folds) -> dict:
+    """Fit per-type thresholds on the primary mode's activations, write the thresholds file; ``folds``:
+    the leave-one-scene-out thresholds :func:`_held_out` fitted for the same mode."""
     scores = {t: [primary.max_risk(s, t, "after") for s in present] for t in types}
     risk = [references[s].risk for s in present]
     kinds = [references[s].type if references[s].risk else None for s in present]
-    fit = fitting.fit_cross_validated(scores, risk, kinds, types, start)
+    fit = fitting.fit_cross_validated(scores, risk, kinds, types, start, folds=folds)
     path = Path(out) if out is not None else run_dir / "thresholds.json"
     facts = {"mode": primary.name, "run": run.get("run", run_dir.name), "prior_version": run.get("prior_version"),
              "annotations": annotations_record, "scenes": len(present), "start": fit["start"], "rule": fit["rule"],
@@ -162,10 +166,10 @@ def _held_out(mode: "RunMode", present, references, types, start) -> dict:
         cal = {t: calibrated(raw[t], th[t]) for t in types}
         anyone.append(max(cal.values()))
         annotated.append(cal[ref.type] if ref.type in cal else anyone[-1])
-        above = risky_types(raw, th, types)
         scenes.append({"scene_id": sid, "human_risk": ref.risk, "human_type": ref.type, "annotators": ref.annotators,
                        "risk_votes": ref.risk_votes, "type_votes": ref.type_votes.get(ref.type, 0), "activation": raw,
-                       "thresholds": th, "risky_for": above, "type": above[0] if above else None})
+                       "thresholds": th, "risky_for": risky_types(raw, th, types),
+                       "type": largest_margin(raw, th, types)})
     truth = [r.risk for r in refs]
     return {"method": "leave-one-scene-out", "start": dict(start), "rule": fitting.RULE,
             "binary": {"annotated_type": metrics.binary_metrics(truth, annotated, 0.5, strict=True),

@@ -67,13 +67,15 @@ def held_out_thresholds(scores: Mapping[str, Sequence[float]], risk: Sequence[bo
 
 
 def fit_cross_validated(scores: Mapping[str, Sequence[float]], risk: Sequence[bool], kinds: Sequence[str | None],
-                        types: Sequence[str], start: Mapping[str, float]) -> dict:
+                        types: Sequence[str], start: Mapping[str, float], *,
+                        folds: Sequence[Mapping[str, float]] | None = None) -> dict:
     """Fit on all scenes, and judge the fit by leave-one-scene-out cross-validation.
 
     Returns ``thresholds`` (fitted on every scene), ``start`` and ``cross_validated``: the scene
     decision's accuracy and confusion when each scene is predicted by thresholds fitted without
     it, per-type accuracy likewise, the held-out thresholds' spread, and the same figures for the
-    start thresholds (no fitting) beside them.
+    start thresholds (no fitting) beside them. ``folds``: the leave-one-scene-out thresholds where
+    the caller already has them (:func:`held_out_thresholds` of the same inputs).
     """
     types = list(types)
     s = {t: np.asarray(scores[t], dtype=np.float64) for t in types}
@@ -82,7 +84,7 @@ def fit_cross_validated(scores: Mapping[str, Sequence[float]], risk: Sequence[bo
     n = len(y)
     held = np.zeros(n, dtype=bool)
     held_type = {t: np.zeros(n, dtype=bool) for t in types}
-    folds = held_out_thresholds(s, y, k, types, start)
+    folds = held_out_thresholds(s, y, k, types, start) if folds is None else folds
     for i, th in enumerate(folds):
         held[i] = decide({t: s[t][i:i + 1] for t in types}, th, types)[0]
         for t in types:

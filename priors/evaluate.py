@@ -17,7 +17,7 @@ from priors import hierarchy, oracle, smoothing
 from priors.build import normalise_params, prepare_facts
 from priors.families import Families, load_families
 from priors.inputs import connect_warehouse, register_table, select_inputs
-from priors.losses import log_loss
+from priors.losses import counts as _counts, log_loss
 from priors.populations import ALL, Population, load_populations
 from priors.queries import sql
 from priors.store import PriorStore
@@ -67,12 +67,6 @@ def pair_incidence(inc_report: np.ndarray, inc_object: np.ndarray) -> tuple[np.n
         return empty, empty, empty
     a, b = np.concatenate(a_list), np.concatenate(b_list)
     return np.concatenate(reports), np.minimum(a, b), np.maximum(a, b)
-
-
-def _counts(keys: np.ndarray, y_rows: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    total = np.bincount(keys, minlength=size).astype(np.float64)
-    count = np.stack([np.bincount(keys, weights=y_rows[:, t], minlength=size) for t in range(y_rows.shape[1])], axis=1)
-    return count, total
 
 
 def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, folds: int,

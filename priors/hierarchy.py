@@ -61,7 +61,7 @@ class Fit:
     prior: np.ndarray           # [O, T]
     risk: np.ndarray            # [O, T]
     object_strength: np.ndarray  # [O, T] the strength of each object's row (its family's)
-    blend: np.ndarray           # [T] the family level's weight in the object prior (log-odds; 1 for a population)
+    blend: np.ndarray           # [T] the family level's weight in the object prior (log-odds; fitted per type, a population's too)
 
     def record(self, types, families: list[str], prior: str) -> dict:
         """The manifest's smoothing record: per type its levels, per family its rates."""

@@ -19,13 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from priors import hierarchy, smoothing
-from priors.losses import log_loss
-
-
-def _counts(keys: np.ndarray, y_cases: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray]:
-    total = np.bincount(keys, minlength=n_keys).astype(np.float64)
-    count = np.stack([np.bincount(keys, weights=y_cases[:, t], minlength=n_keys) for t in range(y_cases.shape[1])], axis=1)
-    return count, total
+from priors.losses import counts as _counts, log_loss
 
 
 def true_rate_losses(keys: np.ndarray, y_cases: np.ndarray, n_keys: int) -> np.ndarray:
