@@ -6,7 +6,6 @@ grids, so with 0-based numpy ``u = column``, ``v = row``:
 """
 from __future__ import annotations
 
-import threading
 import warnings
 from dataclasses import replace
 from functools import lru_cache
@@ -15,6 +14,7 @@ import numpy as np
 
 from . import kernels
 from .scene import Intrinsics, NoDepthWarning, Scene
+from .scratch import thread_buffer
 
 # Official NYU toolbox camera_params.m, RGB camera (LAYOUT.md).
 NYU_RGB = Intrinsics(fx=5.1885790117450188e02, fy=5.1946961112127485e02,
@@ -97,7 +97,7 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     capacity = np.zeros(0, np.int64) if pixels is None else np.asarray(pixels, dtype=np.int64).reshape(n_objects)
     if (capacity < 0).any() or capacity.sum() > instance_map.size:   # not mask sizes of this map
         capacity = np.zeros(0, np.int64)
-    values = _scratch(3 * instance_map.size)
+    values = thread_buffer("centroid values", 3 * instance_map.size)
     bases, rooms, counts, status = kernels.bucket_by_object(instance_map, depth_m, fx, fy, cx, cy, int(n_objects),
                                                             capacity, divide, values)
     if status == -1:   # a mask size below its valid pixels: count them after all
@@ -112,19 +112,6 @@ def object_centroids(instance_map: np.ndarray, depth_m: np.ndarray | None, intr:
     odd = (counts[present] % 2 == 1)[:, None]
     centroids[present] = np.where(odd, high, (low + high) / 2.0)   # np.median's arithmetic
     return centroids, counts
-
-
-_SCRATCH = threading.local()
-
-
-def _scratch(size: int) -> np.ndarray:
-    """This thread's float64 grouping buffer, at least ``size`` long. It is kept from frame to
-    frame: a fresh one costs a page fault per 4 KiB written, about 0.6 ms a frame (docs/estimator.md,
-    Speed)."""
-    buffer = getattr(_SCRATCH, "buffer", None)
-    if buffer is None or buffer.size < size:
-        buffer = _SCRATCH.buffer = np.empty(size)
-    return buffer
 
 
 def _middle_values(values: np.ndarray, bases: np.ndarray, rooms: np.ndarray,

@@ -11,12 +11,13 @@ absolute maps, so one threshold means the same in every scene).
 """
 from __future__ import annotations
 
-import threading
 from functools import lru_cache
 from typing import Sequence
 
 import cv2
 import numpy as np
+
+from .scratch import thread_buffer
 
 SIGMA = 3.0
 NORMALISATIONS = ("max", "none")
@@ -103,15 +104,10 @@ def _gaussian_kernel(sigma: float, depth: int) -> np.ndarray:
     return kernel
 
 
-_BETWEEN = threading.local()
-
-
 def _between(shape: tuple[int, ...], dtype: np.dtype) -> np.ndarray:
-    """This thread's image between the two passes, kept from map to map (as ``geometry._scratch``)."""
-    buffer = getattr(_BETWEEN, "buffer", None)
-    if buffer is None or buffer.shape != shape or buffer.dtype != dtype:
-        buffer = _BETWEEN.buffer = np.empty(shape, dtype)
-    return buffer
+    """This thread's image between the two passes, kept from map to map."""
+    size = int(np.prod(shape))
+    return thread_buffer("blur between passes", size, dtype)[:size].reshape(shape)
 
 
 def smooth(image: np.ndarray, sigma: float = SIGMA, dst: np.ndarray | None = None) -> np.ndarray:

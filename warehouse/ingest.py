@@ -725,10 +725,10 @@ def _screen(con: duckdb.DuckDBPyConnection, t: int, rules: list[Rule], fields: l
                 f"(?{inline}:{regex})" for regex in (rule.pattern, rule.unless) if regex)
     if sum(len(regexes) for regexes in by_text.values()) < 2:
         return None
-    tests, bound_here = [], {}
+    tests, bound_here, screen = [], {}, _sql_body(read_sql("ingest/rule_screen.sql"))
     for g, (text, regexes) in enumerate(by_text.items(), 1):
         bound_here[f"screen_{t}_{g}"] = "|".join(regexes)
-        tests.append(_sql_body(read_sql("ingest/rule_screen.sql")).format(t=t, g=g, text=text))
+        tests.append(screen.format(t=t, g=g, text=text))
     check = cursor(con)           # a failed statement would abort the caller's transaction: one of its own
     try:
         for regex in bound_here.values():
