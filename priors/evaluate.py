@@ -69,6 +69,16 @@ def pair_incidence(inc_report: np.ndarray, inc_object: np.ndarray) -> tuple[np.n
     return np.concatenate(reports), np.minimum(a, b), np.maximum(a, b)
 
 
+def pair_cases(inc_report: np.ndarray, inc_object: np.ndarray, n_objects: int):
+    """:func:`pair_incidence` with each case's pair numbered: ``(report, object_a, object_b, pair_id,
+    n_pairs)``, ``pair_id`` in 0..n_pairs-1 in the order of (object_a, object_b)."""
+    pr, pa_, pb = pair_incidence(inc_report, inc_object)
+    if not len(pr):
+        return pr, pa_, pb, np.empty(0, np.int64), 0
+    uniq, pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)
+    return pr, pa_, pb, pair_id, len(uniq)
+
+
 def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, folds: int,
                    family: np.ndarray | None = None, n_families: int = 0) -> dict[str, dict]:
     """Predictions of every held-out case per mode: ``{"objects": {mode: p[cases, T]}, "pairs": {...},
@@ -76,15 +86,13 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
     (index, -1 = none) is the product family of each object for ``hierarchical``."""
     n_types = y.shape[1]
     family = np.full(n_objects, -1, dtype=np.int64) if family is None else family
-    pr, pa_, pb = pair_incidence(inc_report, inc_object)
-    pair_key = pa_ * max(n_objects, 1) + pb
-    uniq_pairs, pair_id = np.unique(pair_key, return_inverse=True) if len(pair_key) else (np.empty(0, np.int64), np.empty(0, np.int64))
+    pr, pa_, pb, pair_id, n_pairs = pair_cases(inc_report, inc_object, n_objects)
     out_obj = {m: [] for m in OBJECT_MODES}
     out_pair = {m: [] for m in PAIR_MODES}
     y_obj, y_pair, fitted, support, case_objects = [], [], [], [], []
     inc_fold, pair_fold = fold[inc_report], fold[pr]
-    pair_a_of = np.zeros(len(uniq_pairs), dtype=np.int64)
-    pair_b_of = np.zeros(len(uniq_pairs), dtype=np.int64)
+    pair_a_of = np.zeros(n_pairs, dtype=np.int64)
+    pair_b_of = np.zeros(n_pairs, dtype=np.int64)
     pair_a_of[pair_id], pair_b_of[pair_id] = pa_, pb
     for f in range(folds):
         train, test = inc_fold != f, inc_fold == f
@@ -106,9 +114,9 @@ def cross_validate(inc_report, inc_object, n_objects, fold, y, *, k: float, fold
         fold_fit = {"base_rate": base.tolist(), "strength": strength.tolist(),
                     "hierarchical": {"family_strength": tree.family_strength.tolist(), "strength": tree.strength.tolist(),
                                      "family_blend": tree.blend.tolist()}}
-        if len(pair_key):
+        if len(pr):
             ptrain, ptest = pair_fold != f, pair_fold == f
-            pcount, ptotal = _counts(pair_id[ptrain], y[pr[ptrain]], len(uniq_pairs))
+            pcount, ptotal = _counts(pair_id[ptrain], y[pr[ptrain]], n_pairs)
             lap_single = smoothing.smooth(count, total[:, None], 1.0 / n_types, k * n_types)
             eb_single = smoothing.smooth(count, total[:, None], base[None, :], strength[None, :])
             q_lap_train = (lap_single[pa_[ptrain]] + lap_single[pb[ptrain]]) / 2
@@ -202,9 +210,7 @@ def population_cross_validate(inc_report, inc_object, n_objects, fold, y, member
     out_pair = {m: [] for m in POPULATION_PAIR_MODES}
     y_out, y_pair = [], []
     inc_fold, inc_member = fold[inc_report], member[inc_report]
-    pr, pa_, pb = pair_incidence(inc_report, inc_object)
-    pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)[1] if len(pr) else np.empty(0, np.int64)
-    n_pairs = int(pair_id.max()) + 1 if len(pair_id) else 0
+    pr, pa_, pb, pair_id, n_pairs = pair_cases(inc_report, inc_object, n_objects)
     pair_a_of, pair_b_of = np.zeros(n_pairs, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64)
     pair_a_of[pair_id], pair_b_of[pair_id] = pa_, pb
     pair_fold, pair_member = fold[pr], member[pr]
@@ -431,12 +437,11 @@ def oracle_by_support(cv: dict, edges: Sequence[int] = (0, 20, 160)) -> list[dic
 def _oracle(out: dict, inc_report, inc_object, n_objects, y, family, n_families, member) -> dict:
     """:func:`priors.oracle.bounds` of the objects, the pairs and (``member``) the population's
     objects, against the held-out empirical-Bayes (pairs: ``shrunk``) log-loss in ``out``."""
-    pr, pa_, pb = pair_incidence(inc_report, inc_object)
-    pair_id = np.unique(pa_ * max(n_objects, 1) + pb, return_inverse=True)[1] if len(pr) else np.empty(0, np.int64)
+    pr, _, _, pair_id, n_pairs = pair_cases(inc_report, inc_object, n_objects)
     result = {"objects": oracle.bounds(inc_object, y[inc_report], n_objects, family=family, n_families=n_families,
                                        reference=out["log_loss"]["empirical-bayes"]["overall"])}
     if len(pr):
-        result["pairs"] = oracle.bounds(pair_id, y[pr], int(pair_id.max()) + 1,
+        result["pairs"] = oracle.bounds(pair_id, y[pr], n_pairs,
                                         reference=out["pairs"]["log_loss"]["shrunk"]["overall"])
     if member is not None:
         chosen = member[inc_report]
