@@ -168,8 +168,8 @@ def _held_out(mode: "RunMode", present, references, types, start) -> dict:
         annotated.append(cal[ref.type] if ref.type in cal else anyone[-1])
         scenes.append({"scene_id": sid, "human_risk": ref.risk, "human_type": ref.type, "annotators": ref.annotators,
                        "risk_votes": ref.risk_votes, "type_votes": ref.type_votes.get(ref.type, 0), "activation": raw,
-                       "thresholds": th, "risky_for": risky_types(raw, th, types),
-                       "type": largest_margin(raw, th, types)})
+                       "thresholds": th, "risky_for": (risky := risky_types(raw, th, types)),
+                       "margin": {t: cal[t] - 0.5 for t in risky}, "type": largest_margin(raw, th, types)})
     truth = [r.risk for r in refs]
     return {"method": "leave-one-scene-out", "start": dict(start), "rule": fitting.RULE,
             "binary": {"annotated_type": metrics.binary_metrics(truth, annotated, 0.5, strict=True),

@@ -18,7 +18,6 @@ from demo_data.annotators import simulate_annotators
 from demo_data.household import write_demo_household
 from demo_data.neiss import write_neiss_export
 from demo_data.scenes import demo_hazards, write_demo_mat
-from estimator.decisions import calibrated
 from estimator.household import HOUSEHOLD_POPULATIONS, HouseholdPrior, read_household, with_baselines
 from estimator.runs import write_run
 from estimator.scoring import Scorer
@@ -152,7 +151,7 @@ def headline(ev: dict, run_dir: Path, modes: Sequence[str]) -> dict:
     calls = [{"scene": c["scene_id"], **{k: c[k] for k in ("human_risk", "human_type", "annotators", "risk_votes",
                                                             "type_votes")},
               "risky_for": [{"type": t, "activation": c["activation"][t], "threshold": c["thresholds"][t],
-                             "margin": calibrated(c["activation"][t], c["thresholds"][t]) - 0.5} for t in c["risky_for"]],
+                             "margin": c["margin"][t]} for t in c["risky_for"]],
               "type": c["type"], "prior_rule_risky_for": prior_risky.get(c["scene_id"], [])}
              for c in ev["per_mode"][modes[0]]["held_out"]["scenes"]]
     return {"decided_by": HELD_OUT, "decisions_held_out": held, "scene_calls": calls}
