@@ -54,3 +54,14 @@ def test_findings_figures():
     level = findings.scale()
     assert level["as is"]["paper_max"] == level["ten times safer"]["paper_max"] == 1.0
     assert level["ten times safer"]["damped_max"] < level["as is"]["damped_max"]
+
+
+def test_ingest_floor_times_each_step_twice(tmp_path):
+    from bench.ingest_floor import steps
+
+    csv = tmp_path / "reports.csv"
+    csv.write_text("Narrative,Diagnosis,Product_1\n" + "".join(f"PT FELL {i},59,464\n" for i in range(200)))
+    rows = steps(csv, tmp_path / "floor")
+    assert [r["step"] for r in rows[:4]] == [r["step"] for r in rows[4:]] and len(rows) == 8
+    assert all(r["wall_s"] >= 0 and r["cpu_s"] >= 0 for r in rows)
+    assert not (tmp_path / "floor").exists()            # the durable copy is removed afterwards
